@@ -1,0 +1,73 @@
+"""Argument checks shared by the public entry points (one place, one wording)."""
+
+import numbers
+
+import numpy as np
+
+from .errors import InputError, InputTypeError
+
+
+def count(value, name, minimum=1, maximum=None):
+    """Return ``value`` as an int, checking it is an integer in [minimum, maximum]."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, numbers.Real) and float(value).is_integer():
+            raise InputTypeError(
+                f"`{name}` must be an integer, got the float {value!r}; pass int({value!r})."
+            )
+        raise InputTypeError(f"`{name}` must be an integer, got {type(value).__name__} {value!r}.")
+    value = int(value)
+    if value < minimum or (maximum is not None and value > maximum):
+        upper = "" if maximum is None else f" and <= {maximum}"
+        raise InputError(f"`{name}` must be >= {minimum}{upper}, got {value}.")
+    return value
+
+
+def real(value, name, minimum=None, maximum=None, strict_min=False, strict_max=False):
+    """Return ``value`` as a finite float within the given bounds."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        try:
+            is_array = np.ndim(value) == 0 and np.isrealobj(value)
+        except Exception:  # noqa: BLE001 - anything unreadable is a type error
+            is_array = False
+        if not is_array or isinstance(value, str):
+            raise InputTypeError(f"`{name}` must be a real number, got {type(value).__name__} {value!r}.")
+    value = float(value)
+    if not np.isfinite(value):
+        raise InputError(f"`{name}` must be finite, got {value}.")
+    if minimum is not None and (value < minimum or (strict_min and value == minimum)):
+        op = ">" if strict_min else ">="
+        raise InputError(f"`{name}` must be {op} {minimum}, got {value}.")
+    if maximum is not None and (value > maximum or (strict_max and value == maximum)):
+        op = "<" if strict_max else "<="
+        raise InputError(f"`{name}` must be {op} {maximum}, got {value}.")
+    return value
+
+
+def array(value, name, shape=None, dtype=float, allow_complex=False):
+    """Return ``value`` as a finite ndarray, checking its shape.
+
+    ``shape`` is a tuple whose entries are ints or None (any length).
+    """
+    try:
+        out = np.asarray(value, dtype=complex if allow_complex else None)
+    except (TypeError, ValueError) as exc:
+        raise InputTypeError(f"`{name}` must be array_like of numbers: {exc}") from None
+    if out.dtype == object or not (np.issubdtype(out.dtype, np.number) or out.dtype == bool):
+        raise InputTypeError(f"`{name}` must be array_like of numbers, got dtype {out.dtype}.")
+    if np.iscomplexobj(out) and not allow_complex:
+        raise InputTypeError(f"`{name}` must be real, got a complex array.")
+    out = out.astype(complex if allow_complex else dtype, copy=False)
+    if shape is not None:
+        if out.ndim != len(shape) or any(s is not None and s != o for s, o in zip(shape, out.shape)):
+            want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+            raise InputError(f"`{name}` must have shape {want}, got {out.shape}.")
+    if not np.all(np.isfinite(out)):
+        raise InputError(f"`{name}` must be finite, got non-finite entries (NaN or inf).")
+    return out
+
+
+def choice(value, name, allowed):
+    """Check that ``value`` is one of ``allowed`` (a tuple of strings)."""
+    if value not in allowed:
+        raise InputError(f"`{name}` must be one of {', '.join(map(repr, allowed))}; got {value!r}.")
+    return value

@@ -1,0 +1,123 @@
+"""Legendre-node shape functions of any order (Eqs. 44-48).
+
+An element uses NS nodes on the reference interval tau in [-1, 1]:
+tau_1 = -1, tau_2..tau_(NS-1) = the roots of the Legendre polynomial P_(NS-2),
+tau_NS = +1.  Node 1 is the element start, node NS its end.  The shape
+functions H_j are the polynomials of degree NS-1 with H_j(tau_i) = delta_ij,
+found, as in the paper, from the Legendre expansion: E_L^T H(tau) = L(tau)
+(Eq. 47) and E_L^T H'(tau) = L'(tau) (Eq. 48), where E_L[i, k] = P_k(tau_i)
+(Eq. 46).  The test functions are the same set (Galerkin).
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import legendre as npleg
+
+from . import _validate
+
+__all__ = ["nodes", "legendre_matrix", "shape_functions", "gauss_points", "ElementBasis", "element_basis"]
+
+
+def nodes(ns):
+    """The NS element nodes in [-1, 1]: -1, roots of P_(NS-2) (ascending), +1.  Shape (NS,)."""
+    ns = _validate.count(ns, "ns", minimum=2)
+    if ns == 2:
+        return np.array([-1.0, 1.0])
+    roots = npleg.leggauss(ns - 2)[0]  # the Gauss points are the roots of P_(NS-2)
+    return np.concatenate(([-1.0], roots, [1.0]))
+
+
+def legendre_matrix(ns):
+    """E_L of Eq. (46): E_L[i, k] = P_k(tau_i), shape (NS, NS)."""
+    return npleg.legvander(nodes(ns), ns - 1)
+
+
+def shape_functions(tau, ns):
+    """Shape functions and their tau-derivatives at the points ``tau``.
+
+    Parameters
+    ----------
+    tau : array_like, shape (n,)
+        Points of the reference interval [-1, 1].
+    ns : int
+        Number of shape functions (nodes), NS >= 2.
+
+    Returns
+    -------
+    H, dH : ndarray, shape (n, NS)
+        H[m, j] = H_j(tau_m) and dH[m, j] = dH_j/dtau(tau_m) (Eqs. 47, 48).
+    """
+    ns = _validate.count(ns, "ns", minimum=2)
+    tau = _validate.array(np.atleast_1d(tau), "tau")
+    if tau.ndim != 1:
+        raise _validate.InputError(f"`tau` must be 1-dimensional, got shape {tau.shape}.")
+    EL = legendre_matrix(ns)
+    L = npleg.legvander(tau, ns - 1)  # (n, NS): P_k(tau_m)
+    # dP_k/dtau: differentiate each unit coefficient vector once
+    dL = L @ _derivative_matrix(ns)
+    # E_L^T H = L for every tau  ->  H^T = solve(E_L^T, L^T)
+    H = np.linalg.solve(EL.T, L.T).T
+    dH = np.linalg.solve(EL.T, dL.T).T
+    return H, dH
+
+
+@lru_cache(maxsize=None)
+def _derivative_matrix(ns):
+    """D with legder(c) = D @ c for Legendre coefficient vectors of length NS (padded)."""
+    D = np.zeros((ns, ns))
+    for k in range(ns):
+        e = np.zeros(ns)
+        e[k] = 1.0
+        d = npleg.legder(e)
+        D[: d.size, k] = d
+    return D
+
+
+def gauss_points(nq):
+    """Gauss-Legendre points and weights on [-1, 1] (numpy's leggauss), each shape (NQ,)."""
+    nq = _validate.count(nq, "nq", minimum=1)
+    return npleg.leggauss(nq)
+
+
+@dataclass(frozen=True)
+class ElementBasis:
+    """Shape functions tabulated at the Gauss points of one reference element.
+
+    Attributes
+    ----------
+    ns, nq : int
+        Number of shape functions and of quadrature points.
+    tau, weights : ndarray, shape (NQ,)
+        Gauss-Legendre points and weights on [-1, 1].
+    H, dH : ndarray, shape (NQ, NS)
+        Shape functions and d/dtau at the Gauss points.
+    """
+
+    ns: int
+    nq: int
+    tau: np.ndarray
+    weights: np.ndarray
+    H: np.ndarray
+    dH: np.ndarray
+
+
+@lru_cache(maxsize=256)
+def element_basis(ns, nq=None):
+    """The :class:`ElementBasis` for NS shape functions and NQ Gauss points (default NQ = NS).
+
+    With NQ = NS the rule integrates polynomials of degree 2NS-1 exactly: the
+    inertia term H'H' (degree 2NS-4) exactly, the periodic-coefficient terms
+    approximately.  This is the paper's rule and reproduces Tables 1 and 2 to
+    every printed digit.  A larger NQ integrates C(psi), K(psi), F(psi) more
+    accurately; it changes the discrete solution by the quadrature error, which
+    at NQ = NS is of the same order as the element-end discretization error.
+    """
+    ns = _validate.count(ns, "ns", minimum=2)
+    nq = ns if nq is None else _validate.count(nq, "nq", minimum=1)
+    tau, w = gauss_points(nq)
+    H, dH = shape_functions(tau, ns)
+    for a in (tau, w, H, dH):
+        a.setflags(write=False)
+    return ElementBasis(ns, nq, tau, w, H, dH)

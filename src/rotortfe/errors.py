@@ -1,0 +1,62 @@
+"""Exceptions raised by rotortfe.
+
+Every exception of the package derives from :class:`RotorTFEError`, so
+``except rotortfe.errors.RotorTFEError`` catches all of them.  Input errors are
+also subclasses of the built-in ``ValueError`` / ``TypeError`` so that generic
+code keeps working.
+"""
+
+__all__ = [
+    "RotorTFEError",
+    "InputError",
+    "InputTypeError",
+    "NumericalError",
+    "NoUniquePeriodicSolution",
+    "ConvergenceError",
+    "SingularMatrixError",
+]
+
+
+class RotorTFEError(Exception):
+    """Base class of every exception raised by rotortfe."""
+
+
+class InputError(RotorTFEError, ValueError):
+    """An argument has a wrong value (out of range, wrong shape, not finite)."""
+
+
+class InputTypeError(RotorTFEError, TypeError):
+    """An argument has a wrong type (e.g. a float where an integer count is needed)."""
+
+
+class NumericalError(RotorTFEError, ArithmeticError):
+    """A numerical procedure failed; the message carries the diagnostic value."""
+
+
+class NoUniquePeriodicSolution(NumericalError):
+    """The discrete periodic problem has no unique solution.
+
+    Raised when the reciprocal condition number of ``I - Phi_h`` (the discrete
+    transition matrix over one period) falls below the threshold; attribute
+    ``rcond`` holds the value found and ``threshold`` the bound.
+    """
+
+    def __init__(self, message, rcond=None, threshold=None):
+        super().__init__(message)
+        self.rcond = rcond
+        self.threshold = threshold
+
+
+class ConvergenceError(NumericalError):
+    """An iterative solver (Newton, Levenberg-Marquardt, trim) did not converge.
+
+    Attribute ``residual`` holds the final residual norm.
+    """
+
+    def __init__(self, message, residual=None):
+        super().__init__(message)
+        self.residual = residual
+
+
+class SingularMatrixError(NumericalError):
+    """A matrix that must be invertible (an element matrix, M) is singular."""

@@ -1,0 +1,271 @@
+"""Dynamic systems in the form the time finite elements discretize.
+
+* :class:`LinearSystem`:    M q'' + C(psi) q' + K(psi) q = F(psi)       (Eq. 9, 35)
+* :class:`NonlinearSystem`: M q'' + g(q, q', psi) = 0                   (Eq. 8 written so)
+
+psi is the nondimensional time (azimuth, rad); ' is d/dpsi.  Both classes are
+immutable; they evaluate their coefficients on arrays of psi in one call so that
+the element matrices can be built for all quadrature points at once.
+"""
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from . import _validate
+from .errors import InputError, InputTypeError
+
+__all__ = ["LinearSystem", "NonlinearSystem"]
+
+
+def _mass(M):
+    M = _validate.array(M, "M")
+    if M.ndim == 0:
+        M = M.reshape(1, 1)
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise InputError(f"`M` must be a square (ND, ND) array, got shape {M.shape}.")
+    cond = np.linalg.cond(M)
+    if not np.isfinite(cond) or cond > 1e12:
+        raise InputError(
+            f"`M` must be invertible (the end velocity is M^-1 times the end momentum, Eq. 34); "
+            f"its condition number is {cond:.3g} (> 1e12)."
+        )
+    return M
+
+
+def _period(period):
+    return _validate.real(period, "period", minimum=0.0, strict_min=True)
+
+
+class _Coefficient:
+    """A constant array or a callable of psi, evaluated with shape checks.
+
+    ``trailing`` is the shape of one value, e.g. (nd, nd) for C and K, (nd,) for F.
+    """
+
+    def __init__(self, value, name, trailing):
+        self.name = name
+        self.trailing = tuple(trailing)
+        if value is None:
+            self.const = np.zeros(self.trailing)
+            self.func = None
+        elif callable(value):
+            self.const = None
+            self.func = value
+        else:
+            arr = _validate.array(value, name)
+            if arr.ndim == 0 and self.trailing == (1, 1):
+                arr = arr.reshape(1, 1)
+            elif arr.ndim == 0 and self.trailing == (1,):
+                arr = arr.reshape(1)
+            if arr.shape != self.trailing:
+                raise InputError(f"`{name}` must have shape {self.trailing} (to match M), got {arr.shape}.")
+            self.const = arr
+            self.func = None
+
+    @property
+    def is_constant(self):
+        return self.func is None
+
+    def __call__(self, psi):
+        psi = np.asarray(psi, dtype=float)
+        n = psi.size
+        if self.func is None:
+            return np.broadcast_to(self.const, (n,) + self.trailing)
+        try:
+            out = np.asarray(self.func(psi.reshape(-1)), dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputTypeError(
+                f"`{self.name}` must be a callable of psi (array of shape (n,)) returning an array "
+                f"of shape (n, {', '.join(map(str, self.trailing))}); calling it failed: {exc}"
+            ) from exc
+        want = (n,) + self.trailing
+        if out.shape != want:
+            if out.shape == self.trailing:
+                # a callable that ignores psi: accept, it is a constant
+                out = np.broadcast_to(out, want)
+            else:
+                raise InputError(
+                    f"`{self.name}`(psi) must return shape {want} for psi of shape ({n},), got {out.shape}; "
+                    "vectorize it over psi."
+                )
+        if not np.all(np.isfinite(out)):
+            bad = psi.reshape(-1)[~np.all(np.isfinite(out.reshape(n, -1)), axis=1)]
+            raise InputError(f"`{self.name}`(psi) returned non-finite values, first at psi = {bad[0]!r}.")
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class LinearSystem:
+    """Linear periodic system M q'' + C(psi) q' + K(psi) q = F(psi)  (Eq. 9).
+
+    Parameters
+    ----------
+    M : array_like, shape (ND, ND)
+        Constant, invertible inertia matrix.
+    C, K : array_like, shape (ND, ND), or callable
+        Damping and stiffness.  A callable takes psi, shape (n,), and returns
+        shape (n, ND, ND).  Periodic with ``period`` (not checked).
+    F : array_like, shape (ND,), callable, or None
+        Forcing; a callable returns shape (n, ND).  None means F = 0.
+    period : float
+        Period T of the coefficients in psi (default 2*pi, one revolution).
+
+    A scalar M, C, K, F gives a 1-DOF system.
+    """
+
+    M: Any
+    C: Any
+    K: Any
+    F: Any = None
+    period: float = 2 * np.pi
+    _c: Any = field(init=False, repr=False)
+    _k: Any = field(init=False, repr=False)
+    _f: Any = field(init=False, repr=False)
+
+    def __post_init__(self):
+        M = _mass(self.M)
+        nd = M.shape[0]
+        object.__setattr__(self, "M", M)
+        object.__setattr__(self, "period", _period(self.period))
+        object.__setattr__(self, "_c", _Coefficient(self.C, "C", (nd, nd)))
+        object.__setattr__(self, "_k", _Coefficient(self.K, "K", (nd, nd)))
+        object.__setattr__(self, "_f", _Coefficient(self.F, "F", (nd,)))
+
+    @property
+    def nd(self):
+        """Number of degrees of freedom ND."""
+        return self.M.shape[0]
+
+    @property
+    def is_constant(self):
+        """True when C and K do not depend on psi."""
+        return self._c.is_constant and self._k.is_constant
+
+    @property
+    def has_forcing(self):
+        return self.F is not None
+
+    def damping(self, psi):
+        """C(psi), shape (n, ND, ND) for psi of shape (n,)."""
+        return self._c(psi)
+
+    def stiffness(self, psi):
+        """K(psi), shape (n, ND, ND)."""
+        return self._k(psi)
+
+    def forcing(self, psi):
+        """F(psi), shape (n, ND) (zeros when F is None)."""
+        return self._f(psi)
+
+    def homogeneous(self):
+        """The same system with F = 0 (for Floquet analysis)."""
+        return LinearSystem(self.M, self.C, self.K, None, self.period)
+
+    def state_matrix(self, psi):
+        """First-order state matrix A(psi) of x = (q, q'), shape (n, 2ND, 2ND)."""
+        psi = np.atleast_1d(np.asarray(psi, dtype=float))
+        nd = self.nd
+        minv = np.linalg.inv(self.M)
+        a = np.zeros((psi.size, 2 * nd, 2 * nd))
+        a[:, :nd, nd:] = np.eye(nd)
+        a[:, nd:, :nd] = -minv @ self.stiffness(psi)
+        a[:, nd:, nd:] = -minv @ self.damping(psi)
+        return a
+
+
+def _complex_step_ok(g, nd):
+    """Does g accept complex input and keep the imaginary part (needed for complex step)?"""
+    q = np.full((1, nd), 0.1) + 1e-30j
+    try:
+        out = np.asarray(g(q, np.zeros((1, nd), complex), np.zeros(1)))
+    except Exception:  # noqa: BLE001 - any failure means: use finite differences
+        return False
+    return np.iscomplexobj(out) and np.any(out.imag != 0)
+
+
+@dataclass(frozen=True, eq=False)
+class NonlinearSystem:
+    """Nonlinear system M q'' + g(q, q', psi) = 0 with ND degrees of freedom.
+
+    Parameters
+    ----------
+    M : array_like, shape (ND, ND)
+        Constant, invertible inertia matrix.
+    g : callable
+        ``g(q, qdot, psi)`` with q, qdot of shape (n, ND) and psi of shape (n,),
+        returning shape (n, ND).  Periodic in psi with ``period``.
+    jacobian : callable or None
+        ``jacobian(q, qdot, psi) -> (dg_dq, dg_dqdot)``, each (n, ND, ND).  When
+        None the Jacobian is taken by complex step if g propagates complex
+        input (exact to roundoff), else by central finite differences.
+    period : float
+        Period T in psi (default 2*pi).
+    """
+
+    M: Any
+    g: Callable
+    jacobian: Optional[Callable] = None
+    period: float = 2 * np.pi
+    jacobian_method: str = field(init=False)
+
+    def __post_init__(self):
+        M = _mass(self.M)
+        object.__setattr__(self, "M", M)
+        object.__setattr__(self, "period", _period(self.period))
+        if not callable(self.g):
+            raise InputTypeError("`g` must be a callable g(q, qdot, psi) returning shape (n, ND).")
+        if self.jacobian is not None and not callable(self.jacobian):
+            raise InputTypeError("`jacobian` must be None or a callable returning (dg_dq, dg_dqdot).")
+        if self.jacobian is not None:
+            method = "analytic"
+        elif _complex_step_ok(self.g, M.shape[0]):
+            method = "complex-step"
+        else:
+            method = "finite-difference"
+        object.__setattr__(self, "jacobian_method", method)
+
+    @property
+    def nd(self):
+        return self.M.shape[0]
+
+    def residual(self, q, qdot, psi):
+        """g(q, qdot, psi), shape (n, ND), checked for shape and finiteness."""
+        n = np.size(psi)
+        out = np.asarray(self.g(q, qdot, np.asarray(psi, dtype=float).reshape(-1)))
+        if out.shape != (n, self.nd):
+            raise InputError(f"`g` must return shape ({n}, {self.nd}), got {out.shape}.")
+        if not np.all(np.isfinite(out)):
+            raise InputError("`g` returned non-finite values (NaN or inf).")
+        return out
+
+    def jacobians(self, q, qdot, psi):
+        """(dg/dq, dg/dqdot), each of shape (n, ND, ND)."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        n, nd = q.shape
+        if self.jacobian_method == "analytic":
+            jq, jv = self.jacobian(q, qdot, psi)
+            return np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)
+        jq = np.empty((n, nd, nd))
+        jv = np.empty((n, nd, nd))
+        if self.jacobian_method == "complex-step":
+            h = 1e-30
+            for k in range(nd):  # loop over the ND directions, vectorized over psi
+                dq = np.zeros((n, nd), complex)
+                dq[:, k] = 1j * h
+                jq[:, :, k] = np.imag(self.g(q + dq, qdot.astype(complex), psi)) / h
+                jv[:, :, k] = np.imag(self.g(q.astype(complex), qdot + dq, psi)) / h
+        else:
+            for k in range(nd):
+                hq = 1e-6 * np.maximum(1.0, np.abs(q[:, k]))
+                hv = 1e-6 * np.maximum(1.0, np.abs(qdot[:, k]))
+                e = np.zeros((n, nd))
+                e[:, k] = hq
+                jq[:, :, k] = (self.g(q + e, qdot, psi) - self.g(q - e, qdot, psi)) / (2 * hq[:, None])
+                e[:, k] = 0
+                e[:, k] = hv
+                jv[:, :, k] = (self.g(q, qdot + e, psi) - self.g(q, qdot - e, psi)) / (2 * hv[:, None])
+        return jq, jv
