@@ -1,0 +1,177 @@
+"""Floquet stability of linear periodic systems (the paper's stability analysis, Ref. 7).
+
+The transition matrix over one period, Phi_h(T, 0), is the ordered product of
+the element transfer maps of the homogeneous system (each element is a linear
+map of its start state (q, q'), :mod:`rotortfe.marching`), computed from one
+batched condensation and a pairwise product.  Its eigenvalues are the Floquet
+multipliers Lambda_k; the characteristic exponents are eta_k = ln(Lambda_k) / T
+with the principal logarithm.  Re eta_k is the paper's lambda_k (instability
+when Re eta_k > 0).  Im eta_k is defined only modulo 2 pi / T (modulo 1 for
+T = 2 pi, i.e. the frequency in the rotating frame is ambiguous by integer
+multiples of the rotor speed): use the eigenvectors to tell modes apart.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from . import _validate
+from .element import check_counts
+from .errors import InputError
+from .marching import element_transfer, product
+from .systems import LinearSystem
+
+__all__ = ["floquet", "FloquetResult", "exponents_from_multipliers", "stability_boundary", "StabilityBoundary"]
+
+
+@dataclass(frozen=True)
+class FloquetResult:
+    """Floquet analysis of a linear periodic system.
+
+    Attributes
+    ----------
+    transition_matrix : ndarray, shape (2ND, 2ND)
+        Phi(T, 0) for the state (q, q').
+    multipliers : ndarray, shape (2ND,), complex
+        Eigenvalues Lambda_k of the transition matrix, in the order of ``exponents``.
+    exponents : ndarray, shape (2ND,), complex
+        eta_k = ln(Lambda_k)/T (principal log), sorted by descending real part
+        (ties: ascending imaginary part).  Im eta_k is defined modulo 2 pi / T.
+    eigenvectors : ndarray, shape (2ND, 2ND), complex
+        Column k is the eigenvector of ``multipliers[k]`` (unit 2-norm): its
+        first ND entries are the displacement part, the last ND the velocity.
+    period : float
+    nt, ns, nq : int
+    """
+
+    transition_matrix: np.ndarray
+    multipliers: np.ndarray
+    exponents: np.ndarray
+    eigenvectors: np.ndarray
+    period: float
+    nt: int
+    ns: int
+    nq: int
+
+    @property
+    def max_real(self):
+        """max_k Re eta_k: > 0 means unstable."""
+        return float(self.exponents.real[0])
+
+    @property
+    def stable(self):
+        return self.max_real < 0.0
+
+
+def exponents_from_multipliers(multipliers, period):
+    """eta = ln(Lambda)/T with the principal logarithm (complex), same shape."""
+    lam = np.asarray(multipliers, dtype=complex)
+    if np.any(lam == 0):
+        raise InputError("a Floquet multiplier is exactly zero: its exponent is -infinity.")
+    return np.log(lam) / period
+
+
+def _sorted_eig(Phi, period):
+    lam, vec = np.linalg.eig(Phi)
+    eta = exponents_from_multipliers(lam, period)
+    order = np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
+    return lam[order], eta[order], vec[:, order]
+
+
+def floquet(system, nt=None, ns=None, *, nq=None):
+    """Transition matrix, multipliers and exponents of the homogeneous system (F ignored).
+
+    Parameters
+    ----------
+    system : LinearSystem
+    nt, ns : int
+        Time elements per period and shape functions per element.
+    nq : int, optional
+        Gauss points per element (default NS).
+
+    Returns
+    -------
+    FloquetResult
+    """
+    if not isinstance(system, LinearSystem):
+        raise _validate.InputTypeError(
+            f"`system` must be a rotortfe.LinearSystem (use rotortfe.linearize for a NonlinearSystem), "
+            f"got {type(system).__name__}."
+        )
+    nt, ns, nq = check_counts(nt, ns, nq)
+    tr = element_transfer(system, nt, ns, nq, forcing=False)
+    Phi = product(tr.T)
+    lam, eta, vec = _sorted_eig(Phi, system.period)
+    return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
+
+
+@dataclass(frozen=True)
+class StabilityBoundary:
+    """Where max Re eta crosses zero.
+
+    Attributes
+    ----------
+    value : float
+        The parameter at the crossing.
+    bracket : tuple of float
+        The bracket searched.
+    max_real_at_bracket : tuple of float
+        max Re eta at the two ends (opposite signs).
+    iterations, function_calls : int
+    """
+
+    value: float
+    bracket: tuple
+    max_real_at_bracket: tuple
+    iterations: int
+    function_calls: int
+
+    def __float__(self):
+        return self.value
+
+
+def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rtol=1e-12, maxiter=200):
+    """Parameter value at which max Re eta_k crosses zero, by Brent's bracketing method.
+
+    Parameters
+    ----------
+    make_system : callable
+        ``make_system(x) -> LinearSystem`` for a scalar parameter x (e.g.
+        ``lambda mu: rotortfe.models.flapping(gamma=11.2, mu=mu)``).
+    bracket : (float, float)
+        Interval on whose ends max Re eta has opposite signs.
+    nt, ns, nq : int
+        Discretization of :func:`floquet`.
+    xtol, rtol : float
+        Tolerances of :func:`scipy.optimize.brentq`.
+
+    Returns
+    -------
+    StabilityBoundary
+
+    Raises
+    ------
+    ValueError
+        If max Re eta has the same sign at both ends of the bracket.
+    """
+    if not callable(make_system):
+        raise _validate.InputTypeError("`make_system` must be a callable x -> LinearSystem.")
+    try:
+        a, b = (float(v) for v in bracket)
+    except (TypeError, ValueError):
+        raise _validate.InputTypeError("`bracket` must be a pair of numbers (a, b).") from None
+    if not (np.isfinite(a) and np.isfinite(b)) or a >= b:
+        raise InputError(f"`bracket` must be finite with a < b, got ({a}, {b}).")
+    nt, ns, nq = check_counts(nt, ns, nq)
+
+    def f(x):
+        return floquet(make_system(x), nt, ns, nq=nq).max_real
+
+    fa, fb = f(a), f(b)
+    if np.sign(fa) == np.sign(fb):
+        raise InputError(
+            f"max Re eta does not change sign on `bracket` ({a}, {b}): {fa:.3e} and {fb:.3e}; widen it."
+        )
+    x, info = brentq(f, a, b, xtol=xtol, rtol=rtol, maxiter=maxiter, full_output=True)
+    return StabilityBoundary(float(x), (a, b), (fa, fb), info.iterations, info.function_calls + 2)

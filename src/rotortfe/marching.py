@@ -1,0 +1,225 @@
+"""Marching mode (Eqs. 22-34) and the element transfer maps it is built on.
+
+Within one element the start state s_a = (q_a, q'_a) is known.  The test
+functions that vanish at the element end (Eq. 18, v(h) = 0: G_0 .. G_(NS-2))
+remove the unknown end momentum from the equations, which then fix the nodal
+displacements p_1 .. p_(NS-1) (Eq. 32); the remaining equation, that of G_(NS-1),
+gives the end momentum lambda = P_end (Eq. 33), and the end velocity is
+M^-1 lambda (Eq. 34).  This is linear in s_a, so every element is an affine map
+
+    s_b = T_e s_a + g_e,       T_e: (2ND, 2ND),  g_e: (2ND,),
+
+computed here for all elements at once with one batched solve.  Marching
+applies the maps in sequence; the Floquet transition matrix is their product.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate
+from .basis import nodes as _nodes
+from .element import ElementMatrices, element_matrices, check_counts
+from .errors import SingularMatrixError, NumericalError
+from .systems import LinearSystem, NonlinearSystem
+
+__all__ = ["Transfer", "element_transfer", "transfer_from_matrices", "march", "MarchResult", "product"]
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """Affine element maps s_b = T s_a + g of the element-end state s = (q, q').
+
+    Attributes
+    ----------
+    T : ndarray, shape (NT, 2ND, 2ND)
+    g : ndarray, shape (NT, 2ND)
+    Y : ndarray, shape (NT, (NS-1)*ND, 2ND+1)
+        Nodal displacements p_1..p_(NS-1) of each element (node-major) as
+        ``Y[..., :2ND] @ s_a + Y[..., 2ND]``.
+    matrices : ElementMatrices
+    """
+
+    T: np.ndarray
+    g: np.ndarray
+    Y: np.ndarray
+    matrices: ElementMatrices
+
+
+def transfer_from_matrices(em, M):
+    """Condense element matrices ``em`` (ElementMatrices) into :class:`Transfer` maps."""
+    nt, ns, nd = em.nt, em.ns, em.nd
+    m = (ns - 1) * nd
+    B, f = em.B, em.f
+    S = B[:, :m, nd:]  # rows: test functions vanishing at the end; cols: unknown nodes
+    rhs = np.zeros((nt, m, 2 * nd + 1))
+    rhs[:, :, :nd] = -B[:, :m, :nd]  # start displacement p_0 = q_a
+    rhs[:, :nd, nd : 2 * nd] = -M  # -G_0(0) P_start, P_start = M q'_a
+    rhs[:, :, 2 * nd] = -f[:, :m]
+    try:
+        Y = np.linalg.solve(S, rhs)
+    except np.linalg.LinAlgError:
+        bad = [e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m]
+        raise SingularMatrixError(
+            f"the element equations (Eq. 32) are singular in element(s) {bad[:5]}; "
+            "refine the mesh (larger nt) or check C, K."
+        ) from None
+    minv = np.linalg.inv(M)
+    Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
+    # P_end = Bend[:, :, :nd] q_a + Bend[:, :, nd:] p_(1..NS-1) + f_end
+    P_state = Bend[:, :, nd:] @ Y[:, :, : 2 * nd]
+    P_state[:, :, :nd] += Bend[:, :, :nd]
+    P_const = np.einsum("eij,ej->ei", Bend[:, :, nd:], Y[:, :, 2 * nd]) + f[:, m:]
+    T = np.empty((nt, 2 * nd, 2 * nd))
+    T[:, :nd] = Y[:, m - nd : m, : 2 * nd]
+    T[:, nd:] = minv @ P_state
+    g = np.empty((nt, 2 * nd))
+    g[:, :nd] = Y[:, m - nd : m, 2 * nd]
+    g[:, nd:] = P_const @ minv.T
+    return Transfer(T, g, Y, em)
+
+
+def element_transfer(system, nt, ns, nq=None, forcing=True):
+    """Element transfer maps of a LinearSystem (see :class:`Transfer`)."""
+    em = element_matrices(system, nt, ns, nq, forcing=forcing)
+    return transfer_from_matrices(em, system.M)
+
+
+def product(T):
+    """Ordered product T[n-1] @ ... @ T[1] @ T[0] of a stack (n, k, k), by pairwise batched matmul."""
+    T = np.asarray(T)
+    while T.shape[0] > 1:
+        if T.shape[0] % 2:
+            last = T[-1:]
+            T = T[:-1]
+        else:
+            last = None
+        T = T[1::2] @ T[0::2]
+        if last is not None:
+            T = np.concatenate([T, last])
+    return T[0]
+
+
+@dataclass(frozen=True)
+class MarchResult:
+    """Result of :func:`march`.
+
+    Attributes
+    ----------
+    q_end, qdot_end : ndarray, shape (ND,)
+        State at the end of the march; ``qdot_end`` is M^-1 times the end
+        momentum (Eq. 34), not the derivative of the shape functions.
+    psi : ndarray, shape (NT*R*(NS-1) + 1,)
+        Nodal times over the R marched revolutions (rad).
+    q : ndarray, shape (NT*R*(NS-1) + 1, ND)
+        Nodal displacements.
+    psi_ends : ndarray, shape (NT*R + 1,)
+        Element-end times; ``qdot_ends`` (same length, ND) the end velocities.
+    revolutions : int
+        Number of periods marched (R).
+    end_history : ndarray, shape (R, 2ND)
+        State (q, q') at the end of every revolution (for the paper's Table 1 procedure).
+    nt, ns, nq : int
+    """
+
+    q_end: np.ndarray
+    qdot_end: np.ndarray
+    psi: np.ndarray
+    q: np.ndarray
+    psi_ends: np.ndarray
+    qdot_ends: np.ndarray
+    revolutions: int
+    end_history: np.ndarray
+    nt: int
+    ns: int
+    nq: int
+
+
+def _state(q0, qdot0, nd):
+    q0 = _validate.array(np.atleast_1d(q0), "q0", shape=(nd,))
+    qdot0 = _validate.array(np.atleast_1d(qdot0), "qdot0", shape=(nd,))
+    return np.concatenate([q0, qdot0])
+
+
+def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=False, max_revolutions=500):
+    """Integrate M q'' + C q' + K q = F from a given state by marching (Eqs. 22-34).
+
+    Parameters
+    ----------
+    system : LinearSystem or NonlinearSystem
+    q0, qdot0 : array_like, shape (ND,)
+        Displacement and velocity at psi = 0.
+    nt, ns : int
+        Time elements per period (NT >= 1) and shape functions per element (NS >= 2).
+    nq : int, optional
+        Gauss points per element (default NS).
+    revolutions : int
+        Number of periods to march (>= 1).
+    until_periodic : bool
+        The paper's procedure of Table 1: march period after period until the
+        change of q(T) between consecutive periods stops decreasing (or reaches
+        zero), at most ``max_revolutions``.  ``revolutions`` is then the minimum.
+
+    Returns
+    -------
+    MarchResult
+    """
+    if isinstance(system, NonlinearSystem):
+        from .nonlinear import march_nonlinear
+
+        return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions)
+    if not isinstance(system, LinearSystem):
+        raise _validate.InputTypeError(
+            f"`system` must be a LinearSystem or NonlinearSystem, got {type(system).__name__}."
+        )
+    nt, ns, nq = check_counts(nt, ns, nq)
+    revolutions = _validate.count(revolutions, "revolutions", minimum=1)
+    max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions)
+    nd = system.nd
+    s = _state(q0, qdot0, nd)
+    tr = element_transfer(system, nt, ns, nq)
+    m = (ns - 1) * nd
+    states = [s]
+    ends = []
+    previous_change = np.inf
+    rev = 0
+    while True:
+        for e in range(nt):  # sequential by nature: each element starts where the last ended
+            s = tr.T[e] @ s + tr.g[e]
+            states.append(s)
+        rev += 1
+        ends.append(s.copy())
+        if not np.all(np.isfinite(s)):
+            raise NumericalError(f"the marched state overflowed in revolution {rev} (unstable system?).")
+        if rev < revolutions:
+            continue
+        if not until_periodic:
+            break
+        change = np.inf if rev == 1 else np.max(np.abs(ends[-1][:nd] - ends[-2][:nd]))
+        if rev > 1 and (change >= previous_change or change == 0.0):
+            break
+        if rev >= max_revolutions:
+            break
+        previous_change = change
+    starts = np.array(states[:-1])  # (NT*R, 2ND)
+    Yr = np.tile(tr.Y, (rev, 1, 1))
+    p = np.einsum("eij,ej->ei", Yr[:, :, : 2 * nd], starts) + Yr[:, :, 2 * nd]
+    q_nodes = np.concatenate([starts[:1, :nd], p.reshape(-1, nd)])
+    tau = _nodes(ns)[1:]
+    h = tr.matrices.h
+    e0 = h * np.arange(nt * rev)
+    psi = np.concatenate([[0.0], (e0[:, None] + 0.5 * h * (tau[None, :] + 1.0)).reshape(-1)])
+    allstates = np.array(states)
+    return MarchResult(
+        q_end=s[:nd].copy(),
+        qdot_end=s[nd:].copy(),
+        psi=psi,
+        q=q_nodes,
+        psi_ends=h * np.arange(nt * rev + 1),
+        qdot_ends=allstates[:, nd:],
+        revolutions=rev,
+        end_history=np.array(ends),
+        nt=nt,
+        ns=ns,
+        nq=nq,
+    )
