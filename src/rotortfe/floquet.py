@@ -79,7 +79,7 @@ def _sorted_eig(Phi, period):
     return lam[order], eta[order], vec[:, order]
 
 
-def floquet(system, nt=None, ns=None, *, nq=None):
+def floquet(system, nt=None, ns=None, *, nq=None, tol=None):
     """Transition matrix, multipliers and exponents of the homogeneous system (F ignored).
 
     Parameters
@@ -89,11 +89,21 @@ def floquet(system, nt=None, ns=None, *, nq=None):
         Time elements per period and shape functions per element.
     nq : int, optional
         Gauss points per element (default NS).
+    tol : float, optional
+        Error control instead of fixed (nt, ns) (:mod:`rotortfe.adaptive`).
 
     Returns
     -------
     FloquetResult
     """
+    if tol is not None:
+        if nt is not None or ns is not None:
+            raise _validate.InputError("give either `tol` (error control) or `nt` and `ns`, not both.")
+        from .adaptive import floquet_adaptive
+
+        return floquet_adaptive(system, tol, nq=nq)
+    if nt is None or ns is None:
+        raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
     if not isinstance(system, LinearSystem):
         raise _validate.InputTypeError(
             f"`system` must be a rotortfe.LinearSystem (use rotortfe.linearize for a NonlinearSystem), "

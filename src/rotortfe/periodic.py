@@ -242,7 +242,7 @@ def _choose(method, N):
     return "structured" if method == "auto" else method
 
 
-def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCOND_MIN, **kwargs):
+def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCOND_MIN, tol=None, **kwargs):
     """Periodic response by imposed periodicity (Eqs. 35-43).
 
     Parameters
@@ -257,6 +257,9 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         Solution route (module docstring); 'auto' picks by size.
     rcond_min : float
         Threshold of the uniqueness test on I - Phi_h (module docstring).
+    tol : float, optional
+        Error control instead of fixed (nt, ns): choose them from an a
+        posteriori error estimate (:mod:`rotortfe.adaptive`).
 
     Returns
     -------
@@ -267,6 +270,14 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     NoUniquePeriodicSolution
         When rcond(I - Phi_h) < rcond_min.
     """
+    if tol is not None:
+        if nt is not None or ns is not None:
+            raise _validate.InputError("give either `tol` (error control) or `nt` and `ns`, not both.")
+        from .adaptive import periodic_adaptive
+
+        return periodic_adaptive(system, tol, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
+    if nt is None or ns is None:
+        raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
     if isinstance(system, NonlinearSystem):
         from .nonlinear import periodic_nonlinear
 
