@@ -1,0 +1,180 @@
+r"""Rigid flap-lag blade in forward flight (Eqs. 1-8 of the paper), a NonlinearSystem.
+
+The nondimensional equations of motion (Eq. 8; ' = d/dpsi, hinges at the centre,
+nu_beta^2 = 1 + omega_beta^2, omega_zeta = nu_zeta):
+
+.. math::
+
+    \beta'' + 2\zeta'\beta + 2\zeta_\beta\nu_\beta\beta' + \nu_\beta^2\beta &= M_\beta
+      = \frac{\gamma\cos\zeta}{2a}\int_0^1 r V (C_L U_T - C_D U_P)\,dr, \\
+    \zeta'' - 2\beta'\beta + 2\zeta_\zeta\nu_\zeta\zeta' + \nu_\zeta^2\zeta &= M_\zeta
+      = -\frac{\gamma}{2a}\int_0^1 r V (C_L U_P + C_D U_T)\,dr .
+
+Erratum: the paper prints ``- C_D V U_T`` in M_zeta; with zeta positive for lead the
+drag must lag the blade back, so the sign is ``+`` (virtual work of the section
+force F_z y1 on the lead displacement r y1 delta zeta; derived in the book chapter
+*flap_lag_derivation*).  The velocities, loads and the reverse-flow split of the
+span integral are in :mod:`rotortfe.models.aero`.
+
+``inertia='full'`` keeps the complete Lagrange inertia terms of a uniform rigid
+blade (kinetic energy 2T/I = 1 - sin^2 beta cos^2 zeta + cos^2 zeta beta'^2 + zeta'^2
++ 2 cos zeta sin beta sin zeta beta' + 2 cos beta zeta'):
+
+.. math::
+
+    \cos^2\zeta\,\beta'' - 2\sin\zeta\cos\zeta\,\beta'\zeta' + 2\cos^2\zeta\sin\beta\,\zeta'
+      + \sin\beta\cos\beta\cos^2\zeta + (\nu_\beta^2 - 1)\beta + 2\zeta_\beta\nu_\beta\beta' &= M_\beta, \\
+    \zeta'' - \sin\beta\,\beta' - \sin^2\beta\sin\zeta\cos\zeta + \sin\zeta\cos\zeta\,\beta'^2
+      - \cos 2\zeta\sin\beta\,\beta' + \nu_\zeta^2\zeta + 2\zeta_\zeta\nu_\zeta\zeta' &= M_\zeta ;
+
+the flap equation is divided by cos^2 zeta so that the inertia matrix stays the
+identity (M q'' + g = 0 with constant M).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate
+from ..systems import NonlinearSystem
+from .aero import BladeElement, check_blade, span_integrals
+
+__all__ = ["flap_lag", "FlapLag"]
+
+
+@dataclass(frozen=True)
+class FlapLag:
+    """Parameters of the flap-lag blade; ``g`` is the residual of Eq. (8).
+
+    Attributes
+    ----------
+    blade : BladeElement
+        Flight condition (mu, inflow) and section aerodynamics.
+    theta0, theta1c, theta1s : float
+        Pitch theta(psi) = theta0 + theta1c cos psi + theta1s sin psi, rad.
+    nu_beta, nu_zeta : float
+        Rotating flap and lag frequencies per rev.
+    gamma : float
+        Lock number.
+    a : float
+        Lift-curve slope in the Lock number (gamma / 2a scales the moments).
+    zeta_beta, zeta_zeta : float
+        Structural damping ratios (fraction of critical).
+    inertia : {'truncated', 'full'}
+        Second-order inertia terms of Eq. (8), or the complete Lagrange terms.
+    """
+
+    blade: BladeElement
+    theta0: float
+    theta1c: float
+    theta1s: float
+    nu_beta: float
+    nu_zeta: float
+    gamma: float
+    a: float
+    zeta_beta: float
+    zeta_zeta: float
+    inertia: str
+
+    def pitch(self, psi):
+        """theta(psi), rad, shape of psi."""
+        psi = np.asarray(psi, dtype=float)
+        return self.theta0 + self.theta1c * np.cos(psi) + self.theta1s * np.sin(psi)
+
+    def moments(self, q, qdot, psi):
+        """Aerodynamic moments (M_beta, M_zeta) of Eq. (8), shape (n, 2)."""
+        loads = span_integrals(q, qdot, psi, self.pitch(psi), self.blade)
+        scale = self.gamma / (2.0 * self.a)
+        zeta = np.asarray(q)[:, 1]
+        return np.stack([scale * np.cos(zeta) * loads["rFn"], scale * loads["rFz"]], axis=1)
+
+    def g(self, q, qdot, psi):
+        """Residual g(q, q', psi) of M q'' + g = 0, shape (n, 2); complex-step safe."""
+        q = np.asarray(q)
+        qdot = np.asarray(qdot)
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        b, z = q[:, 0], q[:, 1]
+        bd, zd = qdot[:, 0], qdot[:, 1]
+        m = self.moments(q, qdot, psi)
+        damp_b = 2.0 * self.zeta_beta * self.nu_beta * bd
+        damp_z = 2.0 * self.zeta_zeta * self.nu_zeta * zd
+        if self.inertia == "truncated":
+            g_b = 2.0 * zd * b + damp_b + self.nu_beta**2 * b - m[:, 0]
+            g_z = -2.0 * bd * b + damp_z + self.nu_zeta**2 * z - m[:, 1]
+        else:
+            sb, cb, sz, cz = np.sin(b), np.cos(b), np.sin(z), np.cos(z)
+            c2 = cz * cz
+            g_b = (
+                -2.0 * sz * cz * bd * zd + 2.0 * c2 * sb * zd + sb * cb * c2
+                + (self.nu_beta**2 - 1.0) * b + damp_b - m[:, 0]
+            ) / c2
+            g_z = (
+                -sb * bd - sb * sb * sz * cz + sz * cz * bd * bd - (c2 - sz * sz) * sb * bd
+                + self.nu_zeta**2 * z + damp_z - m[:, 1]
+            )
+        return np.stack([g_b, g_z], axis=1)
+
+
+def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta=1.4, gamma=5.0,
+             a=5.7, c0=0.0, c1=5.7, d0=0.01, d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0,
+             n_span=24, inertia="truncated"):
+    r"""The rigid flap-lag blade of Eq. (8) as a NonlinearSystem for q = (beta, zeta).
+
+    Parameters
+    ----------
+    mu : float, >= 0
+        Advance ratio in the hub plane.
+    inflow : float
+        Inflow ratio lambda, positive down through the disk.
+    theta0, theta1c, theta1s : float
+        Collective and cyclic pitch, rad: theta = theta0 + theta1c cos psi + theta1s sin psi.
+    nu_beta, nu_zeta : float, >= 0
+        Rotating flap and lag frequencies per rev (paper: 1.15; 0.7 soft, 1.4 stiff in-plane).
+    gamma : float, > 0
+        Lock number (paper: 5.0).
+    a : float, > 0
+        Lift-curve slope used in the Lock number (paper: 5.7).
+    c0, c1 : float
+        C_L = c0 + c1 alpha (paper: 0.0, 5.7).
+    d0, d1, d2 : float
+        C_D = d0 + d1 alpha + d2 alpha^2 (paper: 0.01, 0.0; d2 is not in the paper, default 0).
+    zeta_beta, zeta_zeta : float, >= 0
+        Structural damping ratios (default 0).
+    n_span : int, >= 1
+        Gauss-Legendre points on each side of the reverse-flow radius.
+    inertia : {'truncated', 'full'}
+        Second-order inertia terms as in Eq. (8), or the complete Lagrange terms.
+
+    Returns
+    -------
+    NonlinearSystem
+        ND = 2, M = I, period 2 pi; ``g(q, qdot, psi)`` with q, qdot (n, 2), psi (n,)
+        returns (n, 2) and accepts complex states (the Jacobian is by complex step and
+        includes the moving reverse-flow jump).  The parameters are ``system.g.__self__``
+        (a :class:`FlapLag`).
+
+    Raises
+    ------
+    InputError
+        Non-finite or out-of-range arguments (gamma <= 0, a <= 0, nu < 0, mu < 0,
+        damping < 0, n_span < 1, unknown inertia).
+    """
+    mu = _validate.real(mu, "mu", minimum=0.0)
+    inflow = _validate.real(inflow, "inflow")
+    theta0 = _validate.real(theta0, "theta0")
+    theta1c = _validate.real(theta1c, "theta1c")
+    theta1s = _validate.real(theta1s, "theta1s")
+    nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0)
+    nu_zeta = _validate.real(nu_zeta, "nu_zeta", minimum=0.0)
+    gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
+    a = _validate.real(a, "a", minimum=0.0, strict_min=True)
+    zeta_beta = _validate.real(zeta_beta, "zeta_beta", minimum=0.0)
+    zeta_zeta = _validate.real(zeta_zeta, "zeta_zeta", minimum=0.0)
+    _validate.choice(inertia, "inertia", ("truncated", "full"))
+    blade = check_blade(BladeElement(mu=mu, inflow=inflow, c0=c0, c1=c1, d0=d0, d1=d1, d2=d2, n_span=n_span))
+    blade = BladeElement(mu=mu, inflow=inflow, c0=float(c0), c1=float(c1), d0=float(d0), d1=float(d1),
+                         d2=float(d2), n_span=int(n_span))
+    model = FlapLag(blade=blade, theta0=theta0, theta1c=theta1c, theta1s=theta1s, nu_beta=nu_beta,
+                    nu_zeta=nu_zeta, gamma=gamma, a=a, zeta_beta=zeta_beta, zeta_zeta=zeta_zeta,
+                    inertia=inertia)
+    return NonlinearSystem(np.eye(2), model.g)

@@ -1,0 +1,322 @@
+"""Independent references for periodic solutions of a NonlinearSystem.
+
+Nothing here uses the time finite elements; these are the yardsticks of the
+finite-element results of issue 4 ("What it must show").
+
+* :func:`periodic_shooting`: shooting with ``scipy.integrate.solve_ivp`` (DOP853,
+  rtol ~ 1e-12) and Newton on the initial state, with the Jacobian of the flow map
+  from the variational equations.  At convergence the monodromy matrix of the
+  variational equations *is* the Floquet transition matrix of the system linearized
+  about the orbit, so the result also carries the multipliers and exponents.
+* :func:`periodic_fourier`: Fourier (trigonometric) collocation with Newton, fast and
+  spectrally accurate for smooth solutions; used as the quick periodic solver inside
+  the trim and as a starting guess.
+
+State x = (q, q') of length 2 ND; exponents eta = ln(Lambda) / T (T the period in
+psi), sorted by descending real part.
+"""
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import _validate
+from .errors import ConvergenceError, InputTypeError
+from .systems import NonlinearSystem
+
+__all__ = [
+    "ShootingResult",
+    "FourierResult",
+    "periodic_shooting",
+    "transition_matrix_shooting",
+    "periodic_fourier",
+    "floquet_exponents",
+]
+
+
+def _check_system(system):
+    if not isinstance(system, NonlinearSystem):
+        raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
+    return system
+
+
+def floquet_exponents(transition_matrix, period):
+    """Multipliers, exponents eta = ln(Lambda)/T and eigenvectors, sorted by descending Re eta."""
+    lam, vec = np.linalg.eig(transition_matrix)
+    eta = np.log(lam.astype(complex)) / period
+    order = np.lexsort((-eta.imag, -eta.real))
+    return lam[order], eta[order], vec[:, order]
+
+
+def _rhs(system, minv, variational):
+    nd = system.nd
+
+    def rhs(psi, y):
+        q = y[:nd].reshape(1, nd)
+        v = y[nd:2 * nd].reshape(1, nd)
+        p = np.array([psi])
+        acc = -minv @ system.residual(q, v, p)[0]
+        if not variational:
+            return np.concatenate([v[0], acc])
+        jq, jv = system.jacobians(q, v, p)
+        a = np.zeros((2 * nd, 2 * nd))
+        a[:nd, nd:] = np.eye(nd)
+        a[nd:, :nd] = -minv @ jq[0]
+        a[nd:, nd:] = -minv @ jv[0]
+        phi = y[2 * nd:].reshape(2 * nd, 2 * nd)
+        return np.concatenate([v[0], acc, (a @ phi).ravel()])
+
+    return rhs
+
+
+def _flow(system, x0, rtol, atol, variational, dense=False):
+    nd = system.nd
+    minv = np.linalg.inv(system.M)
+    y0 = np.asarray(x0, dtype=float)
+    if variational:
+        y0 = np.concatenate([y0, np.eye(2 * nd).ravel()])
+    sol = solve_ivp(_rhs(system, minv, variational), (0.0, system.period), y0, method="DOP853",
+                    rtol=rtol, atol=atol, dense_output=dense)
+    if not sol.success:
+        raise ConvergenceError(f"solve_ivp failed over one period: {sol.message}", residual=np.inf)
+    end = sol.y[:, -1]
+    phi = end[2 * nd:].reshape(2 * nd, 2 * nd) if variational else None
+    return end[:2 * nd], phi, sol
+
+
+@dataclass(frozen=True, eq=False)
+class ShootingResult:
+    """Periodic solution by shooting, with its Floquet data.
+
+    Attributes
+    ----------
+    x0 : ndarray, shape (2 ND,)
+        Periodic state (q, q') at psi = 0.
+    transition_matrix : ndarray, shape (2 ND, 2 ND)
+        Monodromy matrix of the linearized system about the orbit.
+    multipliers, exponents : ndarray, shape (2 ND,), complex
+        Eigenvalues Lambda of the transition matrix and eta = ln(Lambda)/T, sorted by
+        descending real part.
+    eigenvectors : ndarray, shape (2 ND, 2 ND), complex
+        Columns, in the order of ``exponents``.
+    iterations : int
+        Newton iterations.
+    residual_history : tuple of float
+        |x(T) - x(0)| before each Newton step and at the end.
+    rtol : float
+        Relative tolerance of the integration.
+    """
+
+    x0: np.ndarray
+    transition_matrix: np.ndarray
+    multipliers: np.ndarray
+    exponents: np.ndarray
+    eigenvectors: np.ndarray
+    iterations: int
+    residual_history: tuple
+    rtol: float
+    _sol: Any = None
+    nd: int = 0
+
+    def state(self, psi):
+        """x(psi) = (q, q') on the orbit, shape (n, 2 ND); psi is taken modulo the period."""
+        psi = np.atleast_1d(np.asarray(psi, dtype=float))
+        period = self._sol.t[-1]
+        return self._sol.sol(np.mod(psi, period))[: 2 * self.nd].T
+
+    def q(self, psi):
+        """q(psi), shape (n, ND)."""
+        return self.state(psi)[:, : self.nd]
+
+    def qdot(self, psi):
+        """q'(psi), shape (n, ND)."""
+        return self.state(psi)[:, self.nd:]
+
+
+def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, max_iter=25):
+    """Periodic solution of M q'' + g(q, q', psi) = 0 by shooting (solve_ivp DOP853 + Newton).
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    guess : array_like, shape (2 ND,), optional
+        Starting state (q, q') at psi = 0 (default zeros).
+    rtol, atol : float
+        Integration tolerances.
+    tol : float
+        Newton stops when |x(T) - x(0)| <= tol (infinity norm).
+    max_iter : int
+        Newton iterations allowed.
+
+    Returns
+    -------
+    ShootingResult
+
+    Raises
+    ------
+    ConvergenceError
+        Newton did not reach ``tol`` (attribute ``residual`` = the last residual).
+    """
+    _check_system(system)
+    nd = system.nd
+    x0 = np.zeros(2 * nd) if guess is None else _validate.array(guess, "guess", shape=(2 * nd,)).copy()
+    rtol = _validate.real(rtol, "rtol", minimum=0.0, strict_min=True)
+    max_iter = _validate.count(max_iter, "max_iter")
+    history = []
+    for it in range(max_iter + 1):
+        x_end, phi, _ = _flow(system, x0, rtol, atol, variational=True)
+        res = x_end - x0
+        norm = float(np.max(np.abs(res)))
+        history.append(norm)
+        if norm <= tol:
+            break
+        if it == max_iter:
+            raise ConvergenceError(
+                f"shooting Newton did not converge in {max_iter} iterations: |x(T) - x(0)| = {norm:.3e} > {tol:.1e}.",
+                residual=norm,
+            )
+        step = np.linalg.solve(phi - np.eye(2 * nd), -res)
+        # crude backtracking: never accept a step that makes the periodicity defect much worse
+        for _ in range(8):
+            trial = x0 + step
+            if np.all(np.isfinite(trial)) and np.max(np.abs(step)) < 10.0:
+                break
+            step = step / 2.0
+        x0 = trial
+    # transition matrix and dense orbit at the converged state
+    _, phi, sol = _flow(system, x0, rtol, atol, variational=True, dense=True)
+    lam, eta, vec = floquet_exponents(phi, system.period)
+    return ShootingResult(x0=x0, transition_matrix=phi, multipliers=lam, exponents=eta, eigenvectors=vec,
+                          iterations=it, residual_history=tuple(history), rtol=rtol, _sol=sol, nd=nd)
+
+
+def transition_matrix_shooting(system, x0, *, rtol=1e-12, atol=1e-13):
+    """Transition matrix over one period of the system linearized about the orbit from x0.
+
+    Returns ndarray (2 ND, 2 ND).  ``x0`` need not be periodic (then it is the
+    Jacobian of the flow map at x0).
+    """
+    _check_system(system)
+    x0 = _validate.array(x0, "x0", shape=(2 * system.nd,))
+    return _flow(system, x0, rtol, atol, variational=True)[1]
+
+
+def _diff_matrix(n, period):
+    k = np.fft.fftfreq(n, 1.0 / n) * (2.0 * np.pi / period)
+    return np.real(np.fft.ifft(1j * k[:, None] * np.fft.fft(np.eye(n), axis=0), axis=0))
+
+
+@dataclass(frozen=True, eq=False)
+class FourierResult:
+    """Periodic solution by Fourier collocation.
+
+    Attributes
+    ----------
+    psi : ndarray, shape (N,)
+        Collocation points psi_k = k T / N.
+    q_nodes, qdot_nodes : ndarray, shape (N, ND)
+        Solution and its derivative at the points.
+    iterations : int
+    residual_history : tuple of float
+        Max-norm of the collocation residual before each Newton step and at the end.
+    period : float
+    """
+
+    psi: np.ndarray
+    q_nodes: np.ndarray
+    qdot_nodes: np.ndarray
+    iterations: int
+    residual_history: tuple
+    period: float
+
+    def _interp(self, values, psi):
+        n = self.psi.size
+        c = np.fft.fft(values, axis=0) / n
+        k = np.fft.fftfreq(n, 1.0 / n)
+        w = 2.0 * np.pi / self.period
+        psi = np.atleast_1d(np.asarray(psi, dtype=float))
+        e = np.exp(1j * w * np.outer(psi, k))
+        return np.real(e @ c)
+
+    def q(self, psi):
+        """Trigonometric interpolant of q, shape (n, ND)."""
+        return self._interp(self.q_nodes, psi)
+
+    def qdot(self, psi):
+        """Trigonometric interpolant of q', shape (n, ND)."""
+        return self._interp(self.qdot_nodes, psi)
+
+    @property
+    def x0(self):
+        """(q, q') at psi = 0, shape (2 ND,)."""
+        return np.concatenate([self.q_nodes[0], self.qdot_nodes[0]])
+
+
+def periodic_fourier(system, n_points=63, guess=None, *, tol=1e-11, max_iter=30):
+    """Periodic solution by Fourier collocation and Newton.
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    n_points : int, odd, >= 3
+        Collocation points over one period.
+    guess : callable psi -> (n, ND), or array (N, ND), optional
+        Starting q (default zeros).
+    tol : float
+        Stop when the max-norm of the Newton step is <= tol.
+    max_iter : int
+
+    Returns
+    -------
+    FourierResult
+
+    Raises
+    ------
+    ConvergenceError
+        Newton did not converge.
+    """
+    _check_system(system)
+    n = _validate.count(n_points, "n_points", minimum=3)
+    if n % 2 == 0:
+        n += 1  # an odd count avoids the Nyquist mode, whose derivative is ambiguous
+    nd = system.nd
+    period = system.period
+    psi = np.arange(n) * period / n
+    d1 = _diff_matrix(n, period)
+    d2 = d1 @ d1
+    if guess is None:
+        q = np.zeros((n, nd))
+    elif callable(guess):
+        q = np.asarray(guess(psi), dtype=float).reshape(n, nd)
+    else:
+        q = _validate.array(guess, "guess", shape=(n, nd)).copy()
+    M = system.M
+    big_m = np.kron(d2, M)
+    history = []
+    for it in range(max_iter + 1):
+        v = d1 @ q
+        res = (d2 @ q) @ M.T + system.residual(q, v, psi)
+        history.append(float(np.max(np.abs(res))))
+        jq, jv = system.jacobians(q, v, psi)
+        # (j,a),(k,b) blocks: M D2_jk + Jv_j D1_jk + Jq_j delta_jk
+        jac = big_m + (d1[:, None, :, None] * jv[:, :, None, :]).reshape(n * nd, n * nd)
+        idx = np.arange(n)
+        blocks = jac.reshape(n, nd, n, nd)
+        blocks[idx, :, idx, :] += jq
+        step = np.linalg.solve(blocks.reshape(n * nd, n * nd), -res.ravel()).reshape(n, nd)
+        q = q + step
+        if np.max(np.abs(step)) <= tol:
+            v = d1 @ q
+            res = (d2 @ q) @ M.T + system.residual(q, v, psi)
+            history.append(float(np.max(np.abs(res))))
+            break
+        if it == max_iter:
+            raise ConvergenceError(
+                f"Fourier collocation Newton did not converge in {max_iter} iterations "
+                f"(last step {np.max(np.abs(step)):.3e}).",
+                residual=history[-1],
+            )
+    return FourierResult(psi=psi, q_nodes=q, qdot_nodes=d1 @ q, iterations=it + 1,
+                         residual_history=tuple(history), period=period)
