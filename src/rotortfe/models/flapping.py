@@ -1,0 +1,86 @@
+"""Rigid flapping blade in forward flight, the paper's test problem (Eq. 49)."""
+
+import numpy as np
+
+from .. import _validate
+from ..systems import LinearSystem
+
+__all__ = ["flapping"]
+
+
+def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_beta=1.15):
+    r"""Rigid-blade flapping equation of the paper, Eq. (49), as a 1-DOF LinearSystem.
+
+    .. math::
+
+        \beta'' + \frac{\gamma}{8}\Big(1 + \frac{4}{3}\mu\sin\psi\Big)\beta'
+        + \Big[1 + \frac{\gamma}{8}\Big(\frac{4}{3}\mu\cos\psi + \mu^2\sin 2\psi\Big)\Big]\beta = F(\psi),
+
+        F(\psi) = \frac{\gamma}{8}\Big[\theta\Big(1 + \frac{8}{3}\mu\sin\psi + 2\mu^2\sin^2\psi\Big)
+        + \frac{4}{3}\lambda_{in} - 1.46\sqrt{\nu_\beta}\,\lambda_i\cos\psi
+        + 2\mu\lambda_{in}\sin\psi\Big].
+
+    Every forcing term sits inside the bracket multiplied by gamma/8; this is
+    the reading of the OCR-damaged print that reproduces the paper's Table 2.
+    The flap frequency ``nu_beta`` enters only the forcing (the inflow term),
+    exactly as printed: the stiffness keeps the 1 of a hinged blade (nu_beta = 1).
+
+    Parameters
+    ----------
+    gamma : float, > 0
+        Lock number (nondimensional).  Paper: 5.00 (11.2 for the stability
+        study of Fig. 4).
+    mu : float, >= 0
+        Advance ratio (nondimensional).  Paper: 0.20.
+    theta : float
+        Blade pitch, rad.  Paper: 0.20.
+    lambda_i : float
+        Induced-inflow ratio (nondimensional).  Paper: 0.04.
+    lambda_in : float
+        Inflow ratio (nondimensional).  Paper: -0.03 (sign as printed).
+    nu_beta : float, > 0
+        Rotating flap frequency / rotor speed (nondimensional), under the
+        square root in the forcing.  Paper: 1.15.
+
+    Returns
+    -------
+    LinearSystem
+        ND = 1, period 2*pi in psi (azimuth, rad; ' = d/dpsi).  M = [[1]];
+        C, K are callables psi (n,) -> (n, 1, 1); F psi (n,) -> (n, 1).
+        The state q = beta is the flap angle in rad.
+
+    Raises
+    ------
+    InputError, InputTypeError
+        A non-finite or non-real argument, gamma <= 0, mu < 0 or nu_beta <= 0;
+        the message names the argument.
+    """
+    gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
+    mu = _validate.real(mu, "mu", minimum=0.0)
+    theta = _validate.real(theta, "theta")
+    lambda_i = _validate.real(lambda_i, "lambda_i")
+    lambda_in = _validate.real(lambda_in, "lambda_in")
+    nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0, strict_min=True)
+    g8 = gamma / 8.0
+    inflow = 1.46 * np.sqrt(nu_beta) * lambda_i
+
+    def damping(psi):
+        psi = np.asarray(psi, dtype=float)
+        return (g8 * (1.0 + 4.0 / 3.0 * mu * np.sin(psi)))[:, None, None]
+
+    def stiffness(psi):
+        psi = np.asarray(psi, dtype=float)
+        return (1.0 + g8 * (4.0 / 3.0 * mu * np.cos(psi) + mu**2 * np.sin(2.0 * psi)))[:, None, None]
+
+    def forcing(psi):
+        psi = np.asarray(psi, dtype=float)
+        s = np.sin(psi)
+        bracket = (
+            theta * (1.0 + 8.0 / 3.0 * mu * s + 2.0 * mu**2 * s**2)
+            + 4.0 / 3.0 * lambda_in
+            - inflow * np.cos(psi)
+            + 2.0 * mu * lambda_in * s
+        )
+        return (g8 * bracket)[:, None]
+
+    return LinearSystem(M=np.eye(1), C=damping, K=stiffness, F=forcing, period=2 * np.pi)
