@@ -1,0 +1,1 @@
+"""Studies the notebooks call: plain data (dicts, arrays, dataclasses), no drawing."""

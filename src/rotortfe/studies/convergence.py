@@ -1,0 +1,160 @@
+"""Convergence study of the paper (Tables 1 and 2) for Eq. (49).
+
+"error %" is 100 |x_h - x| / |x| at psi = 2 pi, separately for beta and beta'
+(the paper's definition); x is the "exact" periodic solution.  Rows are dicts
+whose keys mirror ``tables.json`` of the paper's transcription:
+``NT, NS, cpu_time_s, displacement_error_percent, velocity_error_percent``.
+"""
+
+import json
+import time
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+from .. import _validate
+from ..marching import march
+from ..models.flapping import flapping
+from ..periodic import periodic
+
+__all__ = [
+    "paper_tables",
+    "exact_end_state",
+    "convergence_table",
+    "compare_with_paper",
+    "h_versus_p",
+    "PAPER_NTS",
+    "PAPER_NSS",
+]
+
+PAPER_NTS = (2, 4, 6, 8)
+PAPER_NSS = (2, 4, 8, 12, 16)
+_MODES = ("marching", "periodic")
+_REFERENCES = ("fourier", "ivp")
+
+
+def paper_tables():
+    """The paper's Tables 1 and 2 and printed det(I - Phi) (a dict, as transcribed)."""
+    text = resources.files("rotortfe").joinpath("data/paper_tables.json").read_text()
+    return json.loads(text)
+
+
+def exact_end_state(system=None, reference="fourier"):
+    """Periodic state (beta(2pi), beta'(2pi)) of ``system`` (default: Eq. 49, paper's values).
+
+    reference='fourier': spectral Fourier collocation (error < 1e-13 relative);
+    reference='ivp': solve_ivp DOP853 with rtol 1e-13 and Eq. (50), the paper's
+    kind of reference (error ~1e-12 relative, see :mod:`rotortfe.reference`).
+    """
+    from .. import reference as ref
+
+    _validate.choice(reference, "reference", _REFERENCES)
+    system = flapping() if system is None else system
+    if reference == "fourier":
+        r = ref.fourier_periodic(system)
+    else:
+        r = ref.periodic_ivp(system)
+    return np.concatenate([np.atleast_1d(r.q0), np.atleast_1d(r.qdot0)])
+
+
+def _solve(mode, system, nt, ns, nq):
+    if mode == "marching":
+        nd = system.nd
+        r = march(system, np.zeros(nd), np.zeros(nd), nt, ns, nq=nq, until_periodic=True)
+        return r.q_end, r.qdot_end
+    r = periodic(system, nt, ns, nq=nq)
+    return r.q0, r.qdot0
+
+
+def convergence_table(mode, system=None, nts=PAPER_NTS, nss=PAPER_NSS, *, nq=None, reference="fourier", repeats=5, exact=None):
+    """One of the paper's convergence tables for a 1-DOF system.
+
+    Parameters
+    ----------
+    mode : {'marching', 'periodic'}
+        'marching': the paper's Table 1 procedure (march from rest, period after
+        period, until beta(2pi) stops changing); 'periodic': Table 2.
+    system : LinearSystem, optional
+        Default: Eq. (49) with the paper's values.
+    nts, nss : sequences of int
+        Element counts NT and shape-function counts NS.
+    reference : {'fourier', 'ivp'}
+        The "exact" solution (see :func:`exact_end_state`); ignored if ``exact`` is given.
+    repeats : int
+        CPU time per case is the median of this many runs (s).
+
+    Returns
+    -------
+    list of dict
+        One row per (NT, NS) with keys NT, NS, cpu_time_s,
+        displacement_error_percent, velocity_error_percent, beta, beta_dot.
+    """
+    _validate.choice(mode, "mode", _MODES)
+    repeats = _validate.count(repeats, "repeats", minimum=1)
+    system = flapping() if system is None else system
+    if exact is None:
+        exact = exact_end_state(system, reference)
+    exact = np.asarray(exact, dtype=float)
+    rows = []
+    for nt in nts:
+        for ns in nss:
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                q, qd = _solve(mode, system, nt, ns, nq)
+                times.append(time.perf_counter() - t0)
+            rows.append(
+                {
+                    "NT": int(nt),
+                    "NS": int(ns),
+                    "cpu_time_s": float(np.median(times)),
+                    "displacement_error_percent": float(100 * abs(q[0] - exact[0]) / abs(exact[0])),
+                    "velocity_error_percent": float(100 * abs(qd[0] - exact[1]) / abs(exact[1])),
+                    "beta": float(q[0]),
+                    "beta_dot": float(qd[0]),
+                }
+            )
+    return rows
+
+
+def compare_with_paper(rows, table):
+    """Pair computed rows with the paper's (``'table1_marching'`` or ``'table2_imposed_periodicity'``).
+
+    Returns a list of dicts with NT, NS, ours and paper's errors and their ratios
+    (ours / paper) for displacement and velocity, and the paper's CPU time.
+    """
+    paper = {(r["NT"], r["NS"]): r for r in paper_tables()[table]}
+    out = []
+    for r in rows:
+        p = paper.get((r["NT"], r["NS"]))
+        if p is None:
+            continue
+        out.append(
+            {
+                "NT": r["NT"],
+                "NS": r["NS"],
+                "displacement_error_percent": r["displacement_error_percent"],
+                "paper_displacement_error_percent": p["displacement_error_percent"],
+                "displacement_ratio": r["displacement_error_percent"] / p["displacement_error_percent"],
+                "velocity_error_percent": r["velocity_error_percent"],
+                "paper_velocity_error_percent": p["velocity_error_percent"],
+                "velocity_ratio": r["velocity_error_percent"] / p["velocity_error_percent"],
+                "cpu_time_s": r["cpu_time_s"],
+                "paper_cpu_time_s": p["cpu_time_s"],
+            }
+        )
+    return out
+
+
+def h_versus_p(total_nodes=32, system=None, mode="periodic", reference="fourier", repeats=5):
+    """The paper's h-versus-p comparison: every (NT, NS) with NT * NS = ``total_nodes``.
+
+    Returns the rows of :func:`convergence_table` for those pairs (NS >= 2).
+    """
+    total_nodes = _validate.count(total_nodes, "total_nodes", minimum=2)
+    pairs = [(nt, total_nodes // nt) for nt in range(1, total_nodes + 1) if total_nodes % nt == 0 and total_nodes // nt >= 2]
+    rows = []
+    for nt, ns in pairs:
+        rows += convergence_table(mode, system, (nt,), (ns,), reference=reference, repeats=repeats)
+    return rows

@@ -1,0 +1,68 @@
+"""Floquet transition matrix, exponents and the stability boundary."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from hypothesis import given, settings, strategies as st
+
+import rotortfe as rt
+from rotortfe.errors import InputError, InputTypeError
+
+from test_marching import random_constant_system
+
+
+@settings(max_examples=25, deadline=None)
+@given(nd=st.integers(1, 4), seed=st.integers(0, 2**31 - 1))
+def test_transition_matrix_equals_expm(nd, seed):
+    s = random_constant_system(np.random.default_rng(seed), nd)
+    f = rt.floquet(s, 16, 10)
+    exact = sla.expm(s.state_matrix([0.0])[0] * s.period)
+    np.testing.assert_allclose(f.transition_matrix, exact, atol=1e-9 * max(1.0, np.abs(exact).max()))
+    assert f.exponents.shape == (2 * nd,) and f.eigenvectors.shape == (2 * nd, 2 * nd)
+    assert np.all(np.diff(f.exponents.real) <= 1e-12)  # sorted by descending real part
+    np.testing.assert_allclose(f.transition_matrix @ f.eigenvectors, f.eigenvectors * f.multipliers, atol=1e-8 * max(1, np.abs(exact).max()))
+
+
+@pytest.mark.parametrize("gamma", [5.0, 11.2])
+def test_hover_exponents_analytic(gamma):
+    f = rt.floquet(rt.models.flapping(gamma=gamma, mu=0.0), 8, 14)
+    exact = np.array([-gamma / 16 - 1j * np.sqrt(1 - (gamma / 16) ** 2), -gamma / 16 + 1j * np.sqrt(1 - (gamma / 16) ** 2)])
+    np.testing.assert_allclose(f.exponents.real, exact.real, atol=1e-10)
+    # imaginary parts only modulo 2 pi / T = 1 (principal log)
+    for eta in f.exponents:
+        d = np.min(np.abs(((eta.imag - exact.imag) + 0.5) % 1.0 - 0.5))
+        assert d < 1e-10
+
+
+def test_stability_limit_gamma_11_2_against_ivp():
+    make = lambda mu: rt.models.flapping(gamma=11.2, mu=mu)  # noqa: E731
+    b = rt.stability_boundary(make, (1.0, 2.0), nt=8, ns=12)
+    from scipy.optimize import brentq
+
+    ref = brentq(lambda mu: rt.reference.floquet_ivp(make(mu)).exponents.real.max(), 1.3, 1.5, xtol=1e-10)
+    assert abs(b.value - ref) < 1e-6
+    assert 1.39 < b.value < 1.42  # paper: about 1.41
+    assert b.max_real_at_bracket[0] < 0 < b.max_real_at_bracket[1]
+    assert float(b) == b.value
+
+
+def test_stability_boundary_needs_sign_change():
+    with pytest.raises(InputError, match="does not change sign"):
+        rt.stability_boundary(lambda mu: rt.models.flapping(gamma=11.2, mu=mu), (0.0, 1.0), nt=4, ns=8)
+    with pytest.raises(InputError, match="a < b"):
+        rt.stability_boundary(lambda mu: rt.models.flapping(mu=mu), (1.0, 0.5), nt=4, ns=8)
+
+
+def test_floquet_ignores_forcing_and_checks_type():
+    a = rt.floquet(rt.models.flapping(), 4, 8)
+    b = rt.floquet(rt.models.flapping().homogeneous(), 4, 8)
+    np.testing.assert_array_equal(a.transition_matrix, b.transition_matrix)
+    with pytest.raises(InputTypeError, match="LinearSystem"):
+        rt.floquet(object(), 4, 8)
+
+
+def test_floquet_against_ivp_eq49():
+    s = rt.models.flapping(mu=0.4)
+    f = rt.floquet(s, 8, 12)
+    ref = rt.reference.transition_matrix_ivp(s)
+    np.testing.assert_allclose(f.transition_matrix, ref, atol=1e-11)

@@ -1,0 +1,93 @@
+"""Marching mode (Eqs. 22-34) and element transfer maps."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from hypothesis import given, settings, strategies as st
+from scipy.integrate import solve_ivp
+
+import rotortfe as rt
+from rotortfe.errors import InputError, InputTypeError
+from rotortfe.marching import element_transfer
+
+
+def random_constant_system(rng, nd):
+    """A random constant-coefficient system with SPD mass (well conditioned)."""
+    a = rng.standard_normal((nd, nd))
+    M = a @ a.T + nd * np.eye(nd)
+    C = 0.3 * rng.standard_normal((nd, nd))
+    K = rng.standard_normal((nd, nd)) + 2 * np.eye(nd)
+    return rt.LinearSystem(M, C, K)
+
+
+@settings(max_examples=25, deadline=None)
+@given(nd=st.integers(1, 4), seed=st.integers(0, 2**31 - 1))
+def test_march_of_constant_system_matches_expm(nd, seed):
+    rng = np.random.default_rng(seed)
+    s = random_constant_system(rng, nd)
+    x0 = rng.standard_normal(2 * nd)
+    A = s.state_matrix([0.0])[0]
+    exact = sla.expm(A * s.period) @ x0
+    r = rt.march(s, x0[:nd], x0[nd:], 16, 10)
+    scale = max(1.0, np.abs(exact).max())
+    np.testing.assert_allclose(np.concatenate([r.q_end, r.qdot_end]), exact, atol=1e-9 * scale)
+
+
+def test_forced_periodic_coefficients_vs_solve_ivp():
+    s = rt.models.flapping(mu=0.3)
+    rhs = lambda t, y: s.state_matrix([t])[0] @ y + np.concatenate([[0.0], s.forcing([t])[0]])  # noqa: E731
+    ref = solve_ivp(rhs, (0, 4 * np.pi), [0.01, -0.02], method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+    r = rt.march(s, [0.01], [-0.02], 8, 12, revolutions=2)
+    np.testing.assert_allclose([r.q_end[0], r.qdot_end[0]], ref, rtol=1e-9)
+    assert r.revolutions == 2
+    assert r.psi.shape == (2 * 8 * 11 + 1,) and r.q.shape == (2 * 8 * 11 + 1, 1)
+    assert r.qdot_ends.shape == (17, 1) and r.psi_ends[-1] == pytest.approx(4 * np.pi)
+
+
+def test_end_velocity_from_momentum_beats_shape_derivative():
+    """Eq. 34: M^-1 lambda is far more accurate than H'(1) p (the issue quotes 20-2500x)."""
+    s = rt.models.flapping()
+    x = rt.reference.periodic_ivp(s)
+    r = rt.march(s, x.q0, x.qdot0, 4, 6)
+    tr = element_transfer(s, 4, 6)
+    # derivative of the shape functions at the end of the last element
+    _, dH = rt.shape_functions([1.0], 6)
+    nodes_last = r.q[-6:, 0]
+    h = 2 * np.pi / 4
+    shape_derivative = (dH @ nodes_last)[0] * 2 / h
+    err_momentum = abs(r.qdot_end[0] - x.qdot0[0])
+    err_shape = abs(shape_derivative - x.qdot0[0])
+    assert tr.T.shape == (4, 2, 2)
+    assert err_shape > 20 * err_momentum, (err_shape, err_momentum)
+
+
+def test_until_periodic_reaches_the_periodic_solution():
+    s = rt.models.flapping()
+    r = rt.march(s, [0.0], [0.0], 4, 8, until_periodic=True)
+    p = rt.periodic(s, 4, 8)
+    assert r.revolutions > 5
+    np.testing.assert_allclose(r.q_end, p.q0, rtol=1e-10)
+    np.testing.assert_allclose(r.qdot_end, p.qdot0, rtol=1e-10)
+    assert r.end_history.shape == (r.revolutions, 2)
+
+
+@pytest.mark.parametrize(
+    "args, kwargs, exc, match",
+    [
+        (([0.0], [0.0], 0, 4), {}, InputError, "`nt` must be >= 1"),
+        (([0.0], [0.0], 2, 1), {}, InputError, "`ns` must be >= 2"),
+        (([0.0], [0.0], 2.0, 4), {}, InputTypeError, "`nt` must be an integer"),
+        (([0.0], [0.0], 2, 4), {"nq": 0}, InputError, "`nq` must be >= 1"),
+        (([0.0, 1.0], [0.0], 2, 4), {}, InputError, r"`q0` must have shape \(1,\)"),
+        (([0.0], [np.nan], 2, 4), {}, InputError, "`qdot0` must be finite"),
+        (([0.0], [0.0], 2, 4), {"revolutions": 0}, InputError, "`revolutions` must be >= 1"),
+    ],
+)
+def test_bad_march_input(args, kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        rt.march(rt.models.flapping(), *args, **kwargs)
+
+
+def test_march_rejects_non_system():
+    with pytest.raises(InputTypeError, match="`system` must be"):
+        rt.march("not a system", [0.0], [0.0], 2, 4)

@@ -1,0 +1,103 @@
+"""Imposed-periodicity mode (Eqs. 35-43)."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import rotortfe as rt
+from rotortfe.errors import InputError, InputTypeError, NoUniquePeriodicSolution
+
+
+@pytest.fixture(scope="module")
+def flap():
+    return rt.models.flapping()
+
+
+@pytest.fixture(scope="module")
+def exact(flap):
+    return rt.reference.fourier_periodic(flap)
+
+
+@pytest.mark.parametrize("nt, ns", [(1, 3), (2, 2), (3, 5), (8, 8)])
+def test_routes_agree(flap, nt, ns):
+    res = {m: rt.periodic(flap, nt, ns, method=m) for m in ("dense", "sparse", "structured")}
+    for m in ("dense", "sparse"):
+        np.testing.assert_allclose(res[m].q_nodes, res["structured"].q_nodes, rtol=1e-9, atol=1e-13)
+        np.testing.assert_allclose(res[m].qdot_ends, res["structured"].qdot_ends, rtol=1e-9, atol=1e-13)
+        np.testing.assert_allclose(res[m].transition_matrix, res["structured"].transition_matrix, atol=1e-10)
+        assert res[m].rcond == pytest.approx(res["structured"].rcond, rel=1e-6)
+    assert rt.periodic(flap, nt, ns).method == "structured"
+
+
+def test_assemble_is_sparse_and_consistent(flap):
+    A, b = rt.assemble(flap, 4, 6)
+    assert sp.isspmatrix_csr(A) and A.shape == (24, 24) and b.shape == (24,)
+    x = np.linalg.solve(A.toarray(), b).reshape(4, 6, 1)
+    r = rt.periodic(flap, 4, 6)
+    np.testing.assert_allclose(x[-1, 4, 0], r.q0[0], rtol=1e-12)  # last node of the last element
+    np.testing.assert_allclose(x[-1, 5, 0], r.qdot0[0], rtol=1e-12)  # its end velocity
+    # banded plus the periodicity corner: element 0's rows reach the last element's columns
+    rows, cols = A.nonzero()
+    assert np.max(cols[rows < 6]) >= 18
+    assert np.max(np.abs(rows - cols)[(rows >= 6)]) < 12
+
+
+def test_solution_callables(flap, exact):
+    r = rt.periodic(flap, 8, 10)
+    psi = np.linspace(-1.0, 15.0, 301)
+    q_err = np.abs(r.q(psi) - exact.q(psi)).max() / np.abs(exact.q(psi)).max()
+    v_err = np.abs(r.qdot(psi) - exact.qdot(psi)).max() / np.abs(exact.qdot(psi)).max()
+    assert q_err < 1e-8 and v_err < 1e-6
+    ends = r.psi_ends
+    np.testing.assert_allclose(r.qdot(ends), r.qdot_ends)
+    np.testing.assert_allclose(r.q(r.psi_nodes), r.q_nodes, atol=1e-15)
+    np.testing.assert_allclose(r.q([0.0, 2 * np.pi]), [r.q0, r.q0], atol=1e-15)
+    assert r.q(psi).shape == (301, 1)
+
+
+def test_multi_dof_constant_forcing_static_limit():
+    """K q = F with no dynamics: the periodic solution of constant forcing is the static one."""
+    M, C, K = np.eye(3), 0.2 * np.eye(3), np.array([[4.0, -1, 0], [-1, 4, -1], [0, -1, 4]])
+    F = np.array([1.0, 2.0, 3.0])
+    r = rt.periodic(rt.LinearSystem(M, C, K, F), 3, 4)
+    np.testing.assert_allclose(r.q0, np.linalg.solve(K, F), rtol=1e-12)
+    np.testing.assert_allclose(r.qdot0, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["dense", "sparse", "structured"])
+def test_undamped_resonance_raises(method):
+    s = rt.LinearSystem([[1.0]], [[0.0]], [[1.0]], lambda p: np.cos(p)[:, None])
+    with pytest.raises(NoUniquePeriodicSolution, match="reciprocal condition number") as info:
+        rt.periodic(s, 4, 8, method=method)
+    assert info.value.rcond < 1e-10
+
+
+def test_lightly_damped_near_resonance_is_solved():
+    s = rt.LinearSystem([[1.0]], [[1e-6]], [[1.0]], lambda p: np.cos(p)[:, None])
+    r = rt.periodic(s, 8, 12)
+    # exact: q = sin(psi) / c  -> q(0) = 0, q'(0) = 1/c
+    assert r.rcond > 1e-10
+    np.testing.assert_allclose(r.qdot0[0], 1e6, rtol=1e-6)
+
+
+def test_det_and_transition_matrix_reported(flap):
+    r = rt.periodic(flap, 8, 12)
+    f = rt.floquet(flap, 8, 12)
+    np.testing.assert_allclose(r.transition_matrix, f.transition_matrix, atol=1e-13)
+    assert r.det_I_minus_Phi == pytest.approx(np.linalg.det(np.eye(2) - f.transition_matrix), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        (dict(nt=0, ns=4), InputError, "`nt` must be >= 1"),
+        (dict(nt=2, ns=1), InputError, "`ns` must be >= 2"),
+        (dict(nt=2, ns=4.5), InputTypeError, "`ns` must be an integer"),
+        (dict(nt=2, ns=4, nq=0), InputError, "`nq` must be >= 1"),
+        (dict(nt=2, ns=4, method="lu"), InputError, "`method` must be one of"),
+        (dict(nt=2), InputError, "`nt` and `ns` are required"),
+    ],
+)
+def test_bad_periodic_input(flap, kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        rt.periodic(flap, **kwargs)
