@@ -2,5 +2,6 @@
 
 from .flapping import flapping
 from .flaplag import flap_lag
+from .trim import trim
 
-__all__ = ["flapping", "flap_lag"]
+__all__ = ["flapping", "flap_lag", "trim"]

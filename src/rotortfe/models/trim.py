@@ -1,0 +1,371 @@
+r"""Trim of the flap-lag rotor in steady level flight: controls, inflow and the periodic response.
+
+Two methods (issue 4), both wrapped around a periodic solution of the nonlinear
+flap-lag equations (:func:`rotortfe.models.flap_lag`):
+
+``method='moment'`` (defined exactly so)
+    C_T = sigma (C_T/sigma), sigma = 0.05, C_T/sigma = 0.1; the disk is tilted forward
+    by tan(alpha) = (1/2)(f/A) mu^2 / C_T with f/A = 0.01; the uniform inflow solves
+    lambda = mu tan(alpha) + C_T / (2 sqrt(mu^2 + lambda^2)); then theta0, theta1c,
+    theta1s are found such that the periodic response has period-averaged
+    blade-element C_T/sigma = 0.1 and beta1c = beta1s = 0.
+
+``method='propulsive'`` (the paper's nine equations, after Panda & Chopra)
+    Unknowns theta0, theta1c, theta1s, lambda, alpha (shaft tilt, forward positive),
+    phi_s (shaft roll toward the advancing side, positive) and beta0, beta1c, beta1s.
+    Equations, forces per rho pi R^2 (Omega R)^2, moments per rho pi R^3 (Omega R)^2,
+    in hub (shaft) axes, D = (1/2)(f/A) mu^2 / cos^2(alpha) the fuselage drag:
+
+    .. math::
+
+        C_T - D\sin\alpha - C_W\cos\alpha\cos\phi_s &= 0 \quad\text{(vertical)}\\
+        C_H + D\cos\alpha - C_W\sin\alpha\cos\phi_s &= 0 \quad\text{(longitudinal)}\\
+        C_Y + C_W\sin\phi_s &= 0 \quad\text{(lateral)}\\
+        h\,C_H + x_{cg} C_T + C_{My} &= 0 \quad\text{(pitch about the c.g.)}\\
+        -y_{cg} C_T - h\,C_Y + C_{Mx} &= 0 \quad\text{(roll about the c.g.)}\\
+        \lambda - \mu\tan\alpha - C_T/(2\sqrt{\mu^2+\lambda^2}) &= 0 \quad\text{(momentum inflow)}
+
+    and the three flapping equations: (beta0, beta1c, beta1s) are the harmonics of
+    the periodic solution of Eq. (8) at these controls -- the periodic solver
+    satisfies them exactly, so scipy.optimize.root works on the other six.
+    C_T, C_H (aft), C_Y (advancing side) are sigma/2 times the period average of the
+    span-integrated section force in hub axes; C_Mx, C_My are the hub moments of the
+    root springs and dampers, (a sigma / gamma) < (omega_beta^2 beta + 2 zeta_beta nu_beta beta') e_beta
+    + (nu_zeta^2 zeta + 2 zeta_zeta nu_zeta zeta') z1 >, with omega_beta^2 = nu_beta^2 - 1 and
+    e_beta = (sin psi, -cos psi, 0) the flap-hinge axis.  Neglected: tail rotor,
+    fuselage lift and moments, lateral flight-path components (the hub frame is
+    rolled about the flight direction first, then pitched, so the air seen by the
+    hub is exactly (mu, 0, -lambda)).
+
+Helicopter data (not in the paper; standard values, all parameters):
+solidity sigma = 0.05, weight coefficient C_W/sigma = 0.1 (= the paper's
+C_T/sigma), equivalent flat-plate area f/A = 0.01, hub height above the c.g.
+h = 0.2 R, c.g. on the shaft (x_cg = y_cg = 0).
+
+Here mu is the advance ratio in the hub plane, mu = V cos(alpha) / (Omega R).
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq, root
+
+from .. import _validate
+from ..errors import ConvergenceError, InputError
+from .aero import section_velocities, section_loads, reverse_flow_radius, span_rule
+from .flaplag import flap_lag
+
+__all__ = ["trim", "Trim", "harmonics", "rotor_loads", "moment_trim_inflow"]
+
+_N_AVG = 64  # uniform azimuth points of the period averages (trapezoid: spectral for periodic data)
+
+
+def harmonics(q_func, period=2 * np.pi, n=_N_AVG):
+    """Mean and first harmonics of a periodic q(psi).
+
+    Parameters
+    ----------
+    q_func : callable psi (n,) -> (n, ND)
+    period : float
+    n : int
+        Uniform sample points.
+
+    Returns
+    -------
+    (q0, q1c, q1s) : tuple of ndarray, each (ND,)
+        q = q0 + q1c cos(psi) + q1s sin(psi) + ... (psi scaled so that one period is 2 pi).
+    """
+    psi = np.arange(n) * period / n
+    w = 2 * np.pi * psi / period
+    q = np.asarray(q_func(psi))
+    return q.mean(axis=0), 2 * (q * np.cos(w)[:, None]).mean(axis=0), 2 * (q * np.sin(w)[:, None]).mean(axis=0)
+
+
+def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
+    """Period-averaged rotor force and hub-moment coefficients per solidity.
+
+    Parameters
+    ----------
+    model : FlapLag
+        ``system.g.__self__`` of a flap-lag system.
+    q_func, qdot_func : callable psi (n,) -> (n, 2)
+        The periodic solution.
+    n : int
+        Uniform azimuth points of the average.
+
+    Returns
+    -------
+    dict of float
+        ``CT``, ``CH``, ``CY`` (thrust up the shaft, drag force aft, side force to the
+        advancing side) and ``CMx``, ``CMy`` (hub roll and pitch moments), all divided by
+        sigma; C_T/sigma = (1/2) < int_0^1 (F_n cos beta - F_z sin beta sin zeta) dr >.
+    """
+    psi = np.arange(n) * 2 * np.pi / n
+    q, v = np.asarray(q_func(psi)), np.asarray(qdot_func(psi))
+    b, z, bd, zd = q[:, 0], q[:, 1], v[:, 0], v[:, 1]
+    blade = model.blade
+    r_star = reverse_flow_radius(b, z, zd, psi, blade.mu, blade.inflow)
+    r, w = span_rule(r_star, blade.n_span)
+    u_t, u_p = section_velocities(b[:, None], z[:, None], bd[:, None], zd[:, None], psi[:, None], r,
+                                  blade.mu, blade.inflow)
+    f_n, f_z, _ = section_loads(u_t, u_p, model.pitch(psi)[:, None], blade.c0, blade.c1, blade.d0, blade.d1, blade.d2)
+    fn, fz = np.sum(w * f_n, axis=1), np.sum(w * f_z, axis=1)
+    cb, sb, cz, sz, cp, sp = np.cos(b), np.sin(b), np.cos(z), np.sin(z), np.cos(psi), np.sin(psi)
+    # section force F_n z1 + F_z y1 in hub axes; z1 = Rz(psi)(-sb, 0, cb), y1 = Rz(psi)(-cb sz, cz, -sb sz)
+    ex, ey = -sb * fn - cb * sz * fz, cz * fz
+    fx, fy, fzh = cp * ex - sp * ey, sp * ex + cp * ey, cb * fn - sb * sz * fz
+    # root spring/damper moments on the hub, per I Omega^2
+    mb = (model.nu_beta**2 - 1.0) * b + 2 * model.zeta_beta * model.nu_beta * bd
+    mz = model.nu_zeta**2 * z + 2 * model.zeta_zeta * model.nu_zeta * zd
+    mx = mb * sp + mz * (-sb * cp)
+    my = -mb * cp + mz * (-sb * sp)
+    k = model.a / model.gamma
+    return {"CT": 0.5 * fzh.mean(), "CH": 0.5 * fx.mean(), "CY": 0.5 * fy.mean(),
+            "CMx": k * mx.mean(), "CMy": k * my.mean()}
+
+
+def moment_trim_inflow(mu, ct, f_over_a):
+    """(lambda, alpha) of the moment trim: tan alpha = f/A mu^2 / (2 C_T), lambda from momentum theory."""
+    tan_a = 0.5 * f_over_a * mu**2 / ct
+    f = lambda lam: lam - mu * tan_a - ct / (2 * np.sqrt(mu**2 + lam**2))
+    lam = brentq(f, 1e-12, 10.0, xtol=1e-15, rtol=1e-15)
+    return lam, float(np.arctan(tan_a))
+
+
+@dataclass(frozen=True, eq=False)
+class Trim:
+    """A trimmed flap-lag rotor.
+
+    Attributes
+    ----------
+    mu : float
+        Advance ratio (hub plane).
+    method : str
+        'moment' or 'propulsive'.
+    theta0, theta1c, theta1s : float
+        Controls, rad (theta = theta0 + theta1c cos psi + theta1s sin psi).
+    inflow : float
+        Inflow ratio lambda (positive down).
+    alpha : float
+        Shaft (disk) forward tilt, rad.
+    phi_s : float
+        Shaft roll toward the advancing side, rad (0 for the moment trim).
+    beta0, beta1c, beta1s, zeta0, zeta1c, zeta1s : float
+        Harmonics of the periodic response, rad.
+    ct_sigma, ch_sigma, cy_sigma : float
+        Rotor force coefficients over solidity at trim.
+    system : NonlinearSystem
+        The flap-lag system at the trimmed controls.
+    solution : object
+        Its periodic solution (``q(psi)``, ``qdot(psi)``), from ``backend``.
+    backend : str
+        Periodic solver used: 'tfe' (rotortfe.periodic), 'fourier' or 'shooting'.
+    iterations : int
+        Residual evaluations of the trim (each one a periodic solve).
+    residual : float
+        Max-norm of the trim equations at the solution.
+    """
+
+    mu: float
+    method: str
+    theta0: float
+    theta1c: float
+    theta1s: float
+    inflow: float
+    alpha: float
+    phi_s: float
+    beta0: float
+    beta1c: float
+    beta1s: float
+    zeta0: float
+    zeta1c: float
+    zeta1s: float
+    ct_sigma: float
+    ch_sigma: float
+    cy_sigma: float
+    system: Any
+    solution: Any
+    backend: str
+    iterations: int
+    residual: float
+
+    @property
+    def controls(self):
+        """(theta0, theta1c, theta1s), rad."""
+        return (self.theta0, self.theta1c, self.theta1s)
+
+
+def _has_tfe():
+    try:
+        from .. import nonlinear  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class _Periodic:
+    """Periodic solver in the trim loop, warm-started from the previous solution."""
+
+    def __init__(self, backend, nt, ns, n_fourier):
+        self.backend, self.nt, self.ns, self.n_fourier = backend, nt, ns, n_fourier
+        self.last = None
+
+    def __call__(self, system):
+        from .. import reference_nonlinear as rn
+
+        if self.backend == "tfe":
+            from .. import periodic
+
+            sol = periodic(system, self.nt, self.ns)
+        elif self.backend == "fourier":
+            guess = None if self.last is None else self.last.q_nodes
+            sol = rn.periodic_fourier(system, self.n_fourier, guess=guess)
+        else:
+            guess = None if self.last is None else self.last.x0
+            sol = rn.periodic_shooting(system, guess=guess)
+        self.last = sol
+        return sol
+
+
+def trim(mu, nu_zeta=1.4, method="moment", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
+         d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0, solidity=0.05, ct_sigma=0.1, f_over_a=0.01,
+         hub_height=0.2, x_cg=0.0, y_cg=0.0, n_span=24, inertia="truncated", backend="auto", nt=8, ns=8,
+         n_fourier=63, tol=1e-10, max_iter=60):
+    """Trim the flap-lag rotor at advance ratio ``mu`` (module docstring for the equations).
+
+    Parameters
+    ----------
+    mu : float, >= 0
+        Advance ratio in the hub plane.
+    nu_zeta : float, >= 0
+        Rotating lag frequency per rev (0.7 soft, 1.4 stiff in-plane).
+    method : {'moment', 'propulsive'}
+    nu_beta, gamma, a, c0, c1, d0, d1, d2, zeta_beta, zeta_zeta, n_span, inertia
+        Blade data, as in :func:`rotortfe.models.flap_lag` (paper values by default).
+    solidity : float, > 0
+        sigma (default 0.05).
+    ct_sigma : float, > 0
+        C_T/sigma (moment trim) = C_W/sigma (propulsive trim), default 0.1.
+    f_over_a : float, >= 0
+        Fuselage equivalent flat-plate area over disk area (default 0.01).
+    hub_height, x_cg, y_cg : float
+        Propulsive trim only: hub above the c.g. and c.g. aft of / to the advancing side
+        of the shaft, per R (defaults 0.2, 0, 0).
+    backend : {'auto', 'tfe', 'fourier', 'shooting'}
+        Periodic solver: the time finite elements (``rotortfe.periodic(system, nt, ns)``),
+        Fourier collocation with ``n_fourier`` points, or solve_ivp shooting; 'auto' is
+        'tfe' when the nonlinear finite-element solver is available, else 'fourier'.
+    nt, ns : int
+        Time elements and shape functions of the 'tfe' backend.
+    n_fourier : int
+        Collocation points of the 'fourier' backend.
+    tol : float
+        Required max-norm of the trim equations (per solidity; rad for the flapping).
+    max_iter : int
+        Residual evaluations allowed to scipy.optimize.root.
+
+    Returns
+    -------
+    Trim
+
+    Raises
+    ------
+    InputError
+        Bad arguments (named).
+    ConvergenceError
+        The trim equations were not solved to ``tol``; ``residual`` holds the norm, the
+        message the advance ratio.
+    """
+    mu = _validate.real(mu, "mu", minimum=0.0)
+    _validate.choice(method, "method", ("moment", "propulsive"))
+    _validate.choice(backend, "backend", ("auto", "tfe", "fourier", "shooting"))
+    solidity = _validate.real(solidity, "solidity", minimum=0.0, strict_min=True)
+    ct_sigma = _validate.real(ct_sigma, "ct_sigma", minimum=0.0, strict_min=True)
+    f_over_a = _validate.real(f_over_a, "f_over_a", minimum=0.0)
+    hub_height = _validate.real(hub_height, "hub_height")
+    x_cg = _validate.real(x_cg, "x_cg")
+    y_cg = _validate.real(y_cg, "y_cg")
+    tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True)
+    max_iter = _validate.count(max_iter, "max_iter")
+    nt = _validate.count(nt, "nt")
+    ns = _validate.count(ns, "ns", minimum=2)
+    if backend == "auto":
+        backend = "tfe" if _has_tfe() else "fourier"
+    if backend == "tfe" and not _has_tfe():
+        raise InputError("`backend`='tfe' needs rotortfe.nonlinear (the nonlinear finite-element solver).")
+    blade_kw = dict(nu_beta=nu_beta, nu_zeta=nu_zeta, gamma=gamma, a=a, c0=c0, c1=c1, d0=d0, d1=d1, d2=d2,
+                    zeta_beta=zeta_beta, zeta_zeta=zeta_zeta, n_span=n_span, inertia=inertia)
+    ct = solidity * ct_sigma
+    solve = _Periodic(backend, nt, ns, n_fourier)
+    lam_m, alpha_m = moment_trim_inflow(mu, ct, f_over_a)
+    flap_lag(mu, lam_m, 0.0, **blade_kw)  # validate the blade data once, before iterating
+
+    # linear-theory start (uniform inflow, hinged blade): thrust and zero first harmonics
+    th0 = (2 * ct_sigma / c1 + lam_m / 2) * 3 / (1 + 1.5 * mu**2)
+    th1s = -(8.0 / 3.0 * mu * th0 - 2 * mu * lam_m) / (1 + 1.5 * mu**2)
+    state = {"count": 0, "last": None}
+
+    def evaluate(theta0, theta1c, theta1s, lam):
+        system = flap_lag(mu, lam, theta0, theta1c, theta1s, **blade_kw)
+        sol = solve(system)
+        loads = rotor_loads(system.g.__self__, sol.q, sol.qdot)
+        h0, hc, hs = harmonics(sol.q)
+        state["count"] += 1
+        state["last"] = (system, sol, loads, h0, hc, hs)
+        return loads, h0, hc, hs
+
+    if method == "moment":
+        def residual(x):
+            loads, _, hc, hs = evaluate(x[0], x[1], x[2], lam_m)
+            return np.array([loads["CT"] - ct_sigma, hc[0], hs[0]])
+
+        x0 = np.array([th0, 0.0, th1s])
+    else:
+        cw = ct
+
+        def residual(x):
+            theta0, theta1c, theta1s, lam, alpha, phi = x
+            loads, _, _, _ = evaluate(theta0, theta1c, theta1s, lam)
+            c_t, c_h, c_y = (solidity * loads[k] for k in ("CT", "CH", "CY"))
+            c_mx, c_my = solidity * loads["CMx"], solidity * loads["CMy"]
+            drag = 0.5 * f_over_a * mu**2 / np.cos(alpha) ** 2
+            return np.array([
+                c_t - drag * np.sin(alpha) - cw * np.cos(alpha) * np.cos(phi),
+                c_h + drag * np.cos(alpha) - cw * np.sin(alpha) * np.cos(phi),
+                c_y + cw * np.sin(phi),
+                hub_height * c_h + x_cg * c_t + c_my,
+                -y_cg * c_t - hub_height * c_y + c_mx,
+                lam - mu * np.tan(alpha) - c_t / (2 * np.sqrt(mu**2 + lam**2)),
+            ]) / solidity
+
+        # start from the moment trim's controls and inflow
+        start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
+                     backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, 1e-8),
+                     max_iter=max_iter, **blade_kw)
+        x0 = np.array([start.theta0, start.theta1c, start.theta1s, lam_m, alpha_m, 0.0])
+
+    try:
+        sol = root(residual, x0, method="hybr", options={"xtol": 1e-13, "maxfev": max_iter})
+        x = sol.x
+    except ConvergenceError as exc:  # the periodic solver failed inside the trim loop
+        raise ConvergenceError(f"trim at mu = {mu:g} failed: {exc}", residual=exc.residual) from exc
+    res = residual(x)  # re-evaluate at x so that the stored solution is the trimmed one
+    norm = float(np.max(np.abs(res)))
+    if not np.isfinite(norm) or norm > tol:
+        raise ConvergenceError(
+            f"{method} trim did not converge at mu = {mu:g}: max residual {norm:.3e} > tol = {tol:.1e} "
+            f"after {state['count']} periodic solves ({sol.message.strip()})",
+            residual=norm,
+        )
+    system, psol, loads, h0, hc, hs = state["last"]
+    if method == "moment":
+        theta0, theta1c, theta1s = x
+        lam, alpha, phi = lam_m, alpha_m, 0.0
+    else:
+        theta0, theta1c, theta1s, lam, alpha, phi = x
+    return Trim(mu=mu, method=method, theta0=float(theta0), theta1c=float(theta1c), theta1s=float(theta1s),
+                inflow=float(lam), alpha=float(alpha), phi_s=float(phi), beta0=float(h0[0]), beta1c=float(hc[0]),
+                beta1s=float(hs[0]), zeta0=float(h0[1]), zeta1c=float(hc[1]), zeta1s=float(hs[1]),
+                ct_sigma=float(loads["CT"]), ch_sigma=float(loads["CH"]), cy_sigma=float(loads["CY"]),
+                system=system, solution=psol, backend=backend, iterations=state["count"], residual=norm)
