@@ -24,13 +24,9 @@ def count(value, name, minimum=1, maximum=None):
 
 def real(value, name, minimum=None, maximum=None, strict_min=False, strict_max=False):
     """Return ``value`` as a finite float within the given bounds."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        try:
-            is_array = np.ndim(value) == 0 and np.isrealobj(value)
-        except Exception:  # noqa: BLE001 - anything unreadable is a type error
-            is_array = False
-        if not is_array or isinstance(value, str):
-            raise InputTypeError(f"`{name}` must be a real number, got {type(value).__name__} {value!r}.")
+    is_scalar_array = isinstance(value, np.ndarray) and value.ndim == 0 and np.isrealobj(value)
+    if isinstance(value, bool) or not (isinstance(value, numbers.Real) or is_scalar_array):
+        raise InputTypeError(f"`{name}` must be a real number, got {type(value).__name__} {value!r}.")
     value = float(value)
     if not np.isfinite(value):
         raise InputError(f"`{name}` must be finite, got {value}.")

@@ -1,0 +1,68 @@
+"""Flapping stability of Eq. (49) (the paper's Fig. 4): plain data for the notebooks."""
+
+from functools import partial
+
+import numpy as np
+
+from .. import _validate
+from ..floquet import floquet, stability_boundary
+from ..models.flapping import flapping
+
+__all__ = ["flapping_exponents", "critical_mu", "critical_mu_curve"]
+
+
+def _system(mu, gamma):
+    return flapping(gamma=gamma, mu=mu)
+
+
+def flapping_exponents(mus, gamma=11.2, nt=8, ns=12):
+    """Floquet exponents of the homogeneous Eq. (49) over advance ratios.
+
+    Parameters
+    ----------
+    mus : array_like, shape (n,)
+        Advance ratios (>= 0).
+    gamma : float
+        Lock number.
+    nt, ns : int
+        Discretization of :func:`rotortfe.floquet`.
+
+    Returns
+    -------
+    dict
+        ``mu`` (n,), ``real`` (n, 2) and ``imag`` (n, 2): exponents sorted by
+        descending real part (imag modulo 1), ``max_real`` (n,).
+    """
+    mus = _validate.array(np.atleast_1d(mus), "mus", shape=(None,))
+    gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
+    eta = np.array([floquet(_system(mu, gamma), nt, ns).exponents for mu in mus])
+    return {"mu": mus, "real": eta.real, "imag": eta.imag, "max_real": eta.real[:, 0]}
+
+
+def critical_mu(gamma=11.2, mu_min=0.0, mu_max=2.5, n_scan=26, nt=8, ns=12):
+    """Smallest advance ratio in [mu_min, mu_max] where max Re eta crosses zero, or None.
+
+    A scan of ``n_scan`` points finds the first sign change, then Brent's method
+    (:func:`rotortfe.stability_boundary`) refines it to 1e-12.
+    """
+    gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
+    mu_min = _validate.real(mu_min, "mu_min", minimum=0.0)
+    mu_max = _validate.real(mu_max, "mu_max", minimum=mu_min, strict_min=True)
+    n_scan = _validate.count(n_scan, "n_scan", minimum=2)
+    mus = np.linspace(mu_min, mu_max, n_scan)
+    f = flapping_exponents(mus, gamma, nt, ns)["max_real"]
+    change = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0]
+    if change.size == 0:
+        return None
+    k = change[0]
+    return stability_boundary(partial(_system, gamma=gamma), (mus[k], mus[k + 1]), nt=nt, ns=ns).value
+
+
+def critical_mu_curve(gammas, mu_max=2.5, nt=8, ns=12):
+    """The stability boundary in the (mu, gamma) plane: critical mu for each Lock number.
+
+    Returns a dict with ``gamma`` (n,) and ``mu_critical`` (n,), NaN-free: a
+    gamma whose sweep does not cross zero below ``mu_max`` is reported as None.
+    """
+    gammas = _validate.array(np.atleast_1d(gammas), "gammas", shape=(None,))
+    return {"gamma": [float(g) for g in gammas], "mu_critical": [critical_mu(g, 0.0, mu_max, nt=nt, ns=ns) for g in gammas]}
