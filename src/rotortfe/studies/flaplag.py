@@ -1,0 +1,215 @@
+"""Flap-lag studies (the paper's Figs. 5-7): plain data for the notebooks, no drawing.
+
+* :func:`response` / :func:`response_curves`: trimmed periodic response beta(psi),
+  zeta(psi) over one revolution (Figs. 5, 6) with its harmonics.
+* :func:`stability` / :func:`stability_sweep`: Floquet exponents of the equations
+  linearized about the trimmed periodic response, each mode labelled flap or lag by
+  the degree of freedom that dominates its eigenvector (Fig. 7).
+* :func:`soft_vs_stiff`: the paper's conclusion (the soft in-plane rotor is more
+  stable) checked on a sweep, with the numbers.
+"""
+
+import numpy as np
+
+from .. import _validate
+from ..floquet import floquet
+from ..models.trim import harmonics
+from ..models.trim import trim as _trim
+from ..systems import LinearSystem
+
+__all__ = [
+    "classify_modes",
+    "linearized",
+    "periodic_harmonics",
+    "response",
+    "response_curves",
+    "soft_vs_stiff",
+    "stability",
+    "stability_sweep",
+]
+
+_TRIMS = ("propulsive", "moment")
+
+
+def linearized(system, solution):
+    """The LinearSystem of the perturbation equations about a periodic solution.
+
+    C(psi) = dg/dq', K(psi) = dg/dq on ``solution.q(psi)``, ``solution.qdot(psi)``.
+    Uses ``rotortfe.linearize`` when available (the finite-element solution), else
+    evaluates the Jacobians directly on the given solution's interpolants.
+    """
+    try:
+        from ..nonlinear import linearize
+    except ImportError:
+        linearize = None
+    if linearize is not None and hasattr(solution, "element_nodes"):
+        return linearize(system, solution)
+
+    def jac(psi):
+        return system.jacobians(solution.q(psi), solution.qdot(psi), psi)
+
+    return LinearSystem(system.M, lambda psi: jac(psi)[1], lambda psi: jac(psi)[0], None, system.period)
+
+
+def periodic_harmonics(solution, period=2 * np.pi):
+    """beta0, beta1c, beta1s, zeta0, zeta1c, zeta1s (rad) of a periodic flap-lag solution."""
+    h0, hc, hs = harmonics(solution.q, period)
+    return {"beta0": float(h0[0]), "beta1c": float(hc[0]), "beta1s": float(hs[0]),
+            "zeta0": float(h0[1]), "zeta1c": float(hc[1]), "zeta1s": float(hs[1])}
+
+
+def _winding(lin, vector, eta, nt, ns):
+    """Integer k such that Im(eta) + k is the rotating-frame frequency of the mode.
+
+    The mode is x(psi) = exp(eta psi) p(psi) with p periodic; k is the winding number of
+    the dominant displacement component of p over one period (marched with the time
+    finite elements from the eigenvector's real and imaginary parts).
+    """
+    from ..marching import march
+
+    nd = lin.nd
+    dom = int(np.argmax(np.abs(vector[:nd])))
+    parts = []
+    for part in (vector.real, vector.imag):
+        res = march(lin, part[:nd], part[nd:], nt, ns)
+        parts.append(res.q[:, dom])
+    x = parts[0] + 1j * parts[1]
+    p = x * np.exp(-eta * res.psi)
+    turn = np.unwrap(np.angle(p))
+    return int(np.round((turn[-1] - turn[0]) / (2 * np.pi)))
+
+
+def classify_modes(exponents, eigenvectors, nd=2, names=("flap", "lag")):
+    """Label each Floquet mode by the dof that dominates its displacement eigenvector.
+
+    Parameters
+    ----------
+    exponents : array_like, shape (2 ND,), complex
+    eigenvectors : array_like, shape (2 ND, 2 ND), complex
+        Columns in the order of ``exponents``; the first ND rows are displacements.
+
+    Returns
+    -------
+    list of dict
+        ``real``, ``imag`` (Im eta, modulo 1 in (-1/2, 1/2]), ``dof`` (a name), ``share``
+        (|v_dof| / sum |v_i| over the displacement entries).
+    """
+    eta = np.asarray(exponents, dtype=complex)
+    vec = np.asarray(eigenvectors, dtype=complex)
+    out = []
+    for k in range(eta.size):
+        mag = np.abs(vec[:nd, k])
+        dom = int(np.argmax(mag))
+        out.append({"real": float(eta[k].real), "imag": float(eta[k].imag), "dof": names[dom],
+                    "share": float(mag[dom] / mag.sum())})
+    return out
+
+
+def response(mu, nu_zeta, trim_method="propulsive", n_psi=181, nt=8, ns=8, backend="auto", **trim_kw):
+    """Trimmed periodic response over one revolution (Figs. 5, 6).
+
+    Returns
+    -------
+    dict
+        ``mu``, ``nu_zeta``, ``trim`` (method), ``psi_deg`` (n_psi,), ``beta``, ``zeta``
+        (n_psi,) in rad, ``harmonics`` (beta0 ... zeta1s), ``controls`` (theta0, theta1c,
+        theta1s, inflow, alpha, phi_s), ``backend``, ``trim_iterations``.
+    """
+    _validate.choice(trim_method, "trim_method", _TRIMS)
+    n_psi = _validate.count(n_psi, "n_psi", minimum=2)
+    tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
+    psi = np.linspace(0.0, 2 * np.pi, n_psi)
+    q = tr.solution.q(psi)
+    return {
+        "mu": float(mu), "nu_zeta": float(nu_zeta), "trim": trim_method,
+        "psi_deg": np.degrees(psi), "beta": q[:, 0], "zeta": q[:, 1],
+        "harmonics": periodic_harmonics(tr.solution),
+        "controls": {"theta0": tr.theta0, "theta1c": tr.theta1c, "theta1s": tr.theta1s,
+                     "inflow": tr.inflow, "alpha": tr.alpha, "phi_s": tr.phi_s},
+        "backend": tr.backend, "trim_iterations": tr.iterations,
+    }
+
+
+def response_curves(mu_values=(0.2, 0.4), nu_zeta_values=(0.7, 1.4), trim_method="propulsive", **kw):
+    """:func:`response` for every (mu, nu_zeta); a list of dicts, mu-major."""
+    return [response(mu, nz, trim_method, **kw) for mu in mu_values for nz in nu_zeta_values]
+
+
+def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto", resolve_frequency=True,
+              **trim_kw):
+    """Floquet exponents of the flap-lag blade linearized about its trimmed periodic response.
+
+    Returns
+    -------
+    dict
+        ``mu``, ``nu_zeta``, ``trim``, ``modes`` (list of dicts from :func:`classify_modes`,
+        plus ``frequency``: the rotating-frame frequency per rev resolved from the
+        eigenvector when ``resolve_frequency``), ``flap`` and ``lag``: the largest Re eta
+        among the modes of that dof (nan if none), ``max_real``, ``harmonics``,
+        ``controls``.
+    """
+    _validate.choice(trim_method, "trim_method", _TRIMS)
+    tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
+    lin = linearized(tr.system, tr.solution)
+    fl = floquet(lin, nt, ns)
+    modes = classify_modes(fl.exponents, fl.eigenvectors)
+    if resolve_frequency:
+        for k, m in enumerate(modes):
+            m["frequency"] = float(m["imag"] + _winding(lin, fl.eigenvectors[:, k], fl.exponents[k], nt, ns))
+    best = {}
+    for name in ("flap", "lag"):
+        vals = [m["real"] for m in modes if m["dof"] == name]
+        best[name] = float(max(vals)) if vals else float("nan")
+    return {"mu": float(mu), "nu_zeta": float(nu_zeta), "trim": trim_method, "modes": modes,
+            "flap": best["flap"], "lag": best["lag"], "max_real": float(fl.exponents.real[0]),
+            "harmonics": periodic_harmonics(tr.solution),
+            "controls": {"theta0": tr.theta0, "theta1c": tr.theta1c, "theta1s": tr.theta1s,
+                         "inflow": tr.inflow, "alpha": tr.alpha, "phi_s": tr.phi_s}}
+
+
+def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propulsive", "moment"), nt=8, ns=8,
+                    backend="auto", resolve_frequency=False, **trim_kw):
+    """Re eta of the flap and lag modes vs mu (Fig. 7) for every rotor and trim.
+
+    Returns
+    -------
+    dict
+        ``mu`` (list), and for each trim method a dict keyed by ``str(nu_zeta)`` with
+        lists ``flap``, ``lag``, ``max_real`` over mu and ``points`` (the per-mu results of
+        :func:`stability`).
+    """
+    mus = _validate.array(np.atleast_1d(mu_values), "mu_values", shape=(None,))
+    out = {"mu": [float(m) for m in mus]}
+    for method in trim_methods:
+        _validate.choice(method, "trim_methods", _TRIMS)
+        per = {}
+        for nz in nu_zeta_values:
+            pts = [stability(mu, nz, method, nt=nt, ns=ns, backend=backend, resolve_frequency=resolve_frequency,
+                             **trim_kw) for mu in mus]
+            per[str(float(nz))] = {"flap": [p["flap"] for p in pts], "lag": [p["lag"] for p in pts],
+                                   "max_real": [p["max_real"] for p in pts], "points": pts}
+        out[method] = per
+    return out
+
+
+def soft_vs_stiff(sweep, soft=0.7, stiff=1.4):
+    """Compare the lag damping of the soft and stiff in-plane rotors on a sweep.
+
+    Returns
+    -------
+    dict keyed by trim method: ``soft_lag``, ``stiff_lag`` (lists over mu),
+    ``margin`` = stiff_lag - soft_lag (positive: soft is more damped),
+    ``soft_more_stable`` (bool: the soft rotor's largest Re eta is below the stiff
+    rotor's at every mu), ``min_margin``.
+    """
+    out = {}
+    for method in _TRIMS:
+        if method not in sweep:
+            continue
+        s = sweep[method][str(float(soft))]
+        t = sweep[method][str(float(stiff))]
+        margin = [b - a for a, b in zip(s["max_real"], t["max_real"])]
+        out[method] = {"soft_lag": s["lag"], "stiff_lag": t["lag"], "soft_max_real": s["max_real"],
+                       "stiff_max_real": t["max_real"], "margin": margin,
+                       "min_margin": float(min(margin)), "soft_more_stable": bool(min(margin) > 0)}
+    return out
