@@ -5,35 +5,34 @@ Kawiecki's rotor-blade paper): Legendre-node shape functions of any order, march
 and imposed-periodicity modes, Floquet stability, and the paper's blade models.
 """
 
-from . import errors
-from .systems import LinearSystem, NonlinearSystem
+from . import errors, models, reference
 from .basis import nodes, shape_functions
 from .element import element_matrices
-from .marching import march, MarchResult
-from .periodic import periodic, assemble, PeriodicResult
-from .floquet import floquet, FloquetResult, stability_boundary
+from .floquet import FloquetResult, floquet, stability_boundary
+from .marching import MarchResult, march
+from .periodic import PeriodicResult, assemble, periodic
+from .systems import LinearSystem, NonlinearSystem
+
 # --- nonlinear (issue 4) ---
 # --- speed and scale (issue 5) ---
-
-from . import models, reference
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "errors",
-    "LinearSystem",
-    "NonlinearSystem",
-    "nodes",
-    "shape_functions",
-    "element_matrices",
-    "march",
-    "MarchResult",
-    "periodic",
-    "assemble",
-    "PeriodicResult",
-    "floquet",
     "FloquetResult",
-    "stability_boundary",
+    "LinearSystem",
+    "MarchResult",
+    "NonlinearSystem",
+    "PeriodicResult",
+    "assemble",
+    "element_matrices",
+    "errors",
+    "floquet",
+    "march",
     "models",
+    "nodes",
+    "periodic",
     "reference",
+    "shape_functions",
+    "stability_boundary",
 ]

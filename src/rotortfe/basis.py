@@ -10,14 +10,14 @@ found, as in the paper, from the Legendre expansion: E_L^T H(tau) = L(tau)
 """
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
 
-__all__ = ["nodes", "legendre_matrix", "shape_functions", "gauss_points", "ElementBasis", "element_basis"]
+__all__ = ["ElementBasis", "element_basis", "gauss_points", "legendre_matrix", "nodes", "shape_functions"]
 
 
 def nodes(ns):
@@ -63,7 +63,7 @@ def shape_functions(tau, ns):
     return H, dH
 
 
-@lru_cache(maxsize=None)
+@cache
 def _derivative_matrix(ns):
     """D with legder(c) = D @ c for Legendre coefficient vectors of length NS (padded)."""
     D = np.zeros((ns, ns))

@@ -22,7 +22,7 @@ from . import _validate
 from .basis import element_basis
 from .systems import LinearSystem
 
-__all__ = ["ElementMatrices", "element_matrices", "element_grid", "check_counts"]
+__all__ = ["ElementMatrices", "check_counts", "element_blocks", "element_grid", "element_matrices"]
 
 
 def check_counts(nt, ns, nq):
@@ -67,6 +67,36 @@ class ElementMatrices:
     nd: int
 
 
+def element_blocks(eb, h, M, C, K):
+    """B of Eq. (13) for every element from C, K tabulated at its Gauss points.
+
+    Parameters
+    ----------
+    eb : ElementBasis
+    h : float
+        Element length (rad).
+    M : ndarray, shape (ND, ND)
+    C, K : ndarray, shape (NT, NQ, ND, ND)
+        Damping and stiffness at the Gauss points (for a nonlinear system: the
+        Jacobians dg/dq' and dg/dq on the current iterate).
+
+    Returns
+    -------
+    ndarray, shape (NT, NS*ND, NS*ND), node-major.
+    """
+    nt, _, nd, _ = C.shape
+    ns = eb.ns
+    jac = 0.5 * h  # dpsi = (h/2) dtau
+    G, dG = eb.H, eb.dH / jac  # d/dpsi = (2/h) d/dtau
+    w = eb.weights * jac
+    # inertia: the same (NS, NS) matrix for every element
+    S = np.einsum("q,qi,qj->ij", w, dG, dG)
+    B = np.einsum("ij,ab->iajb", S, M)[None]
+    B = B - np.einsum("q,qi,qj,eqab->eiajb", w, G, dG, C, optimize=True)
+    B = B - np.einsum("q,qi,qj,eqab->eiajb", w, G, G, K, optimize=True)
+    return np.ascontiguousarray(np.broadcast_to(B, (nt, ns, nd, ns, nd))).reshape(nt, ns * nd, ns * nd)
+
+
 def element_matrices(system, nt, ns, nq=None, forcing=True):
     """Build B and f of all NT elements in one vectorized pass.
 
@@ -96,15 +126,9 @@ def element_matrices(system, nt, ns, nq=None, forcing=True):
     flat = psi.reshape(-1)
     C = system.damping(flat).reshape(nt, nq, nd, nd)
     K = system.stiffness(flat).reshape(nt, nq, nd, nd)
-    jac = 0.5 * h  # dpsi = (h/2) dtau
-    G, dG = eb.H, eb.dH / jac  # d/dpsi = (2/h) d/dtau
-    w = eb.weights * jac
-    # inertia: the same (NS, NS) matrix for every element
-    S = np.einsum("q,qi,qj->ij", w, dG, dG)
-    B = np.einsum("ij,ab->iajb", S, system.M)[None]
-    B = B - np.einsum("q,qi,qj,eqab->eiajb", w, G, dG, C, optimize=True)
-    B = B - np.einsum("q,qi,qj,eqab->eiajb", w, G, G, K, optimize=True)
-    B = np.ascontiguousarray(np.broadcast_to(B, (nt, ns, nd, ns, nd))).reshape(nt, ns * nd, ns * nd)
+    B = element_blocks(eb, h, system.M, C, K)
+    jac = 0.5 * h
+    G, w = eb.H, eb.weights * jac
     if forcing and system.has_forcing:
         F = system.forcing(flat).reshape(nt, nq, nd)
         f = np.einsum("q,qi,eqa->eia", w, G, F).reshape(nt, ns * nd)

@@ -7,12 +7,12 @@ code keeps working.
 """
 
 __all__ = [
-    "RotorTFEError",
+    "ConvergenceError",
     "InputError",
     "InputTypeError",
-    "NumericalError",
     "NoUniquePeriodicSolution",
-    "ConvergenceError",
+    "NumericalError",
+    "RotorTFEError",
     "SingularMatrixError",
 ]
 

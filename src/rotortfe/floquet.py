@@ -22,7 +22,7 @@ from .errors import InputError
 from .marching import element_transfer, product
 from .systems import LinearSystem
 
-__all__ = ["floquet", "FloquetResult", "exponents_from_multipliers", "stability_boundary", "StabilityBoundary"]
+__all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "stability_boundary"]
 
 
 @dataclass(frozen=True)

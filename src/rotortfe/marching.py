@@ -19,11 +19,11 @@ import numpy as np
 
 from . import _validate
 from .basis import nodes as _nodes
-from .element import ElementMatrices, element_matrices, check_counts
-from .errors import SingularMatrixError, NumericalError
+from .element import ElementMatrices, check_counts, element_matrices
+from .errors import NumericalError, SingularMatrixError
 from .systems import LinearSystem, NonlinearSystem
 
-__all__ = ["Transfer", "element_transfer", "transfer_from_matrices", "march", "MarchResult", "product"]
+__all__ = ["MarchResult", "Transfer", "element_transfer", "march", "product", "transfer_from_matrices"]
 
 
 @dataclass(frozen=True)

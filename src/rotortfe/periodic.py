@@ -30,7 +30,6 @@ number (1-norm) is below ``rcond_min`` (default 1e-10).
 """
 
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import scipy.linalg as sla
@@ -38,13 +37,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import _validate
-from .basis import nodes as _nodes, shape_functions
-from .element import element_matrices, check_counts
-from .errors import NoUniquePeriodicSolution, SingularMatrixError
-from .marching import transfer_from_matrices, product
+from .basis import nodes as _nodes
+from .basis import shape_functions
+from .element import check_counts, element_matrices
+from .errors import NoUniquePeriodicSolution
+from .marching import product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
-__all__ = ["periodic", "assemble", "PeriodicResult", "RCOND_MIN"]
+__all__ = ["RCOND_MIN", "PeriodicResult", "assemble", "periodic"]
 
 #: Default threshold on the reciprocal condition number of I - Phi_h.
 RCOND_MIN = 1e-10
@@ -292,8 +292,22 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     N = nt * ns * nd
     route = _choose(method, N)
     em = element_matrices(system, nt, ns, nq)
+    p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
+    return package(system, nt, ns, nq, p, u, Phi, rcond, route)
+
+
+
+def solve_matrices(em, M, route, rcond_min):
+    """Solve the global periodic system given element matrices (routes of the module docstring).
+
+    Returns nodal displacements p (NT, NS-1, ND) of nodes 1..NS-1 of every element,
+    end velocities u (NT+1, ND) at psi = 0, h, ..., T, the discrete transition
+    matrix Phi_h (2ND, 2ND) and rcond of I - Phi_h.
+    """
+    nt, ns, nd = em.nt, em.ns, em.nd
+    N = nt * ns * nd
     if route == "structured":
-        tr = transfer_from_matrices(em, system.M)
+        tr = transfer_from_matrices(em, M)
         Phi = product(tr.T)
         # affine part over the period: x <- T_e x + g_e from x = 0
         x = np.zeros(2 * nd)
@@ -314,9 +328,8 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         p = p.reshape(nt, ns - 1, nd)
         u = starts[:, nd:]
         u[-1] = u[0] = s[nd:]  # the chain closes; use the solved value at both ends
-        pend = p[:, -1]
     else:
-        rows, cols, vals, b = _coo(em, system.M)
+        rows, cols, vals, b = _coo(em, M)
         if route == "dense":
             A = np.zeros((N, N))
             np.add.at(A, (rows, cols), vals)
@@ -336,7 +349,7 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
                 solve = None
         if solve is None:
             _uniqueness(np.eye(2 * nd), None, rcond_min)
-        inv = _schur_periodicity(solve, em, system.M, N)
+        inv = _schur_periodicity(solve, em, M, N)
         try:
             I_minus_Phi = np.linalg.inv(inv)
         except np.linalg.LinAlgError:
@@ -346,13 +359,19 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         xsol = solve(b).reshape(nt, ns, nd)
         p = xsol[:, : ns - 1]
         u = np.concatenate([xsol[-1:, ns - 1], xsol[:, ns - 1]])
-        pend = p[:, -1]
+    return p, u, Phi, rcond
+
+
+def package(system, nt, ns, nq, p, u, Phi, rcond, route, cls=PeriodicResult, **extra):
+    """Build the result from nodal values p (NT, NS-1, ND) and end velocities u (NT+1, ND)."""
+    nd = system.nd
+    pend = p[:, -1]
     first = np.concatenate([pend[-1:], pend[:-1]])  # p^e_0 = end of element e-1
     element_nodes = np.concatenate([first[:, None], p], axis=1)  # (NT, NS, ND)
     h = system.period / nt
     tau = _nodes(ns)[:-1]
     psi_nodes = (h * np.arange(nt)[:, None] + 0.5 * h * (tau[None, :] + 1.0)).reshape(-1)
-    return PeriodicResult(
+    return cls(
         q0=pend[-1].copy(),
         qdot0=u[-1].copy(),
         psi_nodes=psi_nodes,
@@ -361,11 +380,12 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         qdot_ends=np.array(u),
         transition_matrix=Phi,
         rcond=float(rcond),
-        det_I_minus_Phi=float(np.linalg.det(I_minus_Phi)),
+        det_I_minus_Phi=float(np.linalg.det(np.eye(2 * nd) - Phi)),
         nt=nt,
         ns=ns,
         nq=nq,
         method=route,
         period=system.period,
         element_nodes=element_nodes,
+        **extra,
     )

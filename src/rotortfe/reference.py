@@ -23,20 +23,26 @@ import scipy.linalg
 from scipy.integrate import solve_ivp
 
 from . import _validate
-from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
+from .errors import (
+    ConvergenceError,
+    InputError,
+    InputTypeError,
+    NoUniquePeriodicSolution,
+    NumericalError,
+)
 from .systems import LinearSystem
 
 __all__ = [
-    "transition_matrix_ivp",
-    "periodic_ivp",
-    "IVPPeriodicResult",
-    "floquet_ivp",
-    "IVPFloquetResult",
-    "fourier_periodic",
-    "FourierPeriodicResult",
-    "exact_hover_exponents",
-    "RCOND_THRESHOLD",
     "IVP_SINGULARITY_FACTOR",
+    "RCOND_THRESHOLD",
+    "FourierPeriodicResult",
+    "IVPFloquetResult",
+    "IVPPeriodicResult",
+    "exact_hover_exponents",
+    "floquet_ivp",
+    "fourier_periodic",
+    "periodic_ivp",
+    "transition_matrix_ivp",
 ]
 
 #: Reciprocal condition number (1-norm) of the Fourier collocation matrix

@@ -8,8 +8,9 @@ immutable; they evaluate their coefficients on arrays of psi in one call so that
 the element matrices can be built for all quadrature points at once.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import Any
 
 import numpy as np
 
@@ -206,7 +207,7 @@ class NonlinearSystem:
 
     M: Any
     g: Callable
-    jacobian: Optional[Callable] = None
+    jacobian: Callable | None = None
     period: float = 2 * np.pi
     jacobian_method: str = field(init=False)
 

@@ -8,7 +8,6 @@ whose keys mirror ``tables.json`` of the paper's transcription:
 
 import json
 import time
-from functools import lru_cache
 from importlib import resources
 
 import numpy as np
@@ -19,13 +18,13 @@ from ..models.flapping import flapping
 from ..periodic import periodic
 
 __all__ = [
-    "paper_tables",
-    "exact_end_state",
-    "convergence_table",
-    "compare_with_paper",
-    "h_versus_p",
-    "PAPER_NTS",
     "PAPER_NSS",
+    "PAPER_NTS",
+    "compare_with_paper",
+    "convergence_table",
+    "exact_end_state",
+    "h_versus_p",
+    "paper_tables",
 ]
 
 PAPER_NTS = (2, 4, 6, 8)

@@ -8,7 +8,7 @@ from .. import _validate
 from ..floquet import floquet, stability_boundary
 from ..models.flapping import flapping
 
-__all__ = ["flapping_exponents", "critical_mu", "critical_mu_curve"]
+__all__ = ["critical_mu", "critical_mu_curve", "flapping_exponents"]
 
 
 def _system(mu, gamma):
