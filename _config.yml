@@ -1,0 +1,93 @@
+# Jupyter Book 1.x configuration of the rotortfe book.
+# The book is rendered from the notebooks that papermill executed into book/ (committed);
+# jupyter-book never executes them itself.  Build: `rotortfe book` (or, once the notebooks
+# are in book/, `jupyter-book build . -W -n --keep-going`).
+title: "Bilinear time finite elements for rotor blades"
+author: "The rotortfe developers"
+copyright: "2026"
+logo: ""
+only_build_toc_files: true
+exclude_patterns:
+  - _build
+  - src
+  - tests
+  - notebooks
+  - benchmarks
+  - results
+  - "**/results"
+  - .venv
+  - venv
+  - .git
+  - .ci
+  - "**.ipynb_checkpoints"
+  - "**/.pytest_cache"
+  - "**/.hypothesis"
+  - README.md
+  - "*.egg-info"
+
+execute:
+  execute_notebooks: "off"
+
+parse:
+  myst_enable_extensions:
+    - colon_fence
+    - dollarmath
+    - substitution
+  myst_url_schemes: [mailto, http, https]
+
+bibtex_bibfiles:
+  - book/references.bib
+
+html:
+  use_edit_page_button: false
+  use_repository_button: false
+  use_issues_button: false
+  use_multitoc_numbering: false
+  home_page_in_navbar: true
+  baseurl: ""
+  extra_footer: "Rendered from the notebooks executed by papermill; readable offline."
+
+launch_buttons:
+  notebook_interface: classic
+  binderhub_url: ""
+  thebe: false
+
+repository:
+  url: ""
+  branch: main
+
+latex:
+  latex_documents:
+    targetname: rotortfe.tex
+
+sphinx:
+  extra_extensions:
+    - sphinx.ext.autodoc
+    - sphinx.ext.napoleon
+    - sphinx_togglebutton
+    - sphinx-mathjax-offline
+  local_extensions:
+    paper_equations: book/_ext
+  config:
+    # MathJax is served from _static/mathjax (copied there by sphinx-mathjax-offline): no CDN.
+    mathjax_path: mathjax/tex-chtml.js
+    # Equation numbers are the paper's: a label eqNN is shown as (NN) (book/_ext/paper_equations.py).
+    math_numfig: false
+    numfig: true
+    nitpicky: true
+    bibtex_reference_style: label
+    bibtex_default_style: paper
+    autodoc_typehints: none
+    autodoc_member_order: bysource
+    napoleon_numpy_docstring: true
+    napoleon_google_docstring: false
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    napoleon_use_ivar: true
+    html_show_sourcelink: false
+    html_theme_options:
+      use_download_button: false
+      use_fullscreen_button: false
+      use_repository_button: false
+      use_issues_button: false
+      use_edit_page_button: false

@@ -1,0 +1,312 @@
+"""The ``rotortfe`` command line, and the parameter checks of the book's notebooks.
+
+Subcommands
+-----------
+``rotortfe book``
+    Execute every notebook of ``notebooks/`` with papermill (default parameters) into
+    ``book/``, with a progress bar over the notebooks and a report naming each notebook
+    that failed, the cell and the error; then build the HTML with
+    ``jupyter-book build . -W -n --keep-going`` (warnings are errors).
+``rotortfe tables``
+    Print Tables 1 and 2 of the paper recomputed, beside the paper's values, with the
+    ratio of our error to the paper's and our CPU time.
+
+The functions :func:`check_real`, :func:`check_count` and :func:`check_counts` are what a
+notebook's first cell after its ``parameters`` cell calls: they turn every bad papermill
+parameter (wrong type, out of range, not finite) into a :class:`ParameterError` -- a
+``ValueError`` whose message names the parameter.
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import _validate
+from .errors import InputError
+
+__all__ = [
+    "NotebookRun",
+    "ParameterError",
+    "build_book",
+    "check_choice",
+    "check_count",
+    "check_counts",
+    "check_directory",
+    "check_real",
+    "format_tables",
+    "main",
+    "run_notebooks",
+]
+
+# The reproducibility chapter reads the other executed notebooks' metadata: it runs last.
+LAST_NOTEBOOKS = ("reproducibility",)
+
+
+class ParameterError(InputError):
+    """A papermill parameter of a notebook is invalid (a ``ValueError``)."""
+
+
+def _as_parameter_error(name, check, *args, **kwargs):
+    try:
+        return check(*args, **kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"papermill parameter `{name}`: {exc}") from None
+
+
+def check_real(value, name, **bounds):
+    """Return the parameter ``value`` as a finite float within ``bounds``.
+
+    ``bounds`` are those of ``rotortfe._validate.real``: ``minimum``, ``maximum``,
+    ``strict_min``, ``strict_max``.  Raises :class:`ParameterError` naming ``name``.
+    """
+    return _as_parameter_error(name, _validate.real, value, name, **bounds)
+
+
+def check_count(value, name, minimum=1, maximum=None):
+    """Return the parameter ``value`` as an int in [minimum, maximum]; else :class:`ParameterError`."""
+    return _as_parameter_error(name, _validate.count, value, name, minimum=minimum, maximum=maximum)
+
+
+def check_counts(values, name, minimum=1, maximum=None):
+    """Return the parameter ``values`` (a non-empty list of counts) as a list of ints."""
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+        raise ParameterError(f"papermill parameter `{name}`: must be a list of integers, got {values!r}.")
+    values = list(values)
+    if not values:
+        raise ParameterError(f"papermill parameter `{name}`: must be a non-empty list of integers.")
+    return [check_count(v, name, minimum=minimum, maximum=maximum) for v in values]
+
+
+def check_choice(value, name, allowed):
+    """Return ``value`` if it is one of ``allowed``; else :class:`ParameterError`."""
+    return _as_parameter_error(name, _validate.choice, value, name, allowed)
+
+
+def check_directory(value, name="results_dir"):
+    """Create the output directory ``value`` (a path string) if needed and return it as a Path."""
+    if not isinstance(value, (str, Path)) or not str(value).strip():
+        raise ParameterError(f"papermill parameter `{name}`: must be a directory path, got {value!r}.")
+    path = Path(value)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"papermill parameter `{name}`: cannot create {str(path)!r}: {exc}") from None
+    return path
+
+
+# --- rotortfe book -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NotebookRun:
+    """Outcome of executing one notebook.
+
+    Attributes
+    ----------
+    name : str
+        Notebook stem, e.g. ``"convergence"``.
+    seconds : float
+        Wall-clock execution time, s.
+    error : str or None
+        ``None`` on success; otherwise the failing cell and the error.
+    """
+
+    name: str
+    seconds: float
+    error: str | None = None
+
+    @property
+    def ok(self):
+        return self.error is None
+
+
+def find_root(start=None):
+    """The repository root: the first parent of ``start`` (default: cwd) holding ``_toc.yml``."""
+    here = Path(start or Path.cwd()).resolve()
+    for folder in (here, *here.parents):
+        if (folder / "_toc.yml").is_file() and (folder / "notebooks").is_dir():
+            return folder
+    raise InputError(f"no rotortfe repository (a folder with _toc.yml and notebooks/) at or above {here}.")
+
+
+def notebook_order(paths):
+    """Sort notebook paths by name, with :data:`LAST_NOTEBOOKS` at the end."""
+    return sorted(paths, key=lambda p: (p.stem in LAST_NOTEBOOKS, p.stem))
+
+
+def _describe_failure(exc):
+    # papermill's PapermillExecutionError carries the cell index and the kernel's error
+    cell = getattr(exc, "cell_index", None)
+    ename = getattr(exc, "ename", type(exc).__name__)
+    evalue = getattr(exc, "evalue", str(exc))
+    where = f"cell {cell}" if cell is not None else "before execution"
+    return f"{where}: {ename}: {evalue}"
+
+
+def run_notebooks(root, names=None, timeout=600, progress=True):
+    """Execute the notebooks of ``root/notebooks`` into ``root/book`` with papermill.
+
+    Parameters
+    ----------
+    root : path
+        Repository root.
+    names : list of str, optional
+        Notebook stems to run (default: all of ``notebooks/*.ipynb``).
+    timeout : float
+        Per-cell timeout, s.
+    progress : bool
+        Show a tqdm progress bar over the notebooks.
+
+    Returns
+    -------
+    list of NotebookRun
+    """
+    import papermill
+    from tqdm import tqdm
+
+    root = Path(root)
+    sources = notebook_order((root / "notebooks").glob("*.ipynb"))
+    if names:
+        known = {p.stem: p for p in sources}
+        missing = sorted(set(names) - set(known))
+        if missing:
+            raise InputError(f"unknown notebook(s) {missing}; available: {sorted(known)}.")
+        sources = [p for p in sources if p.stem in set(names)]
+    (root / "book").mkdir(exist_ok=True)
+    runs = []
+    bar = tqdm(sources, unit="notebook", disable=not progress, file=sys.stderr)
+    for src in bar:
+        bar.set_description(f"{src.stem:<24s}")
+        start = time.perf_counter()
+        try:
+            papermill.execute_notebook(
+                str(src),
+                str(root / "book" / src.name),
+                parameters={},
+                cwd=str(root),
+                progress_bar=False,
+                log_output=False,
+                execution_timeout=timeout,
+            )
+            error = None
+        except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
+            error = _describe_failure(exc)
+        runs.append(NotebookRun(src.stem, time.perf_counter() - start, error))
+        if error:
+            tqdm.write(f"FAILED {src.name}: {error}", file=sys.stderr)
+    bar.close()
+    return runs
+
+
+def build_book(root, extra_args=()):
+    """Run ``jupyter-book build . -W -n --keep-going`` in ``root``; return its exit code."""
+    cmd = [sys.executable, "-c", "from jupyter_book.cli.main import main; main()",
+           "build", ".", "-W", "-n", "--keep-going", *extra_args]
+    print("$ jupyter-book build . -W -n --keep-going", *extra_args, flush=True)
+    return subprocess.call(cmd, cwd=str(root))
+
+
+def _report(runs):
+    width = max((len(r.name) for r in runs), default=10)
+    print("\nnotebook".ljust(width + 2), "time, s  status")
+    for r in runs:
+        status = "ok" if r.ok else f"FAILED  {r.error}"
+        print(f"{r.name:<{width}}  {r.seconds:7.1f}  {status}")
+    failed = [r.name for r in runs if not r.ok]
+    if failed:
+        print(f"\n{len(failed)} notebook(s) failed: {', '.join(failed)} "
+              f"(the partly executed copies are in book/ for inspection).")
+
+
+def _cmd_book(args):
+    root = find_root(args.root)
+    code = 0
+    if not args.no_execute:
+        runs = run_notebooks(root, names=args.notebooks, timeout=args.timeout, progress=not args.no_progress)
+        _report(runs)
+        if not all(r.ok for r in runs):
+            code = 1
+    if not args.no_build:
+        if build_book(root) != 0:
+            print("jupyter-book build failed (see the warnings above).")
+            code = code or 2
+        else:
+            print(f"book built: {root / '_build' / 'html' / 'index.html'}")
+    return code
+
+
+# --- rotortfe tables -----------------------------------------------------------------------
+
+TABLE_KEYS = (("table1_marching", "Table 1: marching mode"),
+              ("table2_imposed_periodicity", "Table 2: imposed periodicity"))
+
+
+def format_tables(ours, paper):
+    """Both tables as text: our errors and CPU time beside the paper's, with ratios.
+
+    Parameters
+    ----------
+    ours, paper : dict
+        JSON-like dicts with keys ``table1_marching`` and ``table2_imposed_periodicity``,
+        each a list of rows with ``NT``, ``NS``, ``cpu_time_s``,
+        ``displacement_error_percent`` and ``velocity_error_percent`` (the layout of the
+        paper's ``tables.json``).
+    """
+    lines = []
+    for key, title in TABLE_KEYS:
+        lines += ["", title, "NT NS |  disp. err. %  (paper)       ratio |  vel. err. %  (paper)        ratio"
+                  " | CPU s  (paper)"]
+        theirs = {(r["NT"], r["NS"]): r for r in paper.get(key, [])}
+        for row in ours[key]:
+            ref = theirs.get((row["NT"], row["NS"]), {})
+            cells = []
+            for field in ("displacement_error_percent", "velocity_error_percent"):
+                mine, their = row[field], ref.get(field)
+                ratio = f"{mine / their:9.3g}" if their else "        -"
+                their_s = f"{their:11.5e}" if their is not None else "          -"
+                cells.append(f"{mine:11.5e} ({their_s}) {ratio}")
+            cpu_paper = ref.get("cpu_time_s")
+            cpu = f"{row['cpu_time_s']:6.4f} ({cpu_paper if cpu_paper is not None else '-'})"
+            lines.append(f"{row['NT']:2d} {row['NS']:2d} | " + " | ".join(cells) + f" | {cpu}")
+    return "\n".join(lines)
+
+
+def _cmd_tables(args):
+    from .studies import convergence
+
+    paper = convergence.paper_tables() if hasattr(convergence, "paper_tables") else {}
+    if args.paper:
+        paper = json.loads(Path(args.paper).read_text())
+    ours = convergence.tables()
+    print(format_tables(ours, paper))
+    return 0
+
+
+def main(argv=None):
+    """Entry point of the ``rotortfe`` console script."""
+    parser = argparse.ArgumentParser(prog="rotortfe", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    book = sub.add_parser("book", help="execute the notebooks into book/ and build the HTML book")
+    book.add_argument("notebooks", nargs="*", help="notebook names to execute (default: all)")
+    book.add_argument("--no-execute", action="store_true", help="build from the notebooks already in book/")
+    book.add_argument("--no-build", action="store_true", help="execute the notebooks only")
+    book.add_argument("--no-progress", action="store_true", help="no progress bar")
+    book.add_argument("--timeout", type=float, default=600, help="per-cell timeout, s (default 600)")
+    book.add_argument("--root", default=None, help="repository root (default: found from the cwd)")
+    book.set_defaults(func=_cmd_book)
+
+    tables = sub.add_parser("tables", help="print Tables 1 and 2 recomputed beside the paper's values")
+    tables.add_argument("--paper", default=None, help="a tables.json with the paper's values to compare with")
+    tables.set_defaults(func=_cmd_tables)
+
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
