@@ -14,6 +14,7 @@ from .periodic import PeriodicResult, assemble, periodic
 from .systems import LinearSystem, NonlinearSystem
 
 # --- nonlinear (issue 4) ---
+from .nonlinear import NonlinearMarchResult, NonlinearPeriodicResult, linearize
 # --- speed and scale (issue 5) ---
 
 __version__ = "0.1.0"
@@ -29,6 +30,9 @@ __all__ = [
     "errors",
     "floquet",
     "march",
+    "linearize",
+    "NonlinearPeriodicResult",
+    "NonlinearMarchResult",
     "models",
     "nodes",
     "periodic",

@@ -141,7 +141,7 @@ def _state(q0, qdot0, nd):
     return np.concatenate([q0, qdot0])
 
 
-def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=False, max_revolutions=500):
+def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=False, max_revolutions=500, **kwargs):
     """Integrate M q'' + C q' + K q = F from a given state by marching (Eqs. 22-34).
 
     Parameters
@@ -155,6 +155,9 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         Gauss points per element (default NS).
     revolutions : int
         Number of periods to march (>= 1).
+    **kwargs
+        For a NonlinearSystem: ``solver`` ('newton' or 'lm'), ``tol``,
+        ``max_iterations`` (:func:`rotortfe.nonlinear.march_nonlinear`).
     until_periodic : bool
         The paper's procedure of Table 1: march period after period until the
         change of q(T) between consecutive periods stops decreasing (or reaches
@@ -167,7 +170,9 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     if isinstance(system, NonlinearSystem):
         from .nonlinear import march_nonlinear
 
-        return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions)
+        return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, **kwargs)
+    if kwargs:
+        raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     if not isinstance(system, LinearSystem):
         raise _validate.InputTypeError(
             f"`system` must be a LinearSystem or NonlinearSystem, got {type(system).__name__}."

@@ -1,0 +1,392 @@
+"""Nonlinear time finite elements: M q'' + g(q, q', psi) = 0 in both modes.
+
+The weak form of Eq. (11) with C q' + K q - F replaced by g(q, q', psi) gives,
+for element e with nodal values p_0..p_(NS-1) and end momenta,
+
+    R_i = int ( G_i' M q' - G_i g(q, q', psi) ) dpsi + delta_(i,0) P_start - delta_(i,NS-1) P_end = 0.
+
+Its Jacobian with respect to the nodal values is the element matrix B of the
+linear case (Eq. 13) with C = dg/dq' and K = dg/dq evaluated at the Gauss
+points on the current iterate, so Newton's method reuses the linear machinery
+(:func:`rotortfe.element.element_blocks`, :func:`rotortfe.periodic.solve_matrices`)
+and converges quadratically.  The paper's method, Levenberg-Marquardt with a
+finite-difference Jacobian (MINPACK through ``scipy.optimize.least_squares``),
+is kept as ``solver='lm'``; both start from the paper's initial guess, the
+solution of the problem linearized about q = 0 (which is the first Newton step
+from zero).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from . import _validate
+from .basis import element_basis, nodes as _nodes
+from .element import ElementMatrices, check_counts, element_blocks, element_grid
+from .errors import ConvergenceError, InputTypeError
+from .marching import MarchResult
+from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
+from .systems import LinearSystem, NonlinearSystem
+
+__all__ = [
+    "periodic_nonlinear",
+    "march_nonlinear",
+    "linearize",
+    "NonlinearPeriodicResult",
+    "NonlinearMarchResult",
+]
+
+_SOLVERS = ("newton", "lm")
+
+
+@dataclass(frozen=True, eq=False)
+class NonlinearPeriodicResult(PeriodicResult):
+    """:class:`~rotortfe.periodic.PeriodicResult` of a nonlinear system, plus the iteration record.
+
+    Extra attributes
+    ----------------
+    solver : str
+        'newton' or 'lm'.
+    iterations : int
+        Newton iterations, or Levenberg-Marquardt residual evaluations (not
+        counting those of the finite-difference Jacobian).
+    residual_history : ndarray, shape (k,)
+        Max-norm of the discrete residual at every iterate, the initial guess first.
+
+    ``transition_matrix`` and ``rcond`` are those of the discrete system linearized
+    about the solution (the last Newton Jacobian).
+    """
+
+    solver: str
+    iterations: int
+    residual_history: np.ndarray
+
+
+@dataclass(frozen=True)
+class NonlinearMarchResult(MarchResult):
+    """:class:`~rotortfe.marching.MarchResult` plus, per element, the iteration record.
+
+    Extra attributes
+    ----------------
+    solver : str
+    iterations : ndarray of int, shape (NT*R,)
+    residual_history : tuple of ndarray
+        One array per element: residual max-norm at each iterate.
+    """
+
+    solver: str
+    iterations: np.ndarray
+    residual_history: tuple
+
+
+class _Discrete:
+    """The discrete residual and Jacobian of a NonlinearSystem on a uniform mesh."""
+
+    def __init__(self, system, nt, ns, nq):
+        self.system, self.nt, self.ns, self.nq, self.nd = system, nt, ns, nq, system.nd
+        self.eb = element_basis(ns, nq)
+        self.psi, self.h = element_grid(system.period, nt, self.eb.tau)  # (NT, NQ)
+        jac = 0.5 * self.h
+        self.w = self.eb.weights * jac
+        self.G = self.eb.H
+        self.dG = self.eb.dH / jac
+
+    def at_gauss(self, nodes):
+        """q, q' at the Gauss points, shape (..., NT, NQ, ND), from nodes (..., NT, NS, ND)."""
+        q = np.einsum("qj,...ejd->...eqd", self.G, nodes)
+        qd = np.einsum("qj,...ejd->...eqd", self.dG, nodes)
+        return q, qd
+
+    def g(self, q, qd):
+        lead = q.shape[:-1]
+        psi = np.broadcast_to(self.psi, lead).reshape(-1)
+        out = self.system.residual(q.reshape(-1, self.nd), qd.reshape(-1, self.nd), psi)
+        return out.reshape(lead + (self.nd,))
+
+    def element_residual(self, nodes):
+        """r_i = int G_i' M q' - G_i g dpsi, shape (..., NT, NS, ND)."""
+        q, qd = self.at_gauss(nodes)
+        Mqd = qd @ self.system.M.T
+        return np.einsum("q,qi,...eqd->...eid", self.w, self.dG, Mqd) - np.einsum(
+            "q,qi,...eqd->...eid", self.w, self.G, self.g(q, qd)
+        )
+
+    def blocks(self, nodes):
+        """Element Jacobians dr/dp (NT, NS*ND, NS*ND) at the nodes (NT, NS, ND)."""
+        q, qd = self.at_gauss(nodes)
+        jq, jv = self.system.jacobians(q.reshape(-1, self.nd), qd.reshape(-1, self.nd), self.psi.reshape(-1))
+        shape = (self.nt, self.nq, self.nd, self.nd)
+        return element_blocks(self.eb, self.h, self.system.M, jv.reshape(shape), jq.reshape(shape))
+
+    # --- imposed periodicity: unknowns x = (p^e_1..p^e_(NS-1), u^e) per element, shape (NT, NS, ND)
+    def nodes_of(self, x):
+        p = x[..., : self.ns - 1, :]
+        prev_end = np.roll(p[..., -1, :], 1, axis=-2)
+        return np.concatenate([prev_end[..., None, :], p], axis=-2)
+
+    def periodic_residual(self, x):
+        """Global residual R (..., NT, NS, ND) of the unknowns x (..., NT, NS, ND)."""
+        r = self.element_residual(self.nodes_of(x))
+        u = x[..., self.ns - 1, :]
+        Mu = u @ self.system.M.T
+        r[..., 0, :] += np.roll(Mu, 1, axis=-2)  # + P_start = M u^(e-1)
+        r[..., -1, :] -= Mu  # - P_end = -M u^e
+        return r
+
+
+def _check(system, nt, ns, nq, solver):
+    if not isinstance(system, NonlinearSystem):
+        raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
+    nt, ns, nq = check_counts(nt, ns, nq)
+    _validate.choice(solver, "solver", _SOLVERS)
+    return nt, ns, nq
+
+
+def _fd_jacobian(fun, x, batch=64):
+    """Forward-difference Jacobian of a vectorized fun: (k, N) -> (k, N), in batches of columns."""
+    f0 = fun(x[None])[0]
+    N = x.size
+    J = np.empty((f0.size, N))
+    step = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+    for start in range(0, N, batch):  # batches bound memory; each batch is one vectorized call
+        cols = np.arange(start, min(N, start + batch))
+        X = np.repeat(x[None], cols.size, axis=0)
+        X[np.arange(cols.size), cols] += step[cols]
+        J[:, cols] = ((fun(X) - f0) / step[cols, None]).T
+    return J
+
+
+def periodic_nonlinear(
+    system, nt, ns, *, nq=None, solver="newton", method="auto", tol=1e-12, max_iterations=50, rcond_min=RCOND_MIN, x0=None
+):
+    """Periodic solution of M q'' + g(q, q', psi) = 0 by imposed periodicity (Eq. 43, nonlinear).
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    nt, ns, nq : int
+        Elements per period, shape functions per element, Gauss points (default NS).
+    solver : {'newton', 'lm'}
+        Newton with the assembled Jacobian (quadratic convergence), or the paper's
+        Levenberg-Marquardt with a finite-difference Jacobian.
+    method : str
+        Linear-solve route for Newton ('auto', 'dense', 'sparse', 'structured').
+    tol : float
+        Convergence when max|R| <= tol * max(1, max|R(initial guess)|) or the
+        Newton step is below tol * max(1, max|x|).
+    max_iterations : int
+    x0 : PeriodicResult, optional
+        Initial guess (e.g. a solution at nearby parameters); default the
+        paper's, the solution of the problem linearized about q = 0.
+
+    Returns
+    -------
+    NonlinearPeriodicResult
+
+    Raises
+    ------
+    ConvergenceError
+        With the final residual norm, when the iteration does not converge.
+    """
+    nt, ns, nq = _check(system, nt, ns, nq, solver)
+    tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True, maximum=1.0)
+    max_iterations = _validate.count(max_iterations, "max_iterations", minimum=1)
+    d = _Discrete(system, nt, ns, nq)
+    nd = system.nd
+    route = "structured" if method == "auto" else _validate.choice(method, "method", ("dense", "sparse", "structured"))
+
+    def newton_step(x):
+        R = d.periodic_residual(x)
+        em = ElementMatrices(d.blocks(d.nodes_of(x)), R.reshape(nt, ns * nd), d.psi[:, 0], d.h, nt, ns, nq, nd)
+        p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
+        dx = np.concatenate([p, u[1:, None, :]], axis=1)
+        return R, dx, Phi, rcond
+
+    if x0 is None:
+        x = np.zeros((nt, ns, nd))
+        _, dx, _, _ = newton_step(x)  # the paper's initial guess: the linearized problem
+        x = x + dx
+    else:
+        x = _guess_from(x0, d)
+    history = []
+    scale = None
+    if solver == "newton":
+        for it in range(max_iterations + 1):
+            R, dx, Phi, rcond = newton_step(x)
+            res = float(np.abs(R).max())
+            history.append(res)
+            scale = max(1.0, res) if scale is None else scale
+            if res <= tol * scale:
+                break
+            if it == max_iterations:
+                raise ConvergenceError(
+                    f"Newton did not converge in {max_iterations} iterations: residual max-norm {res:.3e} "
+                    f"(tolerance {tol * scale:.1e}).",
+                    residual=res,
+                )
+            x = x + dx
+            if np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
+                R, _, Phi, rcond = newton_step(x)
+                history.append(float(np.abs(R).max()))
+                break
+        iterations = len(history) - 1
+    else:
+        def fun(v):
+            v = np.asarray(v)
+            single = v.ndim == 1
+            r = d.periodic_residual(v.reshape((-1, nt, ns, nd))).reshape(-1, nt * ns * nd)
+            if single:
+                history.append(float(np.abs(r).max()))
+                return r[0]
+            return r
+
+        jac = lambda v: _fd_jacobian(fun, np.asarray(v))  # noqa: E731 - the paper's FD Jacobian
+        sol = least_squares(fun, x.reshape(-1), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=100 * max_iterations)
+        x = sol.x.reshape(nt, ns, nd)
+        R, _, Phi, rcond = newton_step(x)
+        res = float(np.abs(R).max())
+        scale = max(1.0, history[0])
+        if res > 1e3 * tol * scale:
+            raise ConvergenceError(
+                f"Levenberg-Marquardt did not converge ({sol.message}): residual max-norm {res:.3e}.", residual=res
+            )
+        iterations = sol.nfev
+    u = np.concatenate([x[-1:, ns - 1], x[:, ns - 1]])
+    return package(
+        system, nt, ns, nq, x[:, : ns - 1], u, Phi, rcond, route if solver == "newton" else "lm",
+        cls=NonlinearPeriodicResult, solver=solver, iterations=iterations, residual_history=np.array(history),
+    )
+
+
+def _guess_from(sol, d):
+    """Unknowns x (NT, NS, ND) of mesh ``d`` interpolated from a solution with q(psi), qdot(psi)."""
+    tau = _nodes(d.ns)[1:]
+    psi = (d.h * np.arange(d.nt)[:, None] + 0.5 * d.h * (tau[None, :] + 1.0)).reshape(-1)
+    x = np.empty((d.nt, d.ns, d.nd))
+    x[:, : d.ns - 1] = sol.q(psi).reshape(d.nt, d.ns - 1, d.nd)
+    x[:, d.ns - 1] = sol.qdot(d.h * np.arange(1, d.nt + 1))
+    return x
+
+
+def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver="newton", tol=1e-12, max_iterations=50):
+    """March M q'' + g(q, q', psi) = 0 from (q0, qdot0) (Eqs. 32-34, nonlinear).
+
+    In every element the equations of the test functions vanishing at its end
+    are solved for the nodal values (Newton with the element Jacobian, or the
+    paper's Levenberg-Marquardt), starting from the Taylor extrapolation of the
+    start state; the end momentum then follows explicitly (Eq. 33).
+
+    Returns
+    -------
+    NonlinearMarchResult
+    """
+    nt, ns, nq = _check(system, nt, ns, nq, solver)
+    revolutions = _validate.count(revolutions, "revolutions", minimum=1)
+    nd = system.nd
+    q = _validate.array(np.atleast_1d(q0), "q0", shape=(nd,))
+    v = _validate.array(np.atleast_1d(qdot0), "qdot0", shape=(nd,))
+    d1 = _Discrete(system, 1, ns, nq)  # one element; shifted in psi below
+    T, h = system.period, system.period / nt
+    tau = _nodes(ns)
+    m = (ns - 1) * nd
+    minv = np.linalg.inv(system.M)
+    all_nodes, ends_v, iters, hist = [q.copy()], [v.copy()], [], []
+    for k in range(nt * revolutions):  # sequential: each element starts where the last ended
+        d1.psi = (k * h + 0.5 * h * (d1.eb.tau + 1.0))[None] % T + 0 * d1.psi
+        d1.h = h
+        d1.w = d1.eb.weights * 0.5 * h
+        d1.dG = d1.eb.dH / (0.5 * h)
+        Pstart = system.M @ v
+
+        def res(y):
+            nodes = np.concatenate([np.broadcast_to(q, y.shape[:-2] + (1, nd)), y], axis=-2)
+            r = d1.element_residual(nodes[..., None, :, :])[..., 0, :, :]
+            r[..., 0, :] += Pstart
+            return r
+
+        y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
+        h_el = []
+        scale = None
+        if solver == "newton":
+            for it in range(max_iterations + 1):
+                r = res(y)
+                rn = float(np.abs(r[:-1]).max())
+                h_el.append(rn)
+                scale = max(1.0, rn) if scale is None else scale
+                if rn <= tol * scale:
+                    break
+                if it == max_iterations:
+                    raise ConvergenceError(
+                        f"Newton did not converge in element {k}: residual max-norm {rn:.3e}.", residual=rn
+                    )
+                nodes = np.concatenate([q[None], y])
+                J = d1.blocks(nodes[None])[0][:m, nd:]
+                dy = np.linalg.solve(J, -r[:-1].reshape(-1)).reshape(ns - 1, nd)
+                y = y + dy
+                if np.abs(dy).max() <= tol * max(1.0, np.abs(y).max()):
+                    h_el.append(float(np.abs(res(y)[:-1]).max()))
+                    break
+        else:
+            def fun(z):
+                r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
+                if np.ndim(z) == 1:
+                    h_el.append(float(np.abs(r).max()))
+                    return r[0]
+                return r
+
+            sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z)), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+            y = sol.x.reshape(ns - 1, nd)
+            if h_el[-1] > 1e3 * tol * max(1.0, h_el[0]):
+                raise ConvergenceError(f"Levenberg-Marquardt did not converge in element {k}: residual {h_el[-1]:.3e}.", residual=h_el[-1])
+        Pend = res(y)[-1]  # R_end = r_end - P_end = 0  (Eq. 33)
+        q, v = y[-1].copy(), minv @ Pend
+        all_nodes.extend(y)
+        ends_v.append(v.copy())
+        iters.append(len(h_el) - 1)
+        hist.append(np.array(h_el))
+    e0 = h * np.arange(nt * revolutions)
+    psi = np.concatenate([[0.0], (e0[:, None] + 0.5 * h * (tau[None, 1:] + 1.0)).reshape(-1)])
+    ends_v = np.array(ends_v)
+    end_history = np.array([np.concatenate([np.array(all_nodes)[(r + 1) * nt * (ns - 1)], ends_v[(r + 1) * nt]]) for r in range(revolutions)])
+    return NonlinearMarchResult(
+        q_end=q, qdot_end=v, psi=psi, q=np.array(all_nodes), psi_ends=h * np.arange(nt * revolutions + 1),
+        qdot_ends=ends_v, revolutions=revolutions, end_history=end_history, nt=nt, ns=ns, nq=nq,
+        solver=solver, iterations=np.array(iters), residual_history=tuple(hist),
+    )
+
+
+def linearize(system, solution):
+    """The LinearSystem of the perturbation equations about a periodic solution.
+
+    M dq'' + C(psi) dq' + K(psi) dq = 0 with C = dg/dq' and K = dg/dq evaluated on
+    ``solution`` (the paper's "perturbed and linearized about the steady-state
+    position"), ready for :func:`rotortfe.floquet`.
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    solution : object with ``q(psi)`` and ``qdot(psi)``, shapes (n, ND)
+        E.g. the :class:`NonlinearPeriodicResult` of :func:`rotortfe.periodic`.
+
+    Returns
+    -------
+    LinearSystem
+        F = None (homogeneous).
+    """
+    if not isinstance(system, NonlinearSystem):
+        raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
+    if not (callable(getattr(solution, "q", None)) and callable(getattr(solution, "qdot", None))):
+        raise InputTypeError("`solution` must have callables q(psi) and qdot(psi) (e.g. a PeriodicResult).")
+
+    def jac(psi):
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        return system.jacobians(solution.q(psi), solution.qdot(psi, end_tol=0.0) if _takes_end_tol(solution) else solution.qdot(psi), psi)
+
+    return LinearSystem(system.M, lambda psi: jac(psi)[1], lambda psi: jac(psi)[0], None, system.period)
+
+
+def _takes_end_tol(solution):
+    # the element-end momentum velocity is a point value; inside the quadrature the
+    # polynomial derivative is the consistent one
+    return isinstance(solution, PeriodicResult)

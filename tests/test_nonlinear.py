@@ -1,0 +1,101 @@
+"""Nonlinear time finite elements: Newton and Levenberg-Marquardt, both modes, linearize."""
+
+import numpy as np
+import pytest
+
+import rotortfe as rt
+from rotortfe.errors import ConvergenceError, InputError, InputTypeError
+from rotortfe.reference_nonlinear import periodic_shooting
+
+
+def duffing(c=0.2, k=1.0, eps=0.5, force=0.3):
+    """q'' + c q' + k q + eps q^3 = force cos(psi) (complex-step safe)."""
+    return rt.NonlinearSystem([[1.0]], lambda q, v, p: c * v + k * q + eps * q**3 - force * np.cos(p)[:, None])
+
+
+def pendulums():
+    """Two coupled damped pendulums with periodic forcing (2 DOF, sin nonlinearity)."""
+
+    def g(q, v, p):
+        out = 0.1 * v + np.sin(q)
+        out[:, 0] += 0.3 * (q[:, 0] - q[:, 1]) - 0.2 * np.cos(p)
+        out[:, 1] += 0.3 * (q[:, 1] - q[:, 0]) - 0.1 * np.sin(2 * p)
+        return out
+
+    return rt.NonlinearSystem(np.diag([1.0, 2.0]), g)
+
+
+@pytest.fixture(scope="module")
+def duffing_ref():
+    return periodic_shooting(duffing())
+
+
+@pytest.mark.parametrize("solver", ["newton", "lm"])
+def test_periodic_duffing_against_shooting(duffing_ref, solver):
+    r = rt.periodic(duffing(), 8, 12, solver=solver)
+    psi = np.linspace(0, 2 * np.pi, 97)
+    qmax = np.abs(duffing_ref.q(psi)).max()
+    assert np.abs(r.q(psi) - duffing_ref.q(psi)).max() / qmax < 1e-9
+    np.testing.assert_allclose(r.qdot0, duffing_ref.x0[1:], atol=1e-9 * qmax)
+    assert r.solver == solver and r.residual_history[-1] < 1e-12
+
+
+def test_lm_and_newton_agree_and_newton_is_quadratic():
+    s = pendulums()
+    a = rt.periodic(s, 8, 10, solver="newton")
+    b = rt.periodic(s, 8, 10, solver="lm")
+    np.testing.assert_allclose(a.q_nodes, b.q_nodes, atol=1e-10)
+    np.testing.assert_allclose(a.qdot_ends, b.qdot_ends, atol=1e-10)
+    h = a.residual_history
+    assert h[-1] < 1e-13
+    # quadratic: once in the basin, each residual is about the square of the last (log ratio ~ 2)
+    k = [i for i in range(1, len(h)) if 1e-13 < h[i] < 1e-2 and h[i - 1] < 1e-1]
+    assert k, h
+    orders = [np.log(h[i]) / np.log(h[i - 1]) for i in k]
+    assert max(orders) > 1.8, (h, orders)
+
+
+def test_linear_problem_through_the_nonlinear_path_is_the_linear_solution():
+    fl = rt.models.flapping()
+
+    def g(q, v, p):
+        return (fl.damping(p) @ v[:, :, None])[:, :, 0] + (fl.stiffness(p) @ q[:, :, None])[:, :, 0] - fl.forcing(p)
+
+    a = rt.periodic(rt.NonlinearSystem([[1.0]], g), 4, 8)
+    b = rt.periodic(fl, 4, 8)
+    np.testing.assert_allclose(a.q_nodes, b.q_nodes, rtol=1e-12, atol=1e-15)
+    assert a.iterations == 0  # the paper's initial guess, the linearized problem, is the answer
+
+
+@pytest.mark.parametrize("solver", ["newton", "lm"])
+def test_march_nonlinear_stays_on_the_periodic_orbit(solver):
+    s = pendulums()
+    p = rt.periodic(s, 8, 10)
+    m = rt.march(s, p.q0, p.qdot0, 8, 10, solver=solver)
+    np.testing.assert_allclose(m.q_end, p.q0, atol=1e-11)
+    np.testing.assert_allclose(m.qdot_end, p.qdot0, atol=1e-11)
+    assert len(m.residual_history) == 8 and m.iterations.shape == (8,)
+
+
+def test_linearize_gives_the_floquet_matrix_of_the_newton_jacobian():
+    s = pendulums()
+    p = rt.periodic(s, 8, 12)
+    f = rt.floquet(rt.linearize(s, p), 8, 12)
+    np.testing.assert_allclose(f.transition_matrix, p.transition_matrix, atol=1e-10)
+    ref = periodic_shooting(s)
+    np.testing.assert_allclose(np.sort(f.exponents.real), np.sort(ref.exponents.real), atol=1e-8)
+
+
+def test_non_convergence_raises_with_residual():
+    with pytest.raises(ConvergenceError, match="residual max-norm") as info:
+        rt.periodic(duffing(eps=5.0, force=3.0, c=0.01), 4, 6, max_iterations=1)
+    assert info.value.residual > 0
+
+
+def test_bad_input():
+    with pytest.raises(InputError, match="`solver` must be one of"):
+        rt.periodic(duffing(), 4, 6, solver="gauss")
+    with pytest.raises(InputTypeError, match="NonlinearSystem"):
+        rt.linearize(rt.models.flapping(), None)
+    with pytest.raises(InputTypeError, match="q\\(psi\\)"):
+        rt.linearize(duffing(), object())
