@@ -17,7 +17,7 @@ psi), sorted by descending real part.
 """
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -27,12 +27,12 @@ from .errors import ConvergenceError, InputTypeError
 from .systems import NonlinearSystem
 
 __all__ = [
-    "ShootingResult",
     "FourierResult",
+    "ShootingResult",
+    "floquet_exponents",
+    "periodic_fourier",
     "periodic_shooting",
     "transition_matrix_shooting",
-    "periodic_fourier",
-    "floquet_exponents",
 ]
 
 

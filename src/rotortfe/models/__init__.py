@@ -1,7 +1,7 @@
 """Blade models: physics only, returned as LinearSystem / NonlinearSystem objects."""
 
-from .flapping import flapping
 from .flaplag import flap_lag
+from .flapping import flapping
 from .trim import trim
 
-__all__ = ["flapping", "flap_lag", "trim"]
+__all__ = ["flap_lag", "flapping", "trim"]

@@ -50,11 +50,11 @@ from .. import _validate
 
 __all__ = [
     "BladeElement",
-    "section_velocities",
-    "section_loads",
     "reverse_flow_radius",
-    "span_rule",
+    "section_loads",
+    "section_velocities",
     "span_integrals",
+    "span_rule",
 ]
 
 

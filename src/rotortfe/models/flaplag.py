@@ -39,7 +39,7 @@ from .. import _validate
 from ..systems import NonlinearSystem
 from .aero import BladeElement, check_blade, span_integrals
 
-__all__ = ["flap_lag", "FlapLag"]
+__all__ = ["FlapLag", "flap_lag"]
 
 
 @dataclass(frozen=True)

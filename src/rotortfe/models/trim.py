@@ -53,10 +53,10 @@ from scipy.optimize import brentq, root
 
 from .. import _validate
 from ..errors import ConvergenceError, InputError
-from .aero import section_velocities, section_loads, reverse_flow_radius, span_rule
+from .aero import reverse_flow_radius, section_loads, section_velocities, span_rule
 from .flaplag import flap_lag
 
-__all__ = ["trim", "Trim", "harmonics", "rotor_loads", "moment_trim_inflow"]
+__all__ = ["Trim", "harmonics", "moment_trim_inflow", "rotor_loads", "trim"]
 
 _N_AVG = 64  # uniform azimuth points of the period averages (trapezoid: spectral for periodic data)
 
@@ -217,7 +217,7 @@ class _Periodic:
         if self.backend == "tfe":
             from .. import periodic
 
-            sol = periodic(system, self.nt, self.ns)
+            sol = periodic(system, self.nt, self.ns, x0=self.last)
         elif self.backend == "fourier":
             guess = None if self.last is None else self.last.q_nodes
             sol = rn.periodic_fourier(system, self.n_fourier, guess=guess)

@@ -1,0 +1,248 @@
+"""Flap-lag blade (Eq. 8): aerodynamics, span quadrature, Jacobians, hover and forward-flight checks."""
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+import rotortfe
+from rotortfe import reference_nonlinear as rn
+from rotortfe.errors import InputError
+from rotortfe.models import aero, flap_lag
+from rotortfe.studies.flaplag import linearized
+
+HAS_TFE = importlib.util.find_spec("rotortfe.nonlinear") is not None
+needs_tfe = pytest.mark.skipif(not HAS_TFE, reason="rotortfe.nonlinear (finite-element solver) not available")
+
+PSI = np.linspace(0, 2 * np.pi, 37)[:-1]
+# a forward-flight condition with reverse flow (mu = 0.4) and a lead-lagged, flapped blade
+Q = np.stack([0.06 + 0.02 * np.cos(PSI), -0.01 + 0.005 * np.sin(PSI)], axis=1)
+QD = np.stack([-0.02 * np.sin(PSI), 0.005 * np.cos(PSI)], axis=1)
+# controls near the moment trim at mu = 0.3 (inputs, not expected results)
+FORWARD = dict(mu=0.3, inflow=0.035, theta0=0.19, theta1c=0.02, theta1s=-0.12)
+
+
+def test_velocities_match_the_rotation_matrices():
+    """U_T, U_P equal -w.y1, -w.z1 for w = air - section velocity, C = Rz(psi) Ry(-beta) Rz(zeta)."""
+    rng = np.random.default_rng(1)
+    b, z, bd, zd, psi, r = rng.uniform(-0.5, 0.5, 6)
+    mu, lam = 0.35, 0.04
+
+    def rz(t):
+        return np.array([[np.cos(t), -np.sin(t), 0], [np.sin(t), np.cos(t), 0], [0, 0, 1]])
+
+    def ry(t):
+        return np.array([[np.cos(t), 0, np.sin(t)], [0, 1, 0], [-np.sin(t), 0, np.cos(t)]])
+
+    def x1(p, bb, zz):
+        return (rz(p) @ ry(-bb) @ rz(zz))[:, 0]
+
+    h = 1e-6  # d/dpsi of r x1 along the motion (psi, beta + bd psi, zeta + zd psi)
+    vel = r * (x1(psi + h, b + bd * h, z + zd * h) - x1(psi - h, b - bd * h, z - zd * h)) / (2 * h)
+    frame = rz(psi) @ ry(-b) @ rz(z)
+    w = np.array([mu, 0.0, -lam]) - vel
+    u_t, u_p = aero.section_velocities(b, z, bd, zd, psi, r, mu, lam)
+    assert abs(u_t - (-w @ frame[:, 1])) < 1e-9
+    assert abs(u_p - (-w @ frame[:, 2])) < 1e-9
+
+
+def test_drag_lags_the_blade_in_hover():
+    """Corrected sign of Eq. (2): with drag only the lag moment is negative (lags the blade back)."""
+    blade = flap_lag(0.0, 0.05, 0.15, c1=5.7, d0=0.01).g.__self__
+    m = blade.moments(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1))
+    nodrag = flap_lag(0.0, 0.0, 0.0, c1=0.0, d0=0.01).g.__self__.moments(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1))
+    # pure drag at zero pitch and inflow: M_zeta = -gamma/(2a) d0 int r^3 dr = -gamma d0 / (8 a)
+    assert nodrag[0, 1] == pytest.approx(-5.0 * 0.01 / (8 * 5.7), rel=1e-12)
+    assert m[0, 0] > 0
+
+
+def _plain_rule(n):
+    t, w = np.polynomial.legendre.leggauss(n)
+    return (t + 1) / 2, w / 2
+
+
+def test_span_integral_converges_exponentially_with_the_reverse_flow_split():
+    ref = flap_lag(0.4, 0.05, 0.2, n_span=160).g(Q, QD, PSI)
+    errs = []
+    counts = [4, 8, 12, 16, 24]
+    for n in counts:
+        errs.append(np.max(np.abs(flap_lag(0.4, 0.05, 0.2, n_span=n).g(Q, QD, PSI) - ref)))
+    rates = np.diff(np.log10(errs)) / np.diff(counts)
+    assert errs[-1] < 1e-10, f"errors {errs}"
+    assert np.all(rates < -0.15), f"log10 error per added point {rates} (errors {errs})"
+
+    # the same integral with one Gauss rule over [0, 1] (no split) converges slowly
+    model = flap_lag(0.4, 0.05, 0.2).g.__self__
+    r, w = _plain_rule(48)
+    u_t, u_p = aero.section_velocities(Q[:, :1], Q[:, 1:], QD[:, :1], QD[:, 1:], PSI[:, None], r, 0.4, 0.05)
+    f_n, f_z, _ = aero.section_loads(u_t, u_p, 0.2, 0.0, 5.7, 0.01, 0.0, 0.0)
+    plain = 5.0 / (2 * 5.7) * np.sum(w * r * f_z, axis=1)
+    split = model.moments(Q, QD, PSI)[:, 1]
+    exact = flap_lag(0.4, 0.05, 0.2, n_span=160).g.__self__.moments(Q, QD, PSI)[:, 1]
+    assert np.max(np.abs(plain - exact)) > 1e3 * np.max(np.abs(split - exact))
+
+
+def test_complex_step_jacobian_includes_the_moving_reverse_flow_jump():
+    system = flap_lag(0.4, 0.05, 0.2, d1=0.1, d2=0.5)
+    assert system.jacobian_method == "complex-step"
+    jq, jv = system.jacobians(Q, QD, PSI)
+    h = 1e-6
+    for k in range(2):
+        e = np.zeros_like(Q)
+        e[:, k] = h
+        fd_q = (system.g(Q + e, QD, PSI) - system.g(Q - e, QD, PSI)) / (2 * h)
+        fd_v = (system.g(Q, QD + e, PSI) - system.g(Q, QD - e, PSI)) / (2 * h)
+        assert np.max(np.abs(jq[:, :, k] - fd_q)) < 1e-7
+        assert np.max(np.abs(jv[:, :, k] - fd_v)) < 1e-7
+
+
+def test_full_inertia_matches_a_sympy_lagrange_derivation_and_truncation_is_second_order():
+    sp = pytest.importorskip("sympy")
+    t = sp.symbols("t")
+    b, z = sp.Function("b")(t), sp.Function("z")(t)
+    two_t = (1 - sp.sin(b) ** 2 * sp.cos(z) ** 2 + sp.cos(z) ** 2 * b.diff(t) ** 2 + z.diff(t) ** 2
+             + 2 * sp.cos(z) * sp.sin(b) * sp.sin(z) * b.diff(t) + 2 * sp.cos(b) * z.diff(t))
+    # kinetic energy from the rotation matrices: |d/dt x1|^2 with x1 = Rz(t) Ry(-b) Rz(z) e_x
+    rz = lambda a: sp.Matrix([[sp.cos(a), -sp.sin(a), 0], [sp.sin(a), sp.cos(a), 0], [0, 0, 1]])
+    ry = lambda a: sp.Matrix([[sp.cos(a), 0, sp.sin(a)], [0, 1, 0], [-sp.sin(a), 0, sp.cos(a)]])
+    x1 = (rz(t) * ry(-b) * rz(z))[:, 0]
+    assert sp.simplify((x1.diff(t).T * x1.diff(t))[0] - two_t) == 0
+    lag = lambda qq: sp.diff(sp.diff(two_t / 2, qq.diff(t)), t) - sp.diff(two_t / 2, qq)
+    nb, nz = 1.15, 1.4
+    eq_b = lag(b) + (nb**2 - 1) * b
+    eq_z = lag(z) + nz**2 * z
+    syms = sp.symbols("B Z BD ZD BDD ZDD")
+    sub = {b.diff(t, 2): syms[4], z.diff(t, 2): syms[5], b.diff(t): syms[2], z.diff(t): syms[3], b: syms[0], z: syms[1]}
+    fb = sp.lambdify(syms, eq_b.subs(sub))
+    fz = sp.lambdify(syms, eq_z.subs(sub))
+    full = flap_lag(0.0, 0.0, 0.0, nu_beta=nb, nu_zeta=nz, gamma=1e-300, inertia="full")
+    trunc = flap_lag(0.0, 0.0, 0.0, nu_beta=nb, nu_zeta=nz, gamma=1e-300)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-0.3, 0.3, (5, 4))
+    g = full.g(x[:, :2], x[:, 2:], np.zeros(5))
+    for i in range(5):
+        # M q'' + g = 0 with M = I: the Lagrange expressions at q'' = -g vanish (flap one per cos^2 zeta)
+        args = (*x[i], -g[i, 0], -g[i, 1])
+        assert abs(fb(*args)) < 1e-13 and abs(fz(*args)) < 1e-13
+    diffs = [np.max(np.abs(full.g(e * x[:, :2], e * x[:, 2:], np.zeros(5)) - trunc.g(e * x[:, :2], e * x[:, 2:], np.zeros(5))))
+             for e in (0.1, 0.05)]
+    assert 6.0 < diffs[0] / diffs[1] < 10.0, f"truncation error ratio {diffs[0] / diffs[1]:.2f} (third order: 8)"
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"gamma": 0.0}, "gamma"),
+        ({"gamma": -1.0}, "gamma"),
+        ({"nu_beta": -0.1}, "nu_beta"),
+        ({"nu_zeta": -0.1}, "nu_zeta"),
+        ({"mu": -0.2}, "mu"),
+        ({"a": 0.0}, "a"),
+        ({"theta0": np.nan}, "theta0"),
+        ({"inflow": np.inf}, "inflow"),
+        ({"d0": np.nan}, "d0"),
+        ({"zeta_zeta": -0.01}, "zeta_zeta"),
+        ({"inertia": "exact"}, "inertia"),
+    ],
+)
+def test_bad_input_raises_naming_the_argument(kwargs, name):
+    args = dict(mu=0.2, inflow=0.03, theta0=0.1)
+    args.update(kwargs)
+    with pytest.raises(InputError, match=f"`{name}`"):
+        flap_lag(**args)
+
+
+def test_n_span_must_be_a_positive_count():
+    with pytest.raises(InputError, match="n_span"):
+        flap_lag(0.2, 0.03, 0.1, n_span=0)
+
+
+def _hover():
+    system = flap_lag(0.0, 0.05, 0.18, nu_zeta=1.4)
+    eq = rn.periodic_fourier(system, 15)
+    return system, eq
+
+
+def test_hover_equilibrium_is_constant_and_multipliers_are_exp_2pi_s():
+    system, eq = _hover()
+    q = eq.q_nodes
+    assert np.max(np.abs(q - q[0])) < 1e-13
+    assert np.max(np.abs(eq.qdot_nodes)) < 1e-12
+    jq, jv = system.jacobians(q[:1], np.zeros((1, 2)), np.zeros(1))
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [-jq[0], -jv[0]]])
+    s = np.linalg.eigvals(a)
+    expected = np.exp(2 * np.pi * s)
+    fl = rotortfe.floquet(linearized(system, eq), 4, 12)
+    got = fl.multipliers
+    err = max(np.min(np.abs(got - e)) for e in expected)
+    assert err < 1e-8, f"multiplier error {err:.2e}"
+    # real parts equal, imaginary parts modulo 1
+    assert np.max(np.abs(np.sort(fl.exponents.real) - np.sort(s.real))) < 1e-8
+    frac = lambda x: np.sort(np.mod(x + 0.5, 1.0) - 0.5)
+    assert np.max(np.abs(frac(fl.exponents.imag) - frac(s.imag))) < 1e-8
+    # and the shooting reference agrees too
+    sh = rn.periodic_shooting(system, guess=eq.x0)
+    err = max(np.min(np.abs(sh.multipliers - e)) for e in expected)
+    assert err < 1e-9
+
+
+@needs_tfe
+def test_hover_with_the_finite_element_solution():
+    system, eq = _hover()
+    fe = rotortfe.periodic(system, 4, 8)
+    assert np.max(np.abs(fe.q(PSI) - eq.q(PSI))) < 1e-10
+    lin = rotortfe.linearize(system, fe)
+    jq, jv = system.jacobians(eq.q_nodes[:1], np.zeros((1, 2)), np.zeros(1))
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [-jq[0], -jv[0]]])
+    expected = np.exp(2 * np.pi * np.linalg.eigvals(a))
+    fl = rotortfe.floquet(lin, 4, 12)
+    err = max(np.min(np.abs(fl.multipliers - e)) for e in expected)
+    assert err < 1e-8, f"multiplier error {err:.2e}"
+
+
+@pytest.fixture(scope="module")
+def forward_reference():
+    system = flap_lag(nu_zeta=0.7, **FORWARD)
+    # the orbit is only finitely smooth in psi (reverse flow enters at the root, where
+    # U_T = 0 at r = 0), so the Fourier reference needs many points: 255 give ~3e-9
+    guess = rn.periodic_fourier(system, 255)
+    return system, rn.periodic_shooting(system, guess=guess.x0), guess
+
+
+def test_fourier_collocation_agrees_with_shooting_in_forward_flight(forward_reference):
+    system, sh, fo = forward_reference
+    psi = np.linspace(0, 2 * np.pi, 91)
+    ref = sh.q(psi)
+    err = np.max(np.abs(fo.q(psi) - ref)) / np.max(np.abs(ref))
+    assert err < 1e-7, f"relative error {err:.2e}"
+    # and the Floquet exponents of the Fourier orbit's linearization match the shooting monodromy
+    fl = rotortfe.floquet(linearized(system, fo), 16, 10)
+    assert np.max(np.abs(fl.exponents.real - sh.exponents.real)) < 1e-7
+
+
+@needs_tfe
+def test_finite_elements_agree_with_shooting_in_forward_flight(forward_reference):
+    system, sh, _ = forward_reference
+    fe = rotortfe.periodic(system, 16, 10)
+    psi = np.linspace(0, 2 * np.pi, 91)
+    ref = sh.q(psi)
+    err = np.max(np.abs(fe.q(psi) - ref)) / np.max(np.abs(ref))
+    assert err < 1e-7, f"periodic state relative error {err:.2e}"
+    fl = rotortfe.floquet(rotortfe.linearize(system, fe), 16, 10)
+    dre = np.max(np.abs(fl.exponents.real - sh.exponents.real))
+    assert dre < 1e-7, f"Re eta error {dre:.2e}"
+
+
+@needs_tfe
+def test_levenberg_marquardt_and_newton_agree_and_newton_is_quadratic(forward_reference):
+    system, _, _ = forward_reference
+    newton = rotortfe.periodic(system, 8, 8, solver="newton")
+    lm = rotortfe.periodic(system, 8, 8, solver="lm")
+    psi = np.linspace(0, 2 * np.pi, 91)
+    assert np.max(np.abs(newton.q(psi) - lm.q(psi))) < 1e-10
+    hist = np.asarray(newton.residual_history, dtype=float)
+    hist = hist[hist > 1e-13]
+    assert hist.size >= 3, f"history {hist}"
+    # quadratic: log r_(k+1) ~ 2 log r_k once in the basin
+    orders = np.log(hist[2:]) / np.log(hist[1:-1])
+    assert np.max(orders) > 1.7, f"residual history {hist}, orders {orders}"

@@ -1,0 +1,75 @@
+"""Shooting and Fourier-collocation references for nonlinear periodic solutions."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import rotortfe
+from rotortfe import reference_nonlinear as rn
+from rotortfe.errors import ConvergenceError, InputTypeError
+
+# A forced Duffing pair with a known periodic solution q*(psi) (manufactured forcing).
+C = np.array([[0.3, 0.1], [0.0, 0.2]])
+K = np.array([[2.0, 0.5], [-0.4, 1.5]])
+EPS = 0.7
+
+
+def q_star(psi):
+    return np.stack([0.3 * np.cos(psi) + 0.1, 0.2 * np.sin(2 * psi) - 0.05 * np.cos(psi)], axis=1)
+
+
+def qd_star(psi):
+    return np.stack([-0.3 * np.sin(psi), 0.4 * np.cos(2 * psi) + 0.05 * np.sin(psi)], axis=1)
+
+
+def qdd_star(psi):
+    return np.stack([-0.3 * np.cos(psi), -0.8 * np.sin(2 * psi) + 0.05 * np.cos(psi)], axis=1)
+
+
+def g_duffing(q, v, psi):
+    f = qdd_star(psi) + qd_star(psi) @ C.T + q_star(psi) @ K.T + EPS * q_star(psi) ** 3
+    return v @ C.T + q @ K.T + EPS * q**3 - f
+
+
+DUFFING = rotortfe.NonlinearSystem(np.eye(2), g_duffing)
+
+
+def test_shooting_recovers_manufactured_solution():
+    res = rn.periodic_shooting(DUFFING)
+    psi = np.linspace(0, 2 * np.pi, 41)
+    err = np.max(np.abs(res.q(psi) - q_star(psi))) / np.max(np.abs(q_star(psi)))
+    assert err < 1e-9, f"relative error {err:.2e}"
+    assert np.max(np.abs(res.qdot(psi) - qd_star(psi))) < 1e-9
+    # Newton on the flow map converges quadratically: the last defect is tiny
+    assert res.residual_history[-1] < 1e-10
+    assert len(res.residual_history) <= 8
+
+
+def test_fourier_recovers_manufactured_solution_and_agrees_with_shooting():
+    res = rn.periodic_fourier(DUFFING, 31)
+    psi = np.linspace(0, 2 * np.pi, 41)
+    assert np.max(np.abs(res.q(psi) - q_star(psi))) < 1e-12
+    assert np.max(np.abs(res.qdot(psi) - qd_star(psi))) < 1e-11
+
+
+def test_transition_matrix_of_a_linear_constant_system_is_expm():
+    sys_lin = rotortfe.NonlinearSystem(np.eye(2), lambda q, v, psi: v @ C.T + q @ K.T)
+    phi = rn.transition_matrix_shooting(sys_lin, np.zeros(4))
+    a = np.block([[np.zeros((2, 2)), np.eye(2)], [-K, -C]])
+    assert np.max(np.abs(phi - expm(2 * np.pi * a))) < 1e-10
+    res = rn.periodic_shooting(sys_lin)
+    s = np.linalg.eigvals(a)
+    assert np.allclose(np.sort_complex(res.multipliers), np.sort_complex(np.exp(2 * np.pi * s)), atol=1e-10)
+    # exponents sorted by descending real part
+    assert np.all(np.diff(res.exponents.real) <= 1e-14)
+
+
+def test_shooting_nonconvergence_raises_with_residual():
+    with pytest.raises(ConvergenceError, match="did not converge") as exc:
+        rn.periodic_shooting(DUFFING, guess=[2.0, -2.0, 1.0, 1.0], max_iter=1)
+    assert exc.value.residual > 0
+
+
+def test_rejects_a_linear_system():
+    with pytest.raises(InputTypeError, match="system"):
+        rn.periodic_shooting(rotortfe.LinearSystem(1.0, 0.1, 1.0))
