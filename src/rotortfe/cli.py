@@ -278,10 +278,15 @@ def format_tables(ours, paper):
 def _cmd_tables(args):
     from .studies import convergence
 
-    paper = convergence.paper_tables() if hasattr(convergence, "paper_tables") else {}
+    paper = convergence.paper_tables()
     if args.paper:
         paper = json.loads(Path(args.paper).read_text())
-    ours = convergence.tables()
+    ours = {
+        "table1_marching": convergence.convergence_table("marching", repeats=args.repeats),
+        "table2_imposed_periodicity": convergence.convergence_table("periodic", repeats=args.repeats),
+    }
+    print("Eq. (49) with the paper's values; errors in % of the exact periodic state at psi = 2 pi;"
+          " ratio = ours / paper; CPU s = our median of", args.repeats, "runs (paper's in parentheses).")
     print(format_tables(ours, paper))
     return 0
 
@@ -302,6 +307,7 @@ def main(argv=None):
 
     tables = sub.add_parser("tables", help="print Tables 1 and 2 recomputed beside the paper's values")
     tables.add_argument("--paper", default=None, help="a tables.json with the paper's values to compare with")
+    tables.add_argument("--repeats", type=int, default=5, help="timing runs per case (median), default 5")
     tables.set_defaults(func=_cmd_tables)
 
     args = parser.parse_args(argv)

@@ -24,6 +24,7 @@ __all__ = [
     "convergence_table",
     "exact_end_state",
     "h_versus_p",
+    "tables",
     "paper_tables",
 ]
 
@@ -66,7 +67,9 @@ def _solve(mode, system, nt, ns, nq):
     return r.q0, r.qdot0
 
 
-def convergence_table(mode, system=None, nts=PAPER_NTS, nss=PAPER_NSS, *, nq=None, reference="fourier", repeats=5, exact=None):
+def convergence_table(
+    mode, system=None, nts=PAPER_NTS, nss=PAPER_NSS, *, nq=None, reference="fourier", repeats=5, exact=None, progress=False
+):
     """One of the paper's convergence tables for a 1-DOF system.
 
     Parameters
@@ -82,6 +85,8 @@ def convergence_table(mode, system=None, nts=PAPER_NTS, nss=PAPER_NSS, *, nq=Non
         The "exact" solution (see :func:`exact_end_state`); ignored if ``exact`` is given.
     repeats : int
         CPU time per case is the median of this many runs (s).
+    progress : bool
+        Show a tqdm progress bar over the cases (off in notebooks).
 
     Returns
     -------
@@ -96,24 +101,28 @@ def convergence_table(mode, system=None, nts=PAPER_NTS, nss=PAPER_NSS, *, nq=Non
         exact = exact_end_state(system, reference)
     exact = np.asarray(exact, dtype=float)
     rows = []
-    for nt in nts:
-        for ns in nss:
-            times = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                q, qd = _solve(mode, system, nt, ns, nq)
-                times.append(time.perf_counter() - t0)
-            rows.append(
-                {
-                    "NT": int(nt),
-                    "NS": int(ns),
-                    "cpu_time_s": float(np.median(times)),
-                    "displacement_error_percent": float(100 * abs(q[0] - exact[0]) / abs(exact[0])),
-                    "velocity_error_percent": float(100 * abs(qd[0] - exact[1]) / abs(exact[1])),
-                    "beta": float(q[0]),
-                    "beta_dot": float(qd[0]),
-                }
-            )
+    cases = [(nt, ns) for nt in nts for ns in nss]
+    if progress:
+        from tqdm.auto import tqdm
+
+        cases = tqdm(cases, desc=f"{mode} cases", unit="case")
+    for nt, ns in cases:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            q, qd = _solve(mode, system, nt, ns, nq)
+            times.append(time.perf_counter() - t0)
+        rows.append(
+            {
+                "NT": int(nt),
+                "NS": int(ns),
+                "cpu_time_s": float(np.median(times)),
+                "displacement_error_percent": float(100 * abs(q[0] - exact[0]) / abs(exact[0])),
+                "velocity_error_percent": float(100 * abs(qd[0] - exact[1]) / abs(exact[1])),
+                "beta": float(q[0]),
+                "beta_dot": float(qd[0]),
+            }
+        )
     return rows
 
 
@@ -157,3 +166,20 @@ def h_versus_p(total_nodes=32, system=None, mode="periodic", reference="fourier"
     for nt, ns in pairs:
         rows += convergence_table(mode, system, (nt,), (ns,), reference=reference, repeats=repeats)
     return rows
+
+
+def tables(system=None, *, reference="fourier", repeats=5, progress=False):
+    """Both of the paper's tables recomputed: a dict with the layout of ``tables.json``.
+
+    Keys ``table1_marching`` and ``table2_imposed_periodicity`` (rows of
+    :func:`convergence_table`) and ``det_I_minus_Phi`` (ours at NT = 8, NS = 16).
+    """
+    system = flapping() if system is None else system
+    exact = exact_end_state(system, reference)
+    return {
+        "table1_marching": convergence_table("marching", system, reference=reference, repeats=repeats, exact=exact, progress=progress),
+        "table2_imposed_periodicity": convergence_table(
+            "periodic", system, reference=reference, repeats=repeats, exact=exact, progress=progress
+        ),
+        "det_I_minus_Phi": periodic(system, 8, 16).det_I_minus_Phi,
+    }
