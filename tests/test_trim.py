@@ -1,0 +1,96 @@
+"""Trim of the flap-lag rotor: moment and propulsive methods."""
+
+import numpy as np
+import pytest
+
+from rotortfe import reference_nonlinear as rn
+from rotortfe.errors import ConvergenceError, InputError
+from rotortfe.models import trim
+from rotortfe.models.trim import harmonics, moment_trim_inflow, rotor_loads
+
+
+@pytest.fixture(scope="module")
+def moment_04():
+    return trim(0.4, 0.7, "moment", backend="tfe", nt=12, ns=10)
+
+
+def test_moment_trim_inflow_and_tilt_follow_the_definition():
+    lam, alpha = moment_trim_inflow(0.3, 0.005, 0.01)
+    assert np.tan(alpha) == pytest.approx(0.5 * 0.01 * 0.09 / 0.005, rel=1e-14)
+    assert lam == pytest.approx(0.3 * np.tan(alpha) + 0.005 / (2 * np.sqrt(0.09 + lam**2)), rel=1e-13)
+    lam0, alpha0 = moment_trim_inflow(0.0, 0.005, 0.01)
+    assert lam0 == pytest.approx(np.sqrt(0.005 / 2), rel=1e-13) and alpha0 == 0.0
+
+
+def test_moment_trim_meets_its_targets_on_an_independent_shooting_solution(moment_04):
+    tr = moment_04
+    assert tr.backend == "tfe"
+    # re-solve the trimmed system with the solve_ivp reference and recheck the targets
+    sh = rn.periodic_shooting(tr.system, guess=np.concatenate([tr.solution.q0, tr.solution.qdot0]))
+    loads = rotor_loads(tr.system.g.__self__, sh.q, sh.qdot)
+    h0, hc, hs = harmonics(sh.q)
+    assert loads["CT"] == pytest.approx(0.1, abs=1e-8)
+    assert abs(hc[0]) < 1e-8 and abs(hs[0]) < 1e-8
+    assert tr.beta0 == pytest.approx(h0[0], abs=1e-8)
+    assert tr.inflow == pytest.approx(moment_trim_inflow(0.4, 0.005, 0.01)[0], rel=1e-14)
+    # drag lags the blade back (corrected sign of M_zeta)
+    assert tr.zeta0 < 0
+
+
+def test_backends_agree(moment_04):
+    other = trim(0.4, 0.7, "moment", backend="fourier", n_fourier=255)
+    assert np.max(np.abs(np.subtract(other.controls, moment_04.controls))) < 1e-7
+
+
+def test_propulsive_trim_solves_the_force_and_moment_balance():
+    mu, sigma, cw_sigma, fa, h = 0.3, 0.05, 0.1, 0.01, 0.2
+    tr = trim(mu, 1.4, "propulsive", solidity=sigma, ct_sigma=cw_sigma, f_over_a=fa, hub_height=h, nt=8, ns=8)
+    loads = rotor_loads(tr.system.g.__self__, tr.solution.q, tr.solution.qdot)
+    ct, ch, cy = (sigma * loads[k] for k in ("CT", "CH", "CY"))
+    cw, a, phi = sigma * cw_sigma, tr.alpha, tr.phi_s
+    drag = 0.5 * fa * mu**2 / np.cos(a) ** 2
+    # vertical and horizontal balance in level-flight axes: the rotor force balances weight and drag
+    force_hub = np.array([ch, cy, ct])
+    x_h = np.array([np.cos(a), np.sin(a) * np.sin(phi), np.sin(a) * np.cos(phi)])
+    y_h = np.array([0.0, np.cos(phi), -np.sin(phi)])
+    z_h = np.array([-np.sin(a), np.cos(a) * np.sin(phi), np.cos(a) * np.cos(phi)])
+    force_level = force_hub[0] * x_h + force_hub[1] * y_h + force_hub[2] * z_h
+    assert np.allclose(force_level, [-drag, 0.0, cw], atol=1e-11)
+    # pitch and roll about the c.g. (hub h above it)
+    assert h * ch + sigma * loads["CMy"] == pytest.approx(0.0, abs=1e-11)
+    assert -h * cy + sigma * loads["CMx"] == pytest.approx(0.0, abs=1e-11)
+    assert tr.inflow == pytest.approx(mu * np.tan(a) + ct / (2 * np.sqrt(mu**2 + tr.inflow**2)), abs=1e-11)
+    assert a > 0  # the shaft tilts forward to propel the helicopter
+
+
+def test_propulsive_trim_in_hover_is_axisymmetric():
+    tr = trim(0.0, 0.7, "propulsive", backend="fourier", n_fourier=15)
+    assert abs(tr.alpha) < 1e-12 and abs(tr.phi_s) < 1e-12
+    assert abs(tr.theta1c) < 1e-12 and abs(tr.theta1s) < 1e-12
+    assert tr.inflow == pytest.approx(np.sqrt(0.005 / 2), rel=1e-10)
+
+
+def test_nonconvergence_raises_with_the_residual_and_mu():
+    with pytest.raises(ConvergenceError, match="mu = 0.35") as exc:
+        trim(0.35, 1.4, "moment", backend="fourier", max_iter=2)
+    assert exc.value.residual > 1e-10
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"mu": -0.1}, "mu"),
+        ({"method": "wind"}, "method"),
+        ({"backend": "magic"}, "backend"),
+        ({"solidity": 0.0}, "solidity"),
+        ({"ct_sigma": -0.1}, "ct_sigma"),
+        ({"gamma": 0.0}, "gamma"),
+        ({"nu_zeta": -1.0}, "nu_zeta"),
+        ({"f_over_a": np.nan}, "f_over_a"),
+    ],
+)
+def test_bad_input_raises_naming_the_argument(kwargs, name):
+    args = dict(mu=0.2)
+    args.update(kwargs)
+    with pytest.raises(InputError, match=f"`{name}`"):
+        trim(**args)
