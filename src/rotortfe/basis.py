@@ -23,6 +23,12 @@ __all__ = ["ElementBasis", "element_basis", "gauss_points", "legendre_matrix", "
 def nodes(ns):
     """The NS element nodes in [-1, 1]: -1, roots of P_(NS-2) (ascending), +1.  Shape (NS,)."""
     ns = _validate.count(ns, "ns", minimum=2)
+    return _nodes_cached(ns).copy()
+
+
+@lru_cache(maxsize=None)
+def _nodes_cached(ns):
+    # leggauss costs ~0.1 ms; the periodic solver needs the nodes on every call
     if ns == 2:
         return np.array([-1.0, 1.0])
     roots = npleg.leggauss(ns - 2)[0]  # the Gauss points are the roots of P_(NS-2)

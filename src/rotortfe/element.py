@@ -15,6 +15,7 @@ node 0 is the element start and node NS-1 its end.
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,7 +23,15 @@ from . import _validate
 from .basis import element_basis
 from .systems import LinearSystem
 
-__all__ = ["ElementMatrices", "check_counts", "element_blocks", "element_grid", "element_matrices"]
+__all__ = [
+    "ElementMatrices",
+    "check_counts",
+    "element_blocks",
+    "element_forcing",
+    "element_grid",
+    "element_matrices",
+    "reference_tensors",
+]
 
 
 def check_counts(nt, ns, nq):
@@ -67,6 +76,33 @@ class ElementMatrices:
     nd: int
 
 
+@lru_cache(maxsize=128)
+def reference_tensors(ns, nq):
+    """h-independent quadrature tensors of one element (cached per (NS, NQ)).
+
+    With w, H, dH the Gauss weights and shape functions on [-1, 1] and
+    jac = h/2 (dpsi = jac dtau, d/dpsi = d/dtau / jac):
+
+    * ``S``  (NS, NS):       sum_q w dH_i dH_j          -> inertia block  S / jac
+    * ``W``  (2 NQ, NS*NS):  rows q: w H_i dH_j (damping, factor 1),
+      rows NQ + q: w H_i H_j (stiffness, factor jac)
+    * ``Wf`` (NS, NQ):       w H_i                      -> forcing, factor jac
+
+    so that every element block is one GEMM of ``W`` with C, K at the Gauss
+    points (no einsum path search, no per-element Python work).
+    """
+    eb = element_basis(ns, nq)
+    w, H, dH = eb.weights, eb.H, eb.dH
+    S = (w[:, None] * dH).T @ dH
+    WC = (w[:, None, None] * H[:, :, None] * dH[:, None, :]).reshape(nq, ns * ns)
+    WK = (w[:, None, None] * H[:, :, None] * H[:, None, :]).reshape(nq, ns * ns)
+    W = np.concatenate([WC, WK])
+    Wf = (w[:, None] * H).T.copy()
+    for a in (S, W, Wf):
+        a.setflags(write=False)
+    return S, W, Wf
+
+
 def element_blocks(eb, h, M, C, K):
     """B of Eq. (13) for every element from C, K tabulated at its Gauss points.
 
@@ -84,17 +120,49 @@ def element_blocks(eb, h, M, C, K):
     -------
     ndarray, shape (NT, NS*ND, NS*ND), node-major.
     """
-    nt, _, nd, _ = C.shape
+    nt, nq, nd, _ = C.shape
     ns = eb.ns
+    S, W, _ = reference_tensors(ns, nq)
     jac = 0.5 * h  # dpsi = (h/2) dtau
-    G, dG = eb.H, eb.dH / jac  # d/dpsi = (2/h) d/dtau
-    w = eb.weights * jac
-    # inertia: the same (NS, NS) matrix for every element
-    S = np.einsum("q,qi,qj->ij", w, dG, dG)
-    B = np.einsum("ij,ab->iajb", S, M)[None]
-    B = B - np.einsum("q,qi,qj,eqab->eiajb", w, G, dG, C, optimize=True)
-    B = B - np.einsum("q,qi,qj,eqab->eiajb", w, G, G, K, optimize=True)
-    return np.ascontiguousarray(np.broadcast_to(B, (nt, ns, nd, ns, nd))).reshape(nt, ns * nd, ns * nd)
+    # one GEMM for all elements: (NS*NS, 2NQ) @ (2NQ, NT*ND*ND)
+    CK = np.empty((2 * nq, nt, nd * nd))
+    CK[:nq] = C.reshape(nt, nq, nd * nd).transpose(1, 0, 2)
+    np.multiply(K.reshape(nt, nq, nd * nd).transpose(1, 0, 2), jac, out=CK[nq:])
+    X = (W.T @ CK.reshape(2 * nq, nt * nd * nd)).reshape(ns, ns, nt, nd, nd)
+    B = np.empty((nt, ns, nd, ns, nd))
+    np.negative(X.transpose(2, 0, 3, 1, 4), out=B)
+    B += (S / jac)[None, :, None, :, None] * M[None, None, :, None, :]  # inertia (same every element)
+    return B.reshape(nt, ns * nd, ns * nd)
+
+
+def element_forcing(eb, h, F):
+    """f_i = int G_i F dpsi of every element from F at its Gauss points (NT, NQ, ND) -> (NT, NS*ND)."""
+    nt, nq, nd = F.shape
+    _, _, Wf = reference_tensors(eb.ns, nq)
+    return (0.5 * h * (Wf @ F)).reshape(nt, eb.ns * nd)
+
+
+def system_period(system):
+    """The period of a LinearSystem (raises InputTypeError for anything else)."""
+    if not isinstance(system, LinearSystem):
+        raise _validate.InputTypeError(
+            f"`system` must be a rotortfe.LinearSystem, got {type(system).__name__}."
+        )
+    return system.period
+
+
+def blocks_at(system, eb, h, elements, forcing=True):
+    """B (n, NS*ND, NS*ND) and f (n, NS*ND) of the elements with indices ``elements`` (n,), length h."""
+    n, nq, nd = len(elements), eb.nq, system.nd
+    psi = (h * np.asarray(elements, dtype=float)[:, None] + 0.5 * h * (eb.tau[None, :] + 1.0)).reshape(-1)
+    C = system.damping(psi).reshape(n, nq, nd, nd)
+    K = system.stiffness(psi).reshape(n, nq, nd, nd)
+    B = element_blocks(eb, h, system.M, C, K)
+    if forcing and system.has_forcing:
+        f = element_forcing(eb, h, system.forcing(psi).reshape(n, nq, nd))
+    else:
+        f = np.zeros((n, eb.ns * nd))
+    return B, f
 
 
 def element_matrices(system, nt, ns, nq=None, forcing=True):
@@ -115,23 +183,9 @@ def element_matrices(system, nt, ns, nq=None, forcing=True):
     -------
     ElementMatrices
     """
-    if not isinstance(system, LinearSystem):
-        raise _validate.InputTypeError(
-            f"`system` must be a rotortfe.LinearSystem, got {type(system).__name__}."
-        )
     nt, ns, nq = check_counts(nt, ns, nq)
-    nd = system.nd
     eb = element_basis(ns, nq)
-    psi, h = element_grid(system.period, nt, eb.tau)  # (NT, NQ)
-    flat = psi.reshape(-1)
-    C = system.damping(flat).reshape(nt, nq, nd, nd)
-    K = system.stiffness(flat).reshape(nt, nq, nd, nd)
-    B = element_blocks(eb, h, system.M, C, K)
-    jac = 0.5 * h
-    G, w = eb.H, eb.weights * jac
-    if forcing and system.has_forcing:
-        F = system.forcing(flat).reshape(nt, nq, nd)
-        f = np.einsum("q,qi,eqa->eia", w, G, F).reshape(nt, ns * nd)
-    else:
-        f = np.zeros((nt, ns * nd))
+    h = system_period(system) / nt
+    B, f = blocks_at(system, eb, h, np.arange(nt), forcing)
+    nd = system.nd
     return ElementMatrices(B, f, h * np.arange(nt), h, nt, ns, nq, nd)

@@ -19,11 +19,20 @@ import numpy as np
 
 from . import _validate
 from .basis import nodes as _nodes
-from .element import ElementMatrices, check_counts, element_matrices
+from .basis import element_basis
+from .element import ElementMatrices, blocks_at, check_counts, element_matrices, system_period
 from .errors import NumericalError, SingularMatrixError
 from .systems import LinearSystem, NonlinearSystem
 
-__all__ = ["MarchResult", "Transfer", "element_transfer", "march", "product", "transfer_from_matrices"]
+__all__ = [
+    "MarchResult",
+    "Transfer",
+    "element_transfer",
+    "march",
+    "product",
+    "transfer_chunked",
+    "transfer_from_matrices",
+]
 
 
 @dataclass(frozen=True)
@@ -37,7 +46,8 @@ class Transfer:
     Y : ndarray, shape (NT, (NS-1)*ND, 2ND+1)
         Nodal displacements p_1..p_(NS-1) of each element (node-major) as
         ``Y[..., :2ND] @ s_a + Y[..., 2ND]``.
-    matrices : ElementMatrices
+    matrices : ElementMatrices or None
+        The element matrices condensed (None from :func:`transfer_chunked`).
     """
 
     T: np.ndarray
@@ -46,16 +56,18 @@ class Transfer:
     matrices: ElementMatrices
 
 
-def transfer_from_matrices(em, M):
-    """Condense element matrices ``em`` (ElementMatrices) into :class:`Transfer` maps."""
-    nt, ns, nd = em.nt, em.ns, em.nd
-    m = (ns - 1) * nd
-    B, f = em.B, em.f
+def _condense(B, f, M, minv):
+    """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer)."""
+    nt = B.shape[0]
+    nd = M.shape[0]
+    m = B.shape[1] - nd
+    n2 = 2 * nd
     S = B[:, :m, nd:]  # rows: test functions vanishing at the end; cols: unknown nodes
-    rhs = np.zeros((nt, m, 2 * nd + 1))
-    rhs[:, :, :nd] = -B[:, :m, :nd]  # start displacement p_0 = q_a
-    rhs[:, :nd, nd : 2 * nd] = -M  # -G_0(0) P_start, P_start = M q'_a
-    rhs[:, :, 2 * nd] = -f[:, :m]
+    rhs = np.empty((nt, m, n2 + 1))
+    np.negative(B[:, :m, :nd], out=rhs[:, :, :nd])  # start displacement p_0 = q_a
+    rhs[:, :, nd:n2] = 0.0
+    rhs[:, :nd, nd:n2] -= M  # -G_0(0) P_start, P_start = M q'_a
+    np.negative(f[:, :m], out=rhs[:, :, n2])
     try:
         Y = np.linalg.solve(S, rhs)
     except np.linalg.LinAlgError:
@@ -64,18 +76,20 @@ def transfer_from_matrices(em, M):
             f"the element equations (Eq. 32) are singular in element(s) {bad[:5]}; "
             "refine the mesh (larger nt) or check C, K."
         ) from None
-    minv = np.linalg.inv(M)
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
-    # P_end = Bend[:, :, :nd] q_a + Bend[:, :, nd:] p_(1..NS-1) + f_end
-    P_state = Bend[:, :, nd:] @ Y[:, :, : 2 * nd]
-    P_state[:, :, :nd] += Bend[:, :, :nd]
-    P_const = np.einsum("eij,ej->ei", Bend[:, :, nd:], Y[:, :, 2 * nd]) + f[:, m:]
-    T = np.empty((nt, 2 * nd, 2 * nd))
-    T[:, :nd] = Y[:, m - nd : m, : 2 * nd]
-    T[:, nd:] = minv @ P_state
-    g = np.empty((nt, 2 * nd))
-    g[:, :nd] = Y[:, m - nd : m, 2 * nd]
-    g[:, nd:] = P_const @ minv.T
+    # (P_end | const) = Bend[:, :, nd:] (Y_state | Y_const) + (Bend[:, :, :nd] q_a | f_end)
+    P = Bend[:, :, nd:] @ Y
+    P[:, :, :nd] += Bend[:, :, :nd]
+    P[:, :, n2] += f[:, m:]
+    TG = np.empty((nt, n2, n2 + 1))
+    TG[:, :nd] = Y[:, m - nd : m]
+    np.matmul(minv, P, out=TG[:, nd:])  # end velocity = M^-1 P_end (Eq. 34)
+    return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+def transfer_from_matrices(em, M):
+    """Condense element matrices ``em`` (ElementMatrices) into :class:`Transfer` maps."""
+    T, g, Y = _condense(em.B, em.f, M, np.linalg.inv(M))
     return Transfer(T, g, Y, em)
 
 
@@ -83,6 +97,38 @@ def element_transfer(system, nt, ns, nq=None, forcing=True):
     """Element transfer maps of a LinearSystem (see :class:`Transfer`)."""
     em = element_matrices(system, nt, ns, nq, forcing=forcing)
     return transfer_from_matrices(em, system.M)
+
+
+#: Largest element-matrix stack (bytes) built at once by :func:`transfer_chunked`.
+CHUNK_BYTES = 64 * 2**20
+
+
+def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BYTES):
+    """:func:`element_transfer` built in chunks of elements, never holding all element matrices.
+
+    Same T, g, Y (to roundoff); ``matrices`` of the result is None.  Peak memory
+    is that of T, g, Y (NT (NS ND) (2ND+1) floats) plus one chunk of element
+    matrices (``chunk_bytes``), instead of NT (NS ND)^2 floats for all of B.
+    """
+    nt, ns, nq = check_counts(nt, ns, nq)
+    h = system_period(system) / nt
+    nd = system.nd
+    eb = element_basis(ns, nq)
+    M = system.M
+    minv = np.linalg.inv(M)
+    n2 = 2 * nd
+    m = (ns - 1) * nd
+    per_element = 8 * (ns * nd) ** 2 * 3  # B, its transposed GEMM output, the solve copy
+    chunk = max(1, min(nt, int(chunk_bytes // per_element)))
+    T = np.empty((nt, n2, n2))
+    g = np.empty((nt, n2))
+    Y = np.empty((nt, m, n2 + 1))
+    for e0 in range(0, nt, chunk):  # chunks only bound the memory; each is one vectorized pass
+        B, f = blocks_at(system, eb, h, np.arange(e0, min(nt, e0 + chunk)), forcing)
+        e1 = e0 + B.shape[0]
+        T[e0:e1], g[e0:e1], Y[e0:e1] = _condense(B, f, M, minv)
+        del B, f
+    return Transfer(T, g, Y, None)
 
 
 def product(T):

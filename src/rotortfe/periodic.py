@@ -41,7 +41,7 @@ from .basis import nodes as _nodes
 from .basis import shape_functions
 from .element import check_counts, element_matrices
 from .errors import NoUniquePeriodicSolution
-from .marching import product, transfer_from_matrices
+from .marching import product, transfer_chunked, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
 __all__ = ["RCOND_MIN", "PeriodicResult", "assemble", "periodic"]
@@ -291,10 +291,92 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     nd = system.nd
     N = nt * ns * nd
     route = _choose(method, N)
-    em = element_matrices(system, nt, ns, nq)
-    p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
+    if route == "structured":  # chunked condensation: never all element matrices at once
+        p, u, Phi, rcond = solve_transfer(transfer_chunked(system, nt, ns, nq), rcond_min)
+    else:
+        em = element_matrices(system, nt, ns, nq)
+        p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
     return package(system, nt, ns, nq, p, u, Phi, rcond, route)
 
+
+
+#: Closure mismatch |s_NT - s_0| (relative to the largest end state) above which the
+#: structured route re-solves the cyclic chain by sparse LU instead of single shooting.
+CLOSURE_TOL = 1e-9
+
+
+def _affine_march(T, g, s0):
+    """States s_0, s_1 = T_0 s_0 + g_0, ..., s_NT: shape (NT+1, 2ND)."""
+    nt = T.shape[0]
+    out = np.empty((nt + 1, T.shape[1]))
+    out[0] = s0
+    x = out[0]
+    for e in range(nt):  # sequential by nature; 2ND x 2ND matvecs
+        x = T[e] @ x + g[e]
+        out[e + 1] = x
+    return out
+
+
+def _chain_lu(T, g):
+    """The cyclic chain s_(e+1) = T_e s_e + g_e, s_NT = s_0, by sparse LU of its (2ND NT) matrix.
+
+    Block rows e = 0..NT-1: -T_e s_e + s_(e+1) = g_e (s_NT = s_0: the corner block).
+    Partial pivoting across elements keeps it accurate where single shooting
+    loses digits (states growing by many orders within the period).
+    """
+    nt, n, _ = T.shape
+    e = np.arange(nt)
+    r = np.arange(n)
+    rows_t = np.broadcast_to(e[:, None, None] * n + r[None, :, None], (nt, n, n))
+    cols_t = np.broadcast_to(e[:, None, None] * n + r[None, None, :], (nt, n, n))
+    rows_i = e[:, None] * n + r[None, :]
+    cols_i = ((e[:, None] + 1) % nt) * n + r[None, :]
+    rows = np.concatenate([rows_t.reshape(-1), rows_i.reshape(-1)])
+    cols = np.concatenate([cols_t.reshape(-1), cols_i.reshape(-1)])
+    vals = np.concatenate([-T.reshape(-1), np.ones(nt * n)])
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(nt * n, nt * n))
+    z = spla.splu(A).solve(g.reshape(-1)).reshape(nt, n)
+    return np.concatenate([z, z[:1]])
+
+
+def solve_transfer(tr, rcond_min):
+    """The structured route: the cyclic chain of the 2ND end states from the element maps.
+
+    Single shooting first: Phi_h = T_(NT-1) ... T_0 (pairwise product),
+    (I - Phi_h) s_0 = sum_e T_(NT-1)...T_(e+1) g_e, then march the states from
+    s_0.  That is O(NT (2ND)^3) on top of the condensation and the fastest
+    measured at every size (module docstring), and exact for stable and mildly
+    unstable systems.  Its weakness is growth: when homogeneous solutions grow
+    by many orders within the period, the re-marched states lose digits and the
+    chain no longer closes.  The closure mismatch |s_NT - s_0| is therefore
+    checked, and above ``CLOSURE_TOL`` (relative) the chain of 2ND NT end
+    states is re-solved as one block-cyclic sparse system (:func:`_chain_lu`,
+    LU with pivoting across elements), which does not march.
+
+    Returns (p, u, Phi, rcond) as :func:`solve_matrices`.
+    """
+    T, g = tr.T, tr.g
+    nt, n, _ = T.shape
+    nd = n // 2
+    Phi = product(T)
+    x = _affine_march(T, g, np.zeros(n))[-1]  # affine part over the period, from s_0 = 0
+    I_minus_Phi = np.eye(n) - Phi
+    try:
+        inv = np.linalg.inv(I_minus_Phi)
+    except np.linalg.LinAlgError:
+        inv = None
+    rcond = _uniqueness(Phi, inv, rcond_min)
+    s = inv @ x
+    starts = _affine_march(T, g, s)
+    scale = np.max(np.abs(starts))
+    if not np.isfinite(scale) or np.max(np.abs(starts[-1] - s)) > CLOSURE_TOL * max(scale, 1e-300):
+        starts = _chain_lu(T, g)
+    ns1 = tr.Y.shape[1] // nd
+    p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
+    p = p.reshape(nt, ns1, nd)
+    u = starts[:, nd:].copy()
+    u[-1] = u[0]  # the chain closes; use the solved value at both ends
+    return p, u, Phi, rcond
 
 
 def solve_matrices(em, M, route, rcond_min):
@@ -307,27 +389,7 @@ def solve_matrices(em, M, route, rcond_min):
     nt, ns, nd = em.nt, em.ns, em.nd
     N = nt * ns * nd
     if route == "structured":
-        tr = transfer_from_matrices(em, M)
-        Phi = product(tr.T)
-        # affine part over the period: x <- T_e x + g_e from x = 0
-        x = np.zeros(2 * nd)
-        for e in range(nt):
-            x = tr.T[e] @ x + tr.g[e]
-        I_minus_Phi = np.eye(2 * nd) - Phi
-        try:
-            inv = np.linalg.inv(I_minus_Phi)
-        except np.linalg.LinAlgError:
-            inv = None
-        rcond = _uniqueness(Phi, inv, rcond_min)
-        s = inv @ x
-        starts = np.empty((nt + 1, 2 * nd))
-        starts[0] = s
-        for e in range(nt):
-            starts[e + 1] = tr.T[e] @ starts[e] + tr.g[e]
-        p = np.einsum("eij,ej->ei", tr.Y[:, :, : 2 * nd], starts[:-1]) + tr.Y[:, :, 2 * nd]
-        p = p.reshape(nt, ns - 1, nd)
-        u = starts[:, nd:]
-        u[-1] = u[0] = s[nd:]  # the chain closes; use the solved value at both ends
+        return solve_transfer(transfer_from_matrices(em, M), rcond_min)
     else:
         rows, cols, vals, b = _coo(em, M)
         if route == "dense":
