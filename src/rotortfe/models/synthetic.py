@@ -1,0 +1,93 @@
+"""A synthetic ND-DOF periodic system for scale studies: a chain of coupled flapping blades.
+
+Blade k (k = 0..ND-1) obeys the flapping equation of Eq. (49) at its own azimuth
+psi + phi_k, phi_k = 2 pi k / ND (equally spaced blades), and is coupled to its
+neighbours by springs of stiffness ``coupling`` (a free-free chain, e.g. an
+interblade coupling of lag dampers or of a flexible hub):
+
+    beta_k'' + (gamma/8)(1 + 4/3 mu sin psi_k) beta_k'
+      + [1 + (gamma/8)(4/3 mu cos psi_k + mu^2 sin 2 psi_k)] beta_k
+      + coupling (2 beta_k - beta_(k-1) - beta_(k+1)) = F(psi_k),        psi_k = psi + phi_k,
+
+(end blades have one neighbour), F the forcing of Eq. (49).  M = I, C(psi) is
+diagonal, K(psi) tridiagonal.  The coupling springs only add stiffness (a
+positive semidefinite Laplacian) and the aerodynamic damping gamma/8 (1 - 4/3 mu)
+stays positive for mu < 3/4, so the chain is damped and, for the default
+parameters, stable (all Floquet exponents have Re eta < 0; tested).
+"""
+
+import numpy as np
+
+from .. import _validate
+from ..systems import LinearSystem
+
+__all__ = ["blade_chain"]
+
+
+def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_beta=1.15):
+    """The chain of ``nd`` coupled flapping blades (module docstring) as a LinearSystem.
+
+    Parameters
+    ----------
+    nd : int >= 1
+        Number of blades = degrees of freedom ND.
+    gamma : float, > 0
+        Lock number.
+    mu : float in [0, 0.75)
+        Advance ratio (below 3/4 the damping of every blade stays positive).
+    coupling : float, >= 0
+        Interblade spring stiffness (nondimensional, per unit flap inertia).
+    theta, lambda_i, lambda_in, nu_beta : float
+        As in :func:`rotortfe.models.flapping` (pitch rad, inflow ratios, flap frequency).
+
+    Returns
+    -------
+    LinearSystem
+        ND = nd, period 2 pi; C(psi), K(psi) of shape (n, ND, ND), F(psi) (n, ND).
+        For nd = 1 and coupling = 0 it is exactly Eq. (49).
+    """
+    nd = _validate.count(nd, "nd", minimum=1)
+    gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
+    mu = _validate.real(mu, "mu", minimum=0.0, maximum=0.75, strict_max=True)
+    coupling = _validate.real(coupling, "coupling", minimum=0.0)
+    theta = _validate.real(theta, "theta")
+    lambda_i = _validate.real(lambda_i, "lambda_i")
+    lambda_in = _validate.real(lambda_in, "lambda_in")
+    nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0, strict_min=True)
+    g8 = gamma / 8.0
+    inflow = 1.46 * np.sqrt(nu_beta) * lambda_i
+    phase = 2.0 * np.pi * np.arange(nd) / nd
+    laplacian = 2.0 * np.eye(nd) - np.eye(nd, k=1) - np.eye(nd, k=-1)
+    laplacian[0, 0] = laplacian[-1, -1] = 1.0  # free ends: one neighbour
+    if nd == 1:
+        laplacian[:] = 0.0
+    spring = coupling * laplacian
+    diag = np.arange(nd)
+
+    def azimuths(psi):
+        return np.asarray(psi, dtype=float)[:, None] + phase[None, :]  # (n, ND)
+
+    def damping(psi):
+        a = azimuths(psi)
+        out = np.zeros(a.shape + (nd,))
+        out[:, diag, diag] = g8 * (1.0 + 4.0 / 3.0 * mu * np.sin(a))
+        return out
+
+    def stiffness(psi):
+        a = azimuths(psi)
+        out = np.broadcast_to(spring, a.shape + (nd,)).copy()
+        out[:, diag, diag] += 1.0 + g8 * (4.0 / 3.0 * mu * np.cos(a) + mu**2 * np.sin(2.0 * a))
+        return out
+
+    def forcing(psi):
+        a = azimuths(psi)
+        s = np.sin(a)
+        bracket = (
+            theta * (1.0 + 8.0 / 3.0 * mu * s + 2.0 * mu**2 * s**2)
+            + 4.0 / 3.0 * lambda_in
+            - inflow * np.cos(a)
+            + 2.0 * mu * lambda_in * s
+        )
+        return g8 * bracket
+
+    return LinearSystem(M=np.eye(nd), C=damping, K=stiffness, F=forcing, period=2 * np.pi)
