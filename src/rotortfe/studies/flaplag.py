@@ -113,7 +113,8 @@ def response(mu, nu_zeta, trim_method="propulsive", n_psi=181, nt=8, ns=8, backe
     dict
         ``mu``, ``nu_zeta``, ``trim`` (method), ``psi_deg`` (n_psi,), ``beta``, ``zeta``
         (n_psi,) in rad, ``harmonics`` (beta0 ... zeta1s), ``controls`` (theta0, theta1c,
-        theta1s, inflow, alpha, phi_s), ``backend``, ``trim_iterations``.
+        theta1s, inflow, alpha, phi_s), ``backend``, ``trim_iterations`` and ``trim_result``
+        (the :class:`~rotortfe.models.trim.Trim`, with the system and its periodic solution).
     """
     _validate.choice(trim_method, "trim_method", _TRIMS)
     n_psi = _validate.count(n_psi, "n_psi", minimum=2)
@@ -126,7 +127,7 @@ def response(mu, nu_zeta, trim_method="propulsive", n_psi=181, nt=8, ns=8, backe
         "harmonics": periodic_harmonics(tr.solution),
         "controls": {"theta0": tr.theta0, "theta1c": tr.theta1c, "theta1s": tr.theta1s,
                      "inflow": tr.inflow, "alpha": tr.alpha, "phi_s": tr.phi_s},
-        "backend": tr.backend, "trim_iterations": tr.iterations,
+        "backend": tr.backend, "trim_iterations": tr.iterations, "trim_result": tr,
     }
 
 
