@@ -20,8 +20,11 @@ exclude_patterns:
   - .git
   - .ci
   - "**.ipynb_checkpoints"
+  - .pytest_cache
+  - .hypothesis
   - "**/.pytest_cache"
   - "**/.hypothesis"
+  - .benchmarks
   - README.md
   - "*.egg-info"
 
@@ -75,6 +78,15 @@ sphinx:
     math_numfig: false
     numfig: true
     nitpicky: true
+    # Types in numpydoc docstrings ("ndarray, shape (NT, NS*ND)") are prose: with no
+    # intersphinx (no network) they can never resolve, so unresolved py:class targets are
+    # not errors.  Every other reference (documents, equations, citations, functions) is.
+    # Targets outside the package (scipy, numpy: no intersphinx) and private helpers
+    # (never documented) are not errors either.
+    nitpick_ignore_regex:
+      - [py:class, ".*"]
+      - ["py:.*", "(scipy|numpy|matplotlib|sympy)(\\..*)?"]
+      - ["py:.*", "(.*\\.)?_[a-z].*"]
     bibtex_reference_style: label
     bibtex_default_style: paper
     autodoc_typehints: none
@@ -84,6 +96,8 @@ sphinx:
     napoleon_use_param: false
     napoleon_use_rtype: false
     napoleon_use_ivar: true
+    napoleon_custom_sections:
+      - [Extra attributes, Attributes]
     html_show_sourcelink: false
     html_theme_options:
       use_download_button: false

@@ -28,8 +28,63 @@ class PaperMathDomain(MathDomain):
         self.equations[labelid] = (docname, number)
 
 
+# --- docstrings: a bare "|x|" is an absolute value, not an RST substitution ------------------
+_MATH_START = re.compile(r"^(\s*)\.\. math::")
+_LITERAL = re.compile(r"(``.*?``|:math:`[^`]*`|`[^`]*`)")
+
+
+def _escape_bars(line):
+    parts = _LITERAL.split(line)
+    return "".join(p if i % 2 else re.sub(r"(?<!\\)\|", r"\\|", p) for i, p in enumerate(parts))
+
+
+def escape_absolute_values(app, what, name, obj, options, lines):
+    """Escape "|" outside literals and math blocks so that |x - y| is not read as a substitution."""
+    math_indent = None
+    for k, line in enumerate(lines):
+        indent = len(line) - len(line.lstrip())
+        if math_indent is not None:
+            if line.strip() and indent <= math_indent:
+                math_indent = None
+            else:
+                continue
+        match = _MATH_START.match(line)
+        if match:
+            math_indent = len(match.group(1))
+            continue
+        if "|" in line and not re.match(r"\s*(\+[-=+]|\| )", line):  # grid tables, line blocks
+            lines[k] = _escape_bars(line)
+
+
+# --- rotortfe.X (the public alias) resolves to rotortfe.<module>.X, where autodoc put it ------
+def resolve_public_aliases(app, env, node, contnode):
+    """Resolve a py reference to a name re-exported by ``rotortfe`` to its documented home."""
+    import importlib
+
+    target = node.get("reftarget", "")
+    if node.get("refdomain") != "py" or not target.startswith("rotortfe."):
+        return None
+    head, _, attr = target.rpartition(".")
+    try:
+        obj = getattr(importlib.import_module(head), attr)
+    except (ImportError, AttributeError, ValueError):
+        return None
+    home = getattr(obj, "__name__", None) if isinstance(obj, type(importlib)) else (
+        f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', '')}")
+    if home and home != target:
+        found = env.get_domain("py").resolve_xref(env, node["refdoc"], app.builder, node["reftype"], home, node,
+                                                  contnode)
+        if found is not None:
+            return found
+    # An existing but undocumented (not in __all__) object of the package: plain text, no
+    # link.  Only names that do not exist at all stay errors.
+    return contnode
+
+
 def setup(app):
     app.add_domain(PaperMathDomain, override=True)
+    app.connect("missing-reference", resolve_public_aliases)
+    app.connect("autodoc-process-docstring", escape_absolute_values)
     return {"version": "1.0", "parallel_read_safe": True, "parallel_write_safe": True}
 
 

@@ -281,13 +281,12 @@ def _cmd_tables(args):
     paper = convergence.paper_tables()
     if args.paper:
         paper = json.loads(Path(args.paper).read_text())
-    ours = {
-        "table1_marching": convergence.convergence_table("marching", repeats=args.repeats),
-        "table2_imposed_periodicity": convergence.convergence_table("periodic", repeats=args.repeats),
-    }
+    ours = convergence.tables(repeats=args.repeats, progress=True)
     print("Eq. (49) with the paper's values; errors in % of the exact periodic state at psi = 2 pi;"
           " ratio = ours / paper; CPU s = our median of", args.repeats, "runs (paper's in parentheses).")
     print(format_tables(ours, paper))
+    if "det_I_minus_Phi" in ours:
+        print(f"\ndet(I - Phi): ours {ours['det_I_minus_Phi']:.12f}, paper {paper.get('paper_det_I_minus_Phi', '-')}")
     return 0
 
 
