@@ -16,6 +16,7 @@ from .systems import LinearSystem, NonlinearSystem
 # --- nonlinear (issue 4) ---
 from .nonlinear import NonlinearMarchResult, NonlinearPeriodicResult, linearize
 # --- speed and scale (issue 5) ---
+from .sweep import Record, sweep  # rotortfe.sweep is the function; the module: sys.modules["rotortfe.sweep"]
 
 __version__ = "0.1.0"
 

@@ -1,0 +1,195 @@
+"""Parameter sweeps on local processes or a cluster: :func:`sweep`.
+
+A study is a function of keyword parameters, ``func(**point) -> value``,
+evaluated on every point of a grid by any :class:`concurrent.futures.Executor`
+(local processes by default) or a ``dask.distributed.Client`` (the optional
+extra ``rotortfe[distributed]``).  Every point comes back as a
+:class:`Record` in grid order; a point that raises is recorded with its error
+and loses none of the others.
+
+BLAS is pinned to one thread in every worker (``threadpoolctl``): two
+processes each running a 2-thread BLAS on 2 cores would only fight over them,
+and the small dense solves of the solvers gain nothing from threads anyway.
+With a thread-based executor (``ThreadPoolExecutor``, a dask cluster with
+``processes=False``) the workers share the caller's process, so its BLAS
+stays pinned to one thread after the sweep.
+"""
+
+import concurrent.futures as cf
+import itertools
+import os
+import pickle
+import traceback as _traceback
+from dataclasses import dataclass
+from typing import Any, Optional
+
+from tqdm.auto import tqdm
+
+from .errors import InputError, InputTypeError
+
+__all__ = ["sweep", "Record", "grid_points"]
+
+
+@dataclass(frozen=True)
+class Record:
+    """One evaluated grid point.
+
+    Attributes
+    ----------
+    params : dict
+        The keyword arguments of the call.
+    value : Any
+        ``func(**params)``, or None if it raised.
+    error : str or None
+        ``"ExceptionType: message"`` if the call raised, else None.
+    traceback : str or None
+        The formatted traceback of that exception (from the worker).
+    """
+
+    params: dict
+    value: Any
+    error: Optional[str] = None
+    traceback: Optional[str] = None
+
+    @property
+    def ok(self):
+        return self.error is None
+
+
+def grid_points(grid):
+    """The list of parameter dicts of ``grid``.
+
+    ``grid`` is either a mapping name -> sequence of values (the Cartesian
+    product, the last name varying fastest) or an iterable of mappings (the
+    points themselves, in that order).
+    """
+    if isinstance(grid, dict):
+        names = list(grid)
+        for name in names:
+            if not isinstance(name, str):
+                raise InputTypeError(f"`grid` keys must be parameter names (str), got {name!r}.")
+        try:
+            values = [list(grid[name]) for name in names]
+        except TypeError:
+            raise InputTypeError("`grid` as a dict must map each name to a sequence of values.") from None
+        return [dict(zip(names, combo)) for combo in itertools.product(*values)]
+    try:
+        points = [dict(p) for p in grid]
+    except (TypeError, ValueError):
+        raise InputTypeError(
+            "`grid` must be a dict of name -> values or an iterable of dicts of parameters."
+        ) from None
+    return points
+
+
+_PINNED = False
+
+
+def _pin_blas():
+    """Limit BLAS/OpenMP to one thread in this process (once)."""
+    global _PINNED
+    if not _PINNED:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=1)
+        _PINNED = True
+
+
+def _call(func, params):
+    """Worker side: evaluate one point; exceptions become (None, error, traceback)."""
+    _pin_blas()
+    try:
+        return func(**params), None, None
+    except Exception as exc:  # noqa: BLE001 - any failure of a point is recorded, not raised
+        return None, f"{type(exc).__name__}: {exc}", _traceback.format_exc()
+
+
+def _check_picklable(func, points):
+    name = getattr(func, "__qualname__", repr(func))
+    if "<lambda>" in name or "<locals>" in name:
+        raise InputTypeError(
+            f"`func` must be an importable, picklable function defined at module level (workers "
+            f"import it by name); got {name!r}. Move it to a module and import it."
+        )
+    try:
+        pickle.dumps(func)
+    except Exception as exc:  # noqa: BLE001 - pickling can fail in many ways
+        raise InputTypeError(
+            f"`func` must be an importable, picklable function defined at module level (workers "
+            f"import it by name); pickling {name!r} failed: {exc}"
+        ) from None
+    for p in points:
+        try:
+            pickle.dumps(p)
+        except Exception as exc:  # noqa: BLE001
+            raise InputTypeError(f"grid point {p!r} is not picklable: {exc}") from None
+
+
+def _as_executor(executor):
+    """(executor, owned): a concurrent.futures.Executor for ``executor``; owned ones are shut down after."""
+    if executor is None:
+        workers = os.cpu_count() or 1
+        return cf.ProcessPoolExecutor(max_workers=workers, initializer=_pin_blas), True
+    if isinstance(executor, cf.Executor):
+        return executor, False
+    # a dask.distributed Client: its concurrent.futures facade
+    get = getattr(executor, "get_executor", None)
+    if callable(get) and type(executor).__module__.startswith("distributed"):
+        return get(pure=False), False
+    raise InputTypeError(
+        "`executor` must be None (local processes), a concurrent.futures.Executor or a "
+        f"dask.distributed.Client; got {type(executor).__name__}."
+    )
+
+
+def sweep(func, grid, executor=None, progress=True):
+    """Evaluate ``func(**point)`` on every point of ``grid``, in parallel.
+
+    Parameters
+    ----------
+    func : callable
+        An importable (module-level, picklable) function of keyword parameters.
+    grid : dict of name -> sequence, or iterable of dict
+        The points (see :func:`grid_points`).
+    executor : None, concurrent.futures.Executor or dask.distributed.Client
+        None: a ProcessPoolExecutor with one worker per core (created and shut
+        down here).  An Executor or Client given is used and left open.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    list of Record
+        In grid order.  Failing points have ``value=None`` and ``error`` set.
+
+    Raises
+    ------
+    InputTypeError
+        ``func`` not callable or not picklable (lambda, local function), a
+        grid point not picklable, an unsupported executor.
+    InputError
+        An empty grid.
+    """
+    if not callable(func):
+        raise InputTypeError(f"`func` must be callable, got {type(func).__name__}.")
+    points = grid_points(grid)
+    if not points:
+        raise InputError("`grid` is empty: give at least one point.")
+    _check_picklable(func, points)
+    pool, owned = _as_executor(executor)
+    records = [None] * len(points)
+    try:
+        futures = {pool.submit(_call, func, p): i for i, p in enumerate(points)}
+        with tqdm(total=len(points), disable=not progress, desc=getattr(func, "__name__", "sweep")) as bar:
+            for fut in cf.as_completed(futures):
+                i = futures[fut]
+                try:
+                    value, error, tb = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker died or the result did not unpickle
+                    value, error, tb = None, f"{type(exc).__name__}: {exc}", _traceback.format_exc()
+                records[i] = Record(points[i], value, error, tb)
+                bar.update(1)
+    finally:
+        if owned:
+            pool.shutdown(wait=True, cancel_futures=True)
+    return records
