@@ -246,3 +246,30 @@ def test_levenberg_marquardt_and_newton_agree_and_newton_is_quadratic(forward_re
     # quadratic: log r_(k+1) ~ 2 log r_k once in the basin
     orders = np.log(hist[2:]) / np.log(hist[1:-1])
     assert np.max(orders) > 1.7, f"residual history {hist}, orders {orders}"
+
+
+def test_stability_study_labels_modes_and_resolves_frequencies_in_hover():
+    from rotortfe.studies import flaplag as study
+
+    point = study.stability(0.0, 0.7, "moment", nt=4, ns=10, backend="fourier", n_fourier=15)
+    dofs = sorted(m["dof"] for m in point["modes"])
+    assert dofs == ["flap", "flap", "lag", "lag"]
+    tr = rotortfe.models.trim(0.0, 0.7, "moment", backend="fourier", n_fourier=15)
+    jq, jv = tr.system.jacobians(tr.solution.q(np.zeros(1)), np.zeros((1, 2)), np.zeros(1))
+    s = np.linalg.eigvals(np.block([[np.zeros((2, 2)), np.eye(2)], [-jq[0], -jv[0]]]))
+    # frequencies resolved beyond modulo 1: the lag pair at +-0.70, the flap pair at +-1.10 per rev
+    got = np.sort([m["frequency"] for m in point["modes"]])
+    assert np.max(np.abs(got - np.sort(s.imag))) < 1e-8
+    lag_s = s[np.argmin(np.abs(np.abs(s.imag) - 0.7))]
+    assert point["lag"] == pytest.approx(lag_s.real, abs=1e-9)
+
+
+def test_soft_vs_stiff_compares_the_largest_exponents():
+    from rotortfe.studies.flaplag import soft_vs_stiff
+
+    sweep = {"mu": [0.0, 0.2], "moment": {
+        "0.7": {"lag": [-0.005, -0.003], "flap": [-0.3, -0.3], "max_real": [-0.005, -0.003]},
+        "1.4": {"lag": [-0.001, -0.004], "flap": [-0.3, -0.3], "max_real": [-0.001, -0.004]}}}
+    out = soft_vs_stiff(sweep)["moment"]
+    assert out["margin"] == pytest.approx([0.004, -0.001])
+    assert out["soft_more_stable"] is False
