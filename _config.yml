@@ -42,6 +42,7 @@ bibtex_bibfiles:
   - book/references.bib
 
 html:
+  favicon: book/_static/favicon.png
   use_edit_page_button: false
   use_repository_button: false
   use_issues_button: false

@@ -81,8 +81,20 @@ def resolve_public_aliases(app, env, node, contnode):
     return contnode
 
 
+# --- offline pages: no thebe (live code needs a Binder server anyway) ----------------------
+def drop_thebe(app, pagename, templatename, context, doctree):
+    """Remove sphinx-thebe's scripts: a CDN URL, and a constant declared twice (a JS error)."""
+    def is_thebe(js):
+        body = getattr(js, "attributes", {}).get("body", "") or ""
+        return "THEBE_JS_URL" in body or "thebe" in str(getattr(js, "filename", js) or "")
+
+    if "script_files" in context:
+        context["script_files"] = [js for js in context["script_files"] if not is_thebe(js)]
+
+
 def setup(app):
     app.add_domain(PaperMathDomain, override=True)
+    app.connect("html-page-context", drop_thebe, priority=900)
     app.connect("missing-reference", resolve_public_aliases)
     app.connect("autodoc-process-docstring", escape_absolute_values)
     return {"version": "1.0", "parallel_read_safe": True, "parallel_write_safe": True}

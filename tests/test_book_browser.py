@@ -1,0 +1,154 @@
+"""The built book in headless Chromium: every page loads offline, its equations typeset, its
+figures show.
+
+Needs the HTML built by ``rotortfe book`` (or ``rotortfe book --no-execute``) in
+``_build/html`` and Debian's ``chromium`` (installed by ``.ci/run``).  Each page is served from
+a local HTTP server that records every request, opened with Chromium's own ``--dump-dom``
+switch (the DOM after the scripts ran, MathJax included), with every host but the local one
+unresolvable, as on a machine without network.  Screenshots of two pages go to
+``_build/screenshots/``.
+"""
+
+import functools
+import http.server
+import re
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+from urllib.parse import unquote, urljoin, urlparse
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HTML = ROOT / "_build" / "html"
+SHOTS = ROOT / "_build" / "screenshots"
+SCREENSHOT_PAGES = ("book/convergence.html", "book/flapping_stability.html")
+
+if not (HTML / "index.html").is_file():
+    pytest.skip(
+        "the book has not been built: run `rotortfe book --no-execute` (HTML from the committed "
+        "notebooks) before this test",
+        allow_module_level=True,
+    )
+
+pytestmark = pytest.mark.browser
+
+
+def _pages():
+    skip = ("_sources", "_static", "_images")
+    return sorted(
+        p.relative_to(HTML).as_posix()
+        for p in HTML.rglob("*.html")
+        if not p.relative_to(HTML).parts[0] in skip
+    )
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.fail("headless Chromium is needed for the book test: `apt-get install -y chromium` (see .ci/run)")
+
+
+class _RecordingHandler(http.server.SimpleHTTPRequestHandler):
+    def log_request(self, code="-", size="-"):
+        self.server.requests.append((unquote(urlparse(self.path).path), int(code)))
+
+    def log_message(self, *args):  # quiet
+        pass
+
+
+@pytest.fixture()
+def server():
+    handler = functools.partial(_RecordingHandler, directory=str(HTML))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    httpd.requests = []
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    yield httpd
+    httpd.shutdown()
+    httpd.server_close()
+
+
+def _browse(url, tmp_path, *extra):
+    cmd = [
+        _chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+        "--no-first-run", "--disable-extensions", "--hide-scrollbars",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        # offline: no host but the local server resolves
+        "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
+        "--enable-logging=stderr", "--v=0", "--virtual-time-budget=8000",
+        *extra, url,
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    return done.stdout, done.stderr
+
+
+CONSOLE_ERROR = re.compile(r'CONSOLE[^\]]*\] "((Uncaught|Failed to load resource)[^"]*)"')
+EXTERNAL = re.compile(r'<(?:script|link|img|iframe)\b[^>]*\b(?:src|href)="((?:https?:)?//[^"]*)"', re.I)
+STATIC_MATH = re.compile(r'<(?:div|span) class="math[ "]')
+IMG = re.compile(r'<img\b[^>]*\bsrc="([^"]+)"', re.I)
+
+
+@pytest.mark.parametrize("page", _pages())
+def test_page_loads_offline_with_math_and_figures(page, server, tmp_path):
+    base = f"http://127.0.0.1:{server.server_port}/"
+    url = urljoin(base, page)
+    dom, log = _browse(url, tmp_path, "--dump-dom")
+    assert "</html>" in dom.lower(), f"{page}: Chromium returned no DOM; its log:\n{log[-2000:]}"
+
+    failed = [(path, code) for path, code in server.requests if code >= 400]
+    assert not failed, f"{page}: failed resource loads (path, HTTP status): {failed}"
+    console = [m.group(1) for m in CONSOLE_ERROR.finditer(log)]
+    assert not console, f"{page}: browser console errors: {console}"
+    external = EXTERNAL.findall(dom)
+    assert not external, f"{page}: resources from outside the book (unavailable offline): {external}"
+
+    static = (HTML / page).read_text(encoding="utf-8")
+    n_math = len(STATIC_MATH.findall(static))
+    n_typeset = dom.count("<mjx-container")
+    assert n_typeset >= n_math, f"{page}: {n_math} math elements but only {n_typeset} typeset by MathJax"
+    assert "<mjx-merror" not in dom, f"{page}: MathJax reports a TeX error"
+
+    served = {path for path, code in server.requests if code == 200}
+    for src in IMG.findall(static):
+        if src.startswith("data:"):
+            continue
+        path = urlparse(urljoin(url, src)).path
+        file = HTML / unquote(path).lstrip("/")
+        assert file.is_file() and file.stat().st_size > 0, f"{page}: figure {src} missing or empty"
+        assert unquote(path) in served, f"{page}: the browser did not load the figure {src}"
+        assert f'src="{src}"' in dom, f"{page}: figure {src} is not in the rendered page"
+        if file.suffix.lower() == ".png":
+            import matplotlib.image
+
+            pixels = matplotlib.image.imread(file)
+            assert min(pixels.shape[:2]) > 10 and float(np.std(pixels)) > 0.0, f"{page}: figure {src} is blank"
+
+
+def _toc_pages():
+    return {p for p in _pages() if p.startswith("book/")}
+
+
+def test_every_toc_chapter_was_built():
+    toc = (ROOT / "_toc.yml").read_text()
+    files = re.findall(r"file:\s*(\S+)", toc) + re.findall(r"root:\s*(\S+)", toc)
+    missing = [f for f in files if f"{f}.html" not in _toc_pages()]
+    assert not missing, f"chapters of _toc.yml without an HTML page: {missing}"
+
+
+@pytest.mark.parametrize("page", SCREENSHOT_PAGES)
+def test_screenshot(page, server, tmp_path):
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    target = SHOTS / (Path(page).stem + ".png")
+    target.unlink(missing_ok=True)
+    url = urljoin(f"http://127.0.0.1:{server.server_port}/", page)
+    _, log = _browse(url, tmp_path, f"--screenshot={target}", "--window-size=1280,1800")
+    assert target.is_file() and target.stat().st_size > 10_000, f"no screenshot of {page}; log:\n{log[-2000:]}"
+    import matplotlib.image
+
+    pixels = matplotlib.image.imread(target)
+    assert float(np.std(pixels)) > 0.01, f"the screenshot of {page} is blank"
