@@ -228,7 +228,7 @@ class _Periodic:
         return sol
 
 
-def trim(mu, nu_zeta=1.4, method="moment", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
+def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
          d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0, solidity=0.05, ct_sigma=0.1, f_over_a=0.01,
          hub_height=0.2, x_cg=0.0, y_cg=0.0, n_span=24, inertia="truncated", backend="auto", nt=8, ns=8,
          n_fourier=63, tol=1e-10, max_iter=60):
@@ -240,7 +240,8 @@ def trim(mu, nu_zeta=1.4, method="moment", *, nu_beta=1.15, gamma=5.0, a=5.7, c0
         Advance ratio in the hub plane.
     nu_zeta : float, >= 0
         Rotating lag frequency per rev (0.7 soft, 1.4 stiff in-plane).
-    method : {'moment', 'propulsive'}
+    method : {'propulsive', 'moment'}
+        The paper's propulsive trim (default) or the moment trim (module docstring).
     nu_beta, gamma, a, c0, c1, d0, d1, d2, zeta_beta, zeta_zeta, n_span, inertia
         Blade data, as in :func:`rotortfe.models.flap_lag` (paper values by default).
     solidity : float, > 0
