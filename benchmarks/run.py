@@ -1,0 +1,334 @@
+"""Benchmarks of issue 5: rotortfe against the tools a user would pick today.
+
+    python benchmarks/run.py            # full run (the 10^6 splu baseline takes ~30 s, ~9 GB)
+    python benchmarks/run.py --quick    # CI-size smoke run (seconds)
+    python benchmarks/run.py --json out.json
+
+Prints one table (our time, the baseline's time in the same run at the same
+accuracy, the ratio, the accuracy each reached against the spectral/tight
+reference) and writes every measurement to a JSON file (default
+benchmarks/results.json).  Times are medians of repeated runs.  Rows:
+
+1. periodic response of Eq. (49) to <= 1e-10 vs solve_ivp shooting (Eq. 50);
+2. transition matrix of Eq. (49) to <= 1e-12 vs solve_ivp on the 2 columns;
+3. scale: the blade chain (rotortfe.models.synthetic) in imposed periodicity,
+   N = NS ND NT from 10^3 to 10^6, vs splu of the assembled matrix, each case
+   in its own process (time, increase of peak RSS);
+4. Floquet of the 100-blade chain (200 x 200 transition matrix) vs solve_ivp
+   on 200 columns;
+5. flap-lag: trim + nonlinear periodic response + Floquet at one mu vs the
+   solve_ivp shooting reference (when rotortfe.models.flap_lag/trim exist);
+6. rotortfe.sweep on 2 local workers vs 1.
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import baselines  # noqa: E402
+import rotortfe as rt  # noqa: E402
+from rotortfe.models.synthetic import blade_chain  # noqa: E402
+from rotortfe.reference import fourier_periodic  # noqa: E402
+
+
+def median_time(f, repeat=7, min_seconds=0.05):
+    """Median over ``repeat`` runs of the time per call (calls batched to >= min_seconds / repeat)."""
+    t0 = time.perf_counter()
+    f()
+    once = max(time.perf_counter() - t0, 1e-7)
+    number = max(1, int(min_seconds / repeat / once))
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            f()
+        times.append((time.perf_counter() - t0) / number)
+    return float(np.median(times))
+
+
+def rel(a, b):
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(b)))
+
+
+# --------------------------------------------------------------------------- rows 1, 2
+
+
+def periodic_error(r, ref):
+    """max over nodes of |q_h - q| / max|q| and over element ends of |q'_h - q'| / max|q'|."""
+    q = ref.q(r.psi_nodes)
+    v = ref.qdot(r.psi_ends)
+    return max(rel(r.q_nodes, q), rel(r.qdot_ends, v))
+
+
+def row_periodic(quick, target=1e-10):
+    system = rt.models.flapping()
+    ref = fourier_periodic(system)
+    grid = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    scale = np.array([np.max(np.abs(ref.q(grid))), np.max(np.abs(ref.qdot(grid)))])
+    x_ref = np.array([ref.q0[0], ref.qdot0[0]])
+    ours = []
+    for nt, ns in ((2, 16), (4, 12), (8, 9), (4, 13)):
+        err = periodic_error(rt.periodic(system, nt, ns), ref)
+        if err <= target:
+            t = median_time(lambda: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
+            ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
+    best = min(ours, key=lambda o: o["seconds"])
+    base = None
+    rhs = baselines.eq49_rhs()
+    for rtol in (1e-9, 3e-10, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12):
+        err = float(np.max(np.abs(baselines.eq49_shooting(rtol, rhs) - x_ref) / scale))
+        if err <= target:
+            t = median_time(lambda: baselines.eq49_shooting(rtol, rhs), repeat=3 if quick else 7)
+            base = {"rtol": rtol, "error": err, "seconds": t}
+            break
+    return {
+        "row": 1, "name": "periodic Eq. 49 <= 1e-10", "target_ratio": 30.0,
+        "ours": best, "ours_candidates": ours, "baseline": base,
+        "ours_label": f"periodic(NT={best['nt']}, NS={best['ns']})",
+        "baseline_label": f"solve_ivp DOP853 shooting rtol={base['rtol']:.0e}",
+        "error_note": "ours: max over all nodes; baseline: state at psi = 0 (relative to max|q|, max|q'|)",
+    }
+
+
+def row_floquet(quick, target=1e-12):
+    system = rt.models.flapping()
+    Phi_ref = baselines.eq49_transition(2.3e-14)  # DOP853 at its tightest
+    cross = rt.floquet(system, 8, 16).transition_matrix  # an independent method agrees to ~1e-14
+    ours = []
+    for nt, ns in ((2, 12), (2, 13), (4, 9), (4, 10), (3, 11)):
+        err = rel(rt.floquet(system, nt, ns).transition_matrix, Phi_ref)
+        if err <= target:
+            t = median_time(lambda: rt.floquet(system, nt, ns), repeat=5 if quick else 15)
+            ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
+    best = min(ours, key=lambda o: o["seconds"])
+    base = None
+    rhs = baselines.eq49_rhs()[0]
+    for rtol in (1e-11, 3e-12, 1e-12, 3e-13, 1e-13, 3e-14):
+        err = rel(baselines.eq49_transition(rtol, rhs), Phi_ref)
+        if err <= target:
+            t = median_time(lambda: baselines.eq49_transition(rtol, rhs), repeat=3 if quick else 7)
+            base = {"rtol": rtol, "error": err, "seconds": t}
+            break
+    return {
+        "row": 2, "name": "transition matrix Eq. 49 <= 1e-12", "target_ratio": 20.0,
+        "ours": best, "ours_candidates": ours, "baseline": base,
+        "ours_label": f"floquet(NT={best['nt']}, NS={best['ns']})",
+        "baseline_label": f"solve_ivp DOP853, 2 columns, rtol={base['rtol']:.0e}",
+        "reference_check": rel(cross, Phi_ref),
+    }
+
+
+# --------------------------------------------------------------------------- row 3
+
+
+def run_case(method, nd, ns, nt, timeout=600):
+    cmd = [sys.executable, str(HERE / "scale_case.py"), method, str(nd), str(ns), str(nt)]
+    env = dict(os.environ)
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    if out.returncode != 0:
+        return {"method": method, "nd": nd, "ns": ns, "nt": nt, "failed": out.stderr[-2000:]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def best_of(method, nd, ns, nt, repeats):
+    """Median time over ``repeats`` fresh processes; the RSS of the median run."""
+    runs = [run_case(method, nd, ns, nt) for _ in range(repeats)]
+    ok = [r for r in runs if "failed" not in r]
+    if not ok:
+        return runs[0]
+    ok.sort(key=lambda r: r["seconds"])
+    mid = dict(ok[len(ok) // 2])
+    mid["all_seconds"] = [r["seconds"] for r in ok]
+    mid["rss_increase_mb"] = float(np.median([r["rss_increase_mb"] for r in ok]))
+    return mid
+
+
+def row_scale(quick, skip_big_splu):
+    ns, nd = 10, 10
+    nts = (10, 100, 1000) if quick else (10, 30, 100, 300, 1000, 3000, 10000)
+    along_nt = []
+    for nt in nts:
+        n = ns * nd * nt
+        ours = best_of("structured", nd, ns, nt, 1 if (quick or nt >= 3000) else 3)
+        if skip_big_splu and n > 3 * 10**5:
+            base = None
+        else:
+            base = best_of("splu", nd, ns, nt, 1)
+        agree = rel(ours["q0"], base["q0"]) if base and "q0" in base and "q0" in ours else None
+        along_nt.append({"nt": nt, "unknowns": n, "ours": ours, "baseline": base, "agreement": agree,
+                         "dense_bytes": 8.0 * n * n})
+    big = [c for c in along_nt if c["nt"] >= 100 and "seconds" in c["ours"]]
+    exponent = None
+    if len(big) >= 2:
+        exponent = float(np.polyfit(np.log([c["nt"] for c in big]), np.log([c["ours"]["seconds"] for c in big]), 1)[0])
+    nds = (1, 3, 10) if quick else (1, 3, 10, 30, 100)
+    nt_fixed = 10 if quick else 100
+    along_nd = []
+    for k in nds:
+        n = ns * k * nt_fixed
+        ours = best_of("structured", k, ns, nt_fixed, 1)
+        base = best_of("splu", k, ns, nt_fixed, 1)
+        along_nd.append({"nd": k, "nt": nt_fixed, "unknowns": n, "ours": ours, "baseline": base,
+                         "dense_bytes": 8.0 * n * n})
+    return {"row": 3, "name": "scale (blade chain, NS=10)", "along_nt": along_nt, "growth_exponent_nt": exponent,
+            "along_nd": along_nd, "targets": {"seconds_1e6": 5.0, "mb_1e6": 2048, "speedup": 5.0,
+                                               "leaner": 4.0, "exponent": 1.1}}
+
+
+# --------------------------------------------------------------------------- row 4
+
+
+def row_floquet_chain(quick):
+    nd = 20 if quick else 100
+    system = blade_chain(nd).homogeneous()
+    ref = rt.floquet(system, 16, 16).transition_matrix
+    tight = baselines.transition_ivp(system, 1e-13)
+    ref_check = rel(tight, ref)
+    target = 1e-10
+    cands = []
+    for nt, ns in ((4, 8), (3, 9), (2, 11), (2, 12), (3, 10), (4, 9), (4, 10)):
+        err = rel(rt.floquet(system, nt, ns).transition_matrix, ref)
+        if err <= target:
+            cands.append({"nt": nt, "ns": ns, "error": err,
+                          "seconds": median_time(lambda: rt.floquet(system, nt, ns), repeat=3 if quick else 5)})
+    ours = min(cands, key=lambda o: o["seconds"]) if cands else None
+    base = None
+    for rtol in (1e-9, 1e-10, 1e-11, 1e-12):
+        err = rel(baselines.transition_ivp(system, rtol), ref)
+        if err <= target:
+            base = {"rtol": rtol, "error": err,
+                    "seconds": median_time(lambda: baselines.transition_ivp(system, rtol), repeat=3, min_seconds=0)}
+            break
+    return {"row": 4, "name": f"Floquet blade chain ND={nd} ({2 * nd}x{2 * nd}) <= 1e-10", "target_ratio": 5.0,
+            "ours": ours, "ours_candidates": cands, "baseline": base,
+            "ours_label": f"floquet(NT={ours['nt']}, NS={ours['ns']})" if ours else "-",
+            "baseline_label": f"solve_ivp DOP853, {2 * nd} columns, rtol={base['rtol']:.0e}" if base else "-",
+            "reference": "floquet(16, 16); solve_ivp rtol 1e-13 agrees to %.1e" % ref_check}
+
+
+# --------------------------------------------------------------------------- row 5
+
+
+def row_flaplag(quick):
+    try:
+        import flaplag_bench  # noqa: F401  (benchmarks/flaplag_bench.py)
+    except ImportError as exc:
+        return {"row": 5, "name": "flap-lag", "skipped": f"not available: {exc}"}
+    return flaplag_bench.run(quick, median_time)
+
+
+# --------------------------------------------------------------------------- row 6
+
+
+def row_sweep(quick):
+    import concurrent.futures as cf
+
+    from rotortfe.studies.stability_map import flapping_max_real
+    from rotortfe.sweep import grid_points
+
+    n = 4 if quick else 8
+    grid = {"mu": list(np.linspace(0.0, 2.0, n)), "gamma": list(np.linspace(2.0, 14.0, n)), "nt": [2000], "ns": [12]}
+    times = {}
+    values = {}
+    for workers in (1, 2):
+        with cf.ProcessPoolExecutor(workers) as pool:
+            rt.sweep(flapping_max_real, {"mu": [0.1], "gamma": [5.0]}, executor=pool, progress=False)  # warm up
+            t0 = time.perf_counter()
+            records = rt.sweep(flapping_max_real, grid, executor=pool, progress=False)
+            times[workers] = time.perf_counter() - t0
+            values[workers] = [r.value for r in records]
+    assert values[1] == values[2]
+    return {"row": 6, "name": f"sweep (mu, gamma) {len(grid_points(grid))} points", "target_ratio": 1.7,
+            "ours": {"seconds": times[2], "workers": 2}, "baseline": {"seconds": times[1], "workers": 1},
+            "ours_label": "rotortfe.sweep, 2 processes", "baseline_label": "rotortfe.sweep, 1 process"}
+
+
+# --------------------------------------------------------------------------- table
+
+
+def fmt_t(s):
+    if s is None:
+        return "-"
+    return f"{s * 1e3:.3f} ms" if s < 1 else f"{s:.2f} s"
+
+
+def print_table(results):
+    lines = []
+    head = f"{'row':<44} {'ours':>11} {'baseline':>11} {'ratio':>8} {'target':>7} {'err ours':>9} {'err base':>9}"
+    lines.append(head)
+    lines.append("-" * len(head))
+    for r in results:
+        if r.get("skipped"):
+            lines.append(f"{r['row']}. {r['name']:<41} skipped: {r['skipped']}")
+            continue
+        if r["row"] == 3:
+            for c in r["along_nt"] + r["along_nd"]:
+                o, b = c["ours"], c["baseline"]
+                label = f"3. N={c['unknowns']:.0e} ND={o.get('nd')} NT={o.get('nt')}"
+                ts = o.get("seconds")
+                tb = b.get("seconds") if b else None
+                ratio = f"{tb / ts:.1f}x" if ts and tb else "-"
+                mem = f"{o.get('rss_increase_mb', float('nan')):.0f}/{b.get('rss_increase_mb', float('nan')):.0f} MB" if b and "rss_increase_mb" in b else f"{o.get('rss_increase_mb', float('nan')):.0f}/- MB"
+                lines.append(f"{label:<44} {fmt_t(ts):>11} {fmt_t(tb):>11} {ratio:>8} {'5x':>7} "
+                             f"mem {mem} dense {c['dense_bytes'] / 2**30:.3g} GiB")
+            lines.append(f"{'3. growth exponent in NT (NT >= 100)':<44} {r['growth_exponent_nt']!s:>11}  target <= 1.1")
+            continue
+        o, b = r["ours"], r["baseline"]
+        ts, tb = (o or {}).get("seconds"), (b or {}).get("seconds")
+        ratio = f"{tb / ts:.1f}x" if ts and tb else "-"
+        eo = f"{o['error']:.1e}" if o and "error" in o else "-"
+        eb = f"{b['error']:.1e}" if b and "error" in b else "-"
+        lines.append(f"{str(r['row']) + '. ' + r['name']:<44} {fmt_t(ts):>11} {fmt_t(tb):>11} {ratio:>8} "
+                     f"{r.get('target_ratio', '-')!s:>6}x {eo:>9} {eb:>9}")
+        if "ours_label" in r:
+            lines.append(f"{'':<6}ours: {r['ours_label']}; baseline: {r['baseline_label']}")
+    text = "\n".join(lines)
+    print(text)
+    return text
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="CI-size smoke run")
+    ap.add_argument("--json", default=str(HERE / "results.json"), help="where to write the results")
+    ap.add_argument("--rows", default="1,2,3,4,5,6", help="comma-separated rows to run")
+    ap.add_argument("--skip-big-splu", action="store_true", help="no splu baseline above 3e5 unknowns")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="BLAS threads for ours and the baselines alike (default 1: on a shared 2-core "
+                         "machine threaded BLAS only adds noise; the sweep row pins its workers to 1 anyway)")
+    args = ap.parse_args(argv)
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=args.threads)
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(args.threads)  # for the scale cases' subprocesses
+    rows = {int(x) for x in args.rows.split(",") if x}
+    results = []
+    runners = {1: lambda: row_periodic(args.quick), 2: lambda: row_floquet(args.quick),
+               3: lambda: row_scale(args.quick, args.skip_big_splu or args.quick),
+               4: lambda: row_floquet_chain(args.quick), 5: lambda: row_flaplag(args.quick),
+               6: lambda: row_sweep(args.quick)}
+    for k in sorted(rows):
+        t0 = time.perf_counter()
+        res = runners[k]()
+        res["wall_seconds"] = time.perf_counter() - t0
+        results.append(res)
+        print(f"[row {k} done in {res['wall_seconds']:.1f} s]", file=sys.stderr, flush=True)
+    table = print_table(results)
+    meta = {"quick": args.quick, "blas_threads": args.threads, "python": sys.version.split()[0], "numpy": np.__version__,
+            "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    Path(args.json).write_text(json.dumps({"meta": meta, "rows": results, "table": table}, indent=1, default=float))
+    print(f"results written to {args.json}")
+
+
+if __name__ == "__main__":
+    main()
