@@ -220,9 +220,12 @@ def row_floquet_chain(quick):
 
 def row_flaplag(quick):
     try:
-        import flaplag_bench  # noqa: F401  (benchmarks/flaplag_bench.py)
+        import rotortfe.models.flaplag  # noqa: F401
+        import rotortfe.models.trim  # noqa: F401
     except ImportError as exc:
         return {"row": 5, "name": "flap-lag", "skipped": f"not available: {exc}"}
+    import flaplag_bench  # benchmarks/flaplag_bench.py
+
     return flaplag_bench.run(quick, median_time)
 
 
@@ -272,15 +275,20 @@ def print_table(results):
             continue
         if r["row"] == 3:
             for c in r["along_nt"] + r["along_nd"]:
-                o, b = c["ours"], c["baseline"]
-                label = f"3. N={c['unknowns']:.0e} ND={o.get('nd')} NT={o.get('nt')}"
-                ts = o.get("seconds")
-                tb = b.get("seconds") if b else None
+                o, b = c["ours"], c["baseline"] or {}
+                label = f"3. N={c['unknowns']:.0e} ND={c.get('nd', 10)} NT={c['nt']}"
+                ts, tb = o.get("seconds"), b.get("seconds")
+                mo, mb = o.get("rss_increase_mb"), b.get("rss_increase_mb")
                 ratio = f"{tb / ts:.1f}x" if ts and tb else "-"
-                mem = f"{o.get('rss_increase_mb', float('nan')):.0f}/{b.get('rss_increase_mb', float('nan')):.0f} MB" if b and "rss_increase_mb" in b else f"{o.get('rss_increase_mb', float('nan')):.0f}/- MB"
+                lean = f"{mb / mo:.1f}x" if mo and mb else "-"
+                mem_o = f"{mo:.0f}" if mo is not None else "-"
+                mem_b = f"{mb:.0f}" if mb is not None else "-"
                 lines.append(f"{label:<44} {fmt_t(ts):>11} {fmt_t(tb):>11} {ratio:>8} {'5x':>7} "
-                             f"mem {mem} dense {c['dense_bytes'] / 2**30:.3g} GiB")
-            lines.append(f"{'3. growth exponent in NT (NT >= 100)':<44} {r['growth_exponent_nt']!s:>11}  target <= 1.1")
+                             f"RSS+ {mem_o}/{mem_b} MB ({lean} leaner, target 4x); dense route "
+                             f"{c['dense_bytes'] / 2**30:.3g} GiB")
+            g = r["growth_exponent_nt"]
+            lines.append(f"{'3. growth exponent in NT (NT >= 100)':<44} {g if g is None else round(g, 3)!s:>11}"
+                         "  target <= 1.1")
             continue
         o, b = r["ours"], r["baseline"]
         ts, tb = (o or {}).get("seconds"), (b or {}).get("seconds")
@@ -291,6 +299,8 @@ def print_table(results):
                      f"{r.get('target_ratio', '-')!s:>6}x {eo:>9} {eb:>9}")
         if "ours_label" in r:
             lines.append(f"{'':<6}ours: {r['ours_label']}; baseline: {r['baseline_label']}")
+        if "fig7_sweep_seconds" in r:
+            lines.append(f"{'':<6}Fig. 7 sweep (2 rotors x 41 mu): {r['fig7_sweep_seconds']:.1f} s (target < 10 s)")
     text = "\n".join(lines)
     print(text)
     return text
