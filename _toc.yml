@@ -18,6 +18,11 @@ parts:
     chapters:
       - file: book/convergence
       - file: book/flapping_stability
+  - caption: The flap-lag blade
+    chapters:
+      - file: book/flap_lag_derivation
+      - file: book/flap_lag_response
+      - file: book/flap_lag_stability
   - caption: Reference
     chapters:
       - file: book/equation_index

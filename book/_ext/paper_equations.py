@@ -1,9 +1,9 @@
 """Sphinx extension: show the paper's equation numbers.
 
 An equation labelled ``eqNN`` (for instance ``:label: eq49``) is numbered NN, so that
-the displayed number and every ``{eq}`` citation read "(49)" as in the paper.  Labels of
-any other form are numbered after the paper's last equation, in order of appearance.
-Sphinx's own numbering (a serial number per build) is kept for those.
+the displayed number and every ``{eq}`` citation read "(49)" as in the paper.  Equations
+the book adds (any other label) are numbered B1, B2, ... in order of appearance, so that
+they cannot be mistaken for the paper's.
 """
 
 import re
@@ -24,7 +24,7 @@ class PaperMathDomain(MathDomain):
             logger.warning("duplicate label of equation %s, other instance in %s", labelid, other,
                            location=location)
         match = PAPER_LABEL.match(labelid)
-        number = int(match.group(1)) if match else 100 + self.env.new_serialno("eqno")
+        number = int(match.group(1)) if match else f"B{self.env.new_serialno('eqno') + 1}"
         self.equations[labelid] = (docname, number)
 
 
