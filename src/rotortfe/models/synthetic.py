@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import _validate
 from ..systems import LinearSystem
+from .flapping import flapping
 
 __all__ = ["blade_chain"]
 
@@ -47,15 +48,9 @@ def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04
         For nd = 1 and coupling = 0 it is exactly Eq. (49).
     """
     nd = _validate.count(nd, "nd", minimum=1)
-    gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     mu = _validate.real(mu, "mu", minimum=0.0, maximum=0.75, strict_max=True)
     coupling = _validate.real(coupling, "coupling", minimum=0.0)
-    theta = _validate.real(theta, "theta")
-    lambda_i = _validate.real(lambda_i, "lambda_i")
-    lambda_in = _validate.real(lambda_in, "lambda_in")
-    nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0, strict_min=True)
-    g8 = gamma / 8.0
-    inflow = 1.46 * np.sqrt(nu_beta) * lambda_i
+    blade = flapping(gamma=gamma, mu=mu, theta=theta, lambda_i=lambda_i, lambda_in=lambda_in, nu_beta=nu_beta)
     phase = 2.0 * np.pi * np.arange(nd) / nd
     laplacian = 2.0 * np.eye(nd) - np.eye(nd, k=1) - np.eye(nd, k=-1)
     laplacian[0, 0] = laplacian[-1, -1] = 1.0  # free ends: one neighbour
@@ -64,30 +59,24 @@ def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04
     spring = coupling * laplacian
     diag = np.arange(nd)
 
-    def azimuths(psi):
-        return np.asarray(psi, dtype=float)[:, None] + phase[None, :]  # (n, ND)
+    def per_blade(coefficient, psi):
+        """Eq. (49)'s scalar coefficient at every blade's azimuth: (n, ND)."""
+        a = np.asarray(psi, dtype=float)[:, None] + phase[None, :]
+        return coefficient(a.reshape(-1)).reshape(a.shape)
 
     def damping(psi):
-        a = azimuths(psi)
-        out = np.zeros(a.shape + (nd,))
-        out[:, diag, diag] = g8 * (1.0 + 4.0 / 3.0 * mu * np.sin(a))
+        c = per_blade(blade.damping, psi)
+        out = np.zeros(c.shape + (nd,))
+        out[:, diag, diag] = c
         return out
 
     def stiffness(psi):
-        a = azimuths(psi)
-        out = np.broadcast_to(spring, a.shape + (nd,)).copy()
-        out[:, diag, diag] += 1.0 + g8 * (4.0 / 3.0 * mu * np.cos(a) + mu**2 * np.sin(2.0 * a))
+        k = per_blade(blade.stiffness, psi)
+        out = np.broadcast_to(spring, k.shape + (nd,)).copy()
+        out[:, diag, diag] += k
         return out
 
     def forcing(psi):
-        a = azimuths(psi)
-        s = np.sin(a)
-        bracket = (
-            theta * (1.0 + 8.0 / 3.0 * mu * s + 2.0 * mu**2 * s**2)
-            + 4.0 / 3.0 * lambda_in
-            - inflow * np.cos(a)
-            + 2.0 * mu * lambda_in * s
-        )
-        return g8 * bracket
+        return per_blade(blade.forcing, psi)
 
     return LinearSystem(M=np.eye(nd), C=damping, K=stiffness, F=forcing, period=2 * np.pi)

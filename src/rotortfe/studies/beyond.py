@@ -1,0 +1,108 @@
+"""Studies of the "Beyond the paper" chapter: work-precision data and sparse scaling (plain data).
+
+* :func:`work_precision`: error of the periodic state of Eq. (49) at psi = 0 against
+  the spectral reference, and the time it took, for marching to the periodic state
+  (the paper's Table 1 procedure), imposed periodicity, solve_ivp shooting
+  (Eq. 50, :func:`rotortfe.reference.periodic_ivp`) and Fourier collocation
+  (:func:`rotortfe.reference.fourier_periodic`), each over its own accuracy knob.
+* :func:`scaling`: time of the imposed-periodicity solve of the blade chain along NT,
+  structured route vs splu of the assembled matrix (the 'sparse' route).
+"""
+
+import time
+
+import numpy as np
+
+from .. import _validate
+from ..marching import march
+from ..models.flapping import flapping
+from ..models.synthetic import blade_chain
+from ..periodic import periodic
+from ..reference import fourier_periodic, periodic_ivp
+
+__all__ = ["state_error", "timed", "work_precision", "scaling", "growth_exponent"]
+
+
+def timed(f, repeat=3):
+    """(result, median seconds over ``repeat`` calls of f())."""
+    repeat = _validate.count(repeat, "repeat", minimum=1)
+    times = []
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = f()
+        times.append(time.perf_counter() - t0)
+    return out, float(np.median(times))
+
+
+def state_error(q0, qdot0, ref, scale):
+    """max(|q0 - q0_ref| / max|q|, |q0' - q0'_ref| / max|q'|) for one-DOF states; ``scale`` = (max|q|, max|q'|)."""
+    return float(max(abs(float(np.ravel(q0)[0]) - ref.q0[0]) / scale[0],
+                     abs(float(np.ravel(qdot0)[0]) - ref.qdot0[0]) / scale[1]))
+
+
+def work_precision(system=None, repeat=3):
+    """Error vs time of four ways to the periodic response of Eq. (49) (paper's values by default).
+
+    Returns
+    -------
+    dict
+        method name -> list of dicts ``setting`` (str), ``error`` (relative, at psi = 0)
+        and ``seconds`` (median of ``repeat``), for 'marching', 'imposed periodicity',
+        'solve_ivp shooting', 'Fourier collocation'.
+    """
+    system = flapping() if system is None else system
+    ref = fourier_periodic(system)
+    grid = np.linspace(0.0, system.period, 512, endpoint=False)
+    scale = (float(np.max(np.abs(ref.q(grid)))), float(np.max(np.abs(ref.qdot(grid)))))
+    out = {"marching": [], "imposed periodicity": [], "solve_ivp shooting": [], "Fourier collocation": []}
+    for nt, ns in ((2, 4), (4, 5), (4, 6), (8, 6), (8, 8), (16, 8)):
+        r, t = timed(lambda: march(system, 0.0, 0.0, nt, ns, until_periodic=True), repeat)
+        out["marching"].append({"setting": f"NT={nt} NS={ns} ({r.revolutions} rev)",
+                                "error": state_error(r.q_end, r.qdot_end, ref, scale), "seconds": t})
+    for nt, ns in ((1, 4), (2, 4), (2, 6), (2, 8), (4, 8), (4, 10), (4, 12), (4, 14)):
+        r, t = timed(lambda: periodic(system, nt, ns), repeat)
+        out["imposed periodicity"].append({"setting": f"NT={nt} NS={ns}",
+                                           "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
+    for rtol in (1e-4, 1e-6, 1e-8, 1e-10, 1e-12):
+        r, t = timed(lambda: periodic_ivp(system, rtol=rtol, atol=rtol * 1e-3), repeat)
+        out["solve_ivp shooting"].append({"setting": f"rtol={rtol:.0e}",
+                                          "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
+    for h in (2, 3, 4, 6, 8, 10):
+        r, t = timed(lambda: fourier_periodic(system, n_harmonics=h), repeat)
+        out["Fourier collocation"].append({"setting": f"H={h}",
+                                           "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
+    return out
+
+
+def scaling(nts=(10, 30, 100, 300, 1000), nd=10, ns=10, sparse_max=300, repeat=1):
+    """Solve time of the blade chain's periodic response along NT: structured vs splu ('sparse').
+
+    Returns
+    -------
+    dict
+        ``nt``, ``unknowns`` (N = NS ND NT), ``structured`` and ``sparse`` seconds (NaN
+        above ``sparse_max`` elements), ``agreement`` max relative difference of q0.
+    """
+    system = blade_chain(nd)
+    res = {"nt": [], "unknowns": [], "structured": [], "sparse": [], "agreement": []}
+    for nt in nts:
+        a, ta = timed(lambda: periodic(system, nt, ns, method="structured"), repeat)
+        if nt <= sparse_max:
+            b, tb = timed(lambda: periodic(system, nt, ns, method="sparse"), repeat)
+            agree = float(np.max(np.abs(a.q0 - b.q0)) / np.max(np.abs(b.q0)))
+        else:
+            tb, agree = float("nan"), float("nan")
+        res["nt"].append(int(nt))
+        res["unknowns"].append(int(nt * ns * nd))
+        res["structured"].append(ta)
+        res["sparse"].append(tb)
+        res["agreement"].append(agree)
+    return res
+
+
+def growth_exponent(x, t):
+    """Least-squares slope of log t against log x (the growth exponent)."""
+    x, t = np.asarray(x, float), np.asarray(t, float)
+    ok = np.isfinite(t) & (t > 0)
+    return float(np.polyfit(np.log(x[ok]), np.log(t[ok]), 1)[0])
