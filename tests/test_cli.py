@@ -1,0 +1,108 @@
+"""rotortfe.cli: the notebook parameter checks, the notebook runner's report, the tables."""
+
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbformat.v4 import new_code_cell, new_notebook
+
+from rotortfe import cli
+from rotortfe.cli import ParameterError
+
+
+# --- parameter checks ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: cli.check_real("fast", "mu"), "mu"),
+        (lambda: cli.check_real(-1.0, "gamma", minimum=0.0, strict_min=True), "gamma"),
+        (lambda: cli.check_real(float("nan"), "theta"), "theta"),
+        (lambda: cli.check_count(1, "ns", minimum=2), "ns"),
+        (lambda: cli.check_count(2.5, "nt"), "nt"),
+        (lambda: cli.check_count(4.0, "nt"), "nt"),
+        (lambda: cli.check_counts([2, 1], "nss", minimum=2), "nss"),
+        (lambda: cli.check_counts([], "nts"), "nts"),
+        (lambda: cli.check_counts("248", "nts"), "nts"),
+        (lambda: cli.check_choice("rk4", "method", ("dense", "sparse")), "method"),
+        (lambda: cli.check_directory(""), "results_dir"),
+    ],
+)
+def test_bad_parameters_raise_a_value_error_naming_them(call, name):
+    with pytest.raises(ValueError, match=f"papermill parameter `{name}`") as info:
+        call()
+    assert isinstance(info.value, ParameterError)
+
+
+def test_good_parameters_are_normalized(tmp_path):
+    assert cli.check_real(3, "gamma", minimum=0.0, strict_min=True) == 3.0
+    assert isinstance(cli.check_real(3, "gamma"), float)
+    assert cli.check_count(8, "nt") == 8
+    assert cli.check_counts((2, 4), "nss", minimum=2) == [2, 4]
+    assert cli.check_choice("dense", "method", ("dense", "sparse")) == "dense"
+    out = cli.check_directory(str(tmp_path / "a" / "b"))
+    assert out.is_dir() and isinstance(out, Path)
+
+
+# --- the notebook runner -------------------------------------------------------------------
+
+
+def test_notebook_order_puts_reproducibility_last():
+    paths = [Path(f"{n}.ipynb") for n in ("reproducibility", "convergence", "basis_functions", "zeta")]
+    assert [p.stem for p in cli.notebook_order(paths)] == ["basis_functions", "convergence", "zeta", "reproducibility"]
+
+
+def _repo(tmp_path, cells):
+    (tmp_path / "_toc.yml").write_text("format: jb-book\nroot: book/intro\n")
+    (tmp_path / "notebooks").mkdir()
+    for name, source in cells.items():
+        nb = new_notebook(cells=[new_code_cell(s) for s in source])
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+        nbformat.write(nb, tmp_path / "notebooks" / f"{name}.ipynb")
+    return tmp_path
+
+
+def test_run_notebooks_reports_the_failing_notebook_cell_and_error(tmp_path):
+    root = _repo(tmp_path, {"good": ["x = 1", "print(x)"], "bad": ["x = 1", "raise ValueError('parameter `ns` is bad')"]})
+    runs = cli.run_notebooks(root, progress=False, timeout=120)
+    by = {r.name: r for r in runs}
+    assert by["good"].ok and (root / "book" / "good.ipynb").is_file()
+    assert not by["bad"].ok
+    assert "cell 1" in by["bad"].error and "ValueError" in by["bad"].error and "`ns`" in by["bad"].error
+    assert (root / "book" / "bad.ipynb").is_file()  # the partly executed copy is kept
+
+
+def test_run_notebooks_rejects_unknown_names(tmp_path):
+    root = _repo(tmp_path, {"good": ["1"]})
+    with pytest.raises(ValueError, match="unknown notebook"):
+        cli.run_notebooks(root, names=["nope"], progress=False)
+
+
+def test_book_command_exit_code_reports_failure(tmp_path, capsys):
+    root = _repo(tmp_path, {"bad": ["1 / 0"]})
+    code = cli.main(["book", "--no-build", "--no-progress", "--root", str(root)])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "bad" in out and "ZeroDivisionError" in out and "1 notebook(s) failed" in out
+
+
+def test_find_root_needs_toc_and_notebooks(tmp_path):
+    with pytest.raises(ValueError, match="no rotortfe repository"):
+        cli.find_root(tmp_path)
+
+
+# --- rotortfe tables -----------------------------------------------------------------------
+
+
+def _row(nt, ns, d, v, t=1.0):
+    return {"NT": nt, "NS": ns, "cpu_time_s": t, "displacement_error_percent": d, "velocity_error_percent": v}
+
+
+def test_format_tables_prints_ratios_beside_the_paper():
+    ours = {"table1_marching": [_row(2, 4, 2.0, 3.0, 0.001)], "table2_imposed_periodicity": [_row(2, 4, 1.0, 1.0)]}
+    paper = {"table1_marching": [_row(2, 4, 4.0, 3.0, 1.25)], "table2_imposed_periodicity": []}
+    text = cli.format_tables(ours, paper)
+    line1 = next(l for l in text.splitlines() if l.startswith(" 2  4") and "4.00000e+00" in l)
+    assert "0.5" in line1 and "(1.25)" in line1  # ratio 2/4 and the paper's CPU time
+    assert "Table 2" in text and "-" in text.splitlines()[-1]  # no paper row: no ratio
