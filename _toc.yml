@@ -23,6 +23,9 @@ parts:
       - file: book/flap_lag_derivation
       - file: book/flap_lag_response
       - file: book/flap_lag_stability
+  - caption: Beyond the paper
+    chapters:
+      - file: book/beyond_the_paper
   - caption: Reference
     chapters:
       - file: book/equation_index
