@@ -19,6 +19,7 @@ parameter (wrong type, out of range, not finite) into a :class:`ParameterError` 
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -203,7 +204,13 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
 
 
 def build_book(root, extra_args=()):
-    """Run ``jupyter-book build . -W -n --keep-going`` in ``root``; return its exit code."""
+    """Run ``jupyter-book build . -W -n --keep-going`` in ``root``; return its exit code.
+
+    The previous HTML and doctrees are removed first: Sphinx's incremental build does not
+    redraw the navigation of unchanged pages when the table of contents changes.
+    """
+    for stale in ("html", ".doctrees"):
+        shutil.rmtree(Path(root) / "_build" / stale, ignore_errors=True)
     cmd = [sys.executable, "-c", "from jupyter_book.cli.main import main; main()",
            "build", ".", "-W", "-n", "--keep-going", *extra_args]
     print("$ jupyter-book build . -W -n --keep-going", *extra_args, flush=True)
