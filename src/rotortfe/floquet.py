@@ -72,10 +72,32 @@ def exponents_from_multipliers(multipliers, period):
     return np.log(lam) / period
 
 
-def _sorted_eig(Phi, period):
+def exponent_order(eta):
+    """Indices sorting exponents by descending real part, ties by ascending imaginary part.
+
+    Rounding to 12 decimals makes the two members of a conjugate pair tie despite roundoff.
+    """
+    eta = np.asarray(eta)
+    return np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
+
+
+def floquet_decomposition(Phi, period):
+    """Multipliers, exponents and eigenvectors of a transition matrix, in the package's order.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (n, n)
+        Transition matrix over one period.
+    period : float
+
+    Returns
+    -------
+    multipliers, exponents : ndarray, shape (n,), complex
+    eigenvectors : ndarray, shape (n, n), complex (columns)
+    """
     lam, vec = np.linalg.eig(Phi)
     eta = exponents_from_multipliers(lam, period)
-    order = np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
+    order = exponent_order(eta)
     return lam[order], eta[order], vec[:, order]
 
 
@@ -112,7 +134,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None):
     nt, ns, nq = check_counts(nt, ns, nq)
     tr = element_transfer(system, nt, ns, nq, forcing=False)
     Phi = product(tr.T)
-    lam, eta, vec = _sorted_eig(Phi, system.period)
+    lam, eta, vec = floquet_decomposition(Phi, system.period)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
 
 

@@ -30,6 +30,7 @@ from .errors import (
     NoUniquePeriodicSolution,
     NumericalError,
 )
+from .floquet import exponent_order, floquet_decomposition
 from .systems import LinearSystem
 
 __all__ = [
@@ -296,18 +297,6 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     )
 
 
-def _sort_exponents(multipliers, vectors, period):
-    exponents = np.log(multipliers.astype(complex)) / period
-    order = _exponent_order(exponents)
-    return multipliers[order], exponents[order], vectors[:, order]
-
-
-def _exponent_order(eta):
-    # descending real part; ties (complex pairs) by ascending imaginary part, as rotortfe.floquet;
-    # rounding makes the two members of a conjugate pair tie despite roundoff
-    return np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
-
-
 @dataclass(frozen=True, eq=False)
 class IVPFloquetResult:
     """Floquet analysis from the solve_ivp transition matrix, see :func:`floquet_ivp`.
@@ -347,8 +336,8 @@ def floquet_ivp(system, rtol=1e-13, atol=1e-15):
     IVPFloquetResult
     """
     phi = transition_matrix_ivp(system, rtol=rtol, atol=atol)
-    lam, vec = np.linalg.eig(phi)
-    lam, eta, vec = _sort_exponents(lam, vec, system.period)
+    # eigen-decomposition and ordering only (no time finite elements): the package's convention
+    lam, eta, vec = floquet_decomposition(phi, system.period)
     return IVPFloquetResult(transition_matrix=phi, multipliers=lam, exponents=eta, eigenvectors=vec)
 
 
@@ -373,7 +362,7 @@ def exact_hover_exponents(gamma):
     a = gamma / 16.0
     root = 1j * np.sqrt(complex(1.0 - a * a))
     eta = np.array([-a + root, -a - root])
-    return eta[_exponent_order(eta)]
+    return eta[exponent_order(eta)]
 
 
 def _fourier_solve(system, n_harmonics):

@@ -24,6 +24,7 @@ from scipy.integrate import solve_ivp
 
 from . import _validate
 from .errors import ConvergenceError, InputTypeError
+from .floquet import floquet_decomposition
 from .systems import NonlinearSystem
 
 __all__ = [
@@ -43,11 +44,8 @@ def _check_system(system):
 
 
 def floquet_exponents(transition_matrix, period):
-    """Multipliers, exponents eta = ln(Lambda)/T and eigenvectors, sorted by descending Re eta."""
-    lam, vec = np.linalg.eig(transition_matrix)
-    eta = np.log(lam.astype(complex)) / period
-    order = np.lexsort((-eta.imag, -eta.real))
-    return lam[order], eta[order], vec[:, order]
+    """Multipliers, exponents eta = ln(Lambda)/T and eigenvectors, sorted as rotortfe.floquet sorts them."""
+    return floquet_decomposition(transition_matrix, period)
 
 
 def _rhs(system, minv, variational):
