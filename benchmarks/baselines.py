@@ -74,8 +74,16 @@ def transition_ivp(system, rtol):
     return sol.y[:, -1].reshape(n, n)
 
 
-def splu_periodic(system, nt, ns):
-    """Imposed periodicity the generic way: assemble the global CSR matrix, splu, solve."""
+def splu_periodic(system, nt, ns, permc_spec="COLAMD"):
+    """Imposed periodicity the generic way: assemble the global CSR matrix, splu, solve.
+
+    Returns (x, seconds of the assembly, seconds of factorization + solve).
+    """
+    import time
+
+    t0 = time.perf_counter()
     A, b = rt.assemble(system, nt, ns)
-    x = spla.splu(A.tocsc()).solve(b)
-    return x
+    A = A.tocsc()
+    t1 = time.perf_counter()
+    x = spla.splu(A, permc_spec=permc_spec).solve(b)
+    return x, t1 - t0, time.perf_counter() - t1

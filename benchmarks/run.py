@@ -139,6 +139,15 @@ def run_case(method, nd, ns, nt, timeout=600):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def extrapolate(cases, key, n_new):
+    """Power-law fit of ``key`` over the last three cases that have it, evaluated at n_new unknowns."""
+    pts = [(c["unknowns"], c["baseline"][key]) for c in cases if c["baseline"] and key in c["baseline"]][-3:]
+    if len(pts) < 2:
+        return None
+    slope, icpt = np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)
+    return float(np.exp(icpt + slope * np.log(n_new))), float(slope)
+
+
 def best_of(method, nd, ns, nt, repeats):
     """Median time over ``repeats`` fresh processes; the RSS of the median run."""
     runs = [run_case(method, nd, ns, nt) for _ in range(repeats)]
@@ -164,8 +173,16 @@ def row_scale(quick, skip_big_splu):
         else:
             base = best_of("splu", nd, ns, nt, 1)
         agree = rel(ours["q0"], base["q0"]) if base and "q0" in base and "q0" in ours else None
-        along_nt.append({"nt": nt, "unknowns": n, "ours": ours, "baseline": base, "agreement": agree,
-                         "dense_bytes": 8.0 * n * n})
+        case = {"nt": nt, "unknowns": n, "ours": ours, "baseline": base, "agreement": agree,
+                "dense_bytes": 8.0 * n * n}
+        if base is None or "seconds" not in base:  # splu could not (or was not asked to) factor it
+            case["baseline_failed"] = base
+            est = {k: extrapolate(along_nt, k, n) for k in ("seconds", "rss_increase_mb")}
+            if est["seconds"]:
+                case["baseline"] = {"seconds": est["seconds"][0], "rss_increase_mb": (est["rss_increase_mb"] or
+                                    (None, None))[0], "extrapolated": True,
+                                    "fit_exponents": [est["seconds"][1], (est["rss_increase_mb"] or (0, None))[1]]}
+        along_nt.append(case)
     big = [c for c in along_nt if c["nt"] >= 100 and "seconds" in c["ours"]]
     exponent = None
     if len(big) >= 2:
@@ -277,6 +294,8 @@ def print_table(results):
             for c in r["along_nt"] + r["along_nd"]:
                 o, b = c["ours"], c["baseline"] or {}
                 label = f"3. N={c['unknowns']:.0e} ND={c.get('nd', 10)} NT={c['nt']}"
+                if b.get("extrapolated"):
+                    label += " (splu extrap.)"
                 ts, tb = o.get("seconds"), b.get("seconds")
                 mo, mb = o.get("rss_increase_mb"), b.get("rss_increase_mb")
                 ratio = f"{tb / ts:.1f}x" if ts and tb else "-"
@@ -286,6 +305,9 @@ def print_table(results):
                 lines.append(f"{label:<44} {fmt_t(ts):>11} {fmt_t(tb):>11} {ratio:>8} {'5x':>7} "
                              f"RSS+ {mem_o}/{mem_b} MB ({lean} leaner, target 4x); dense route "
                              f"{c['dense_bytes'] / 2**30:.3g} GiB")
+                failed = c.get("baseline_failed") or (b if "failed" in b else None)
+                if failed:
+                    lines.append(f"{'':<6}splu failed: {str(failed.get('failed', 'not run'))[-90:].strip()}")
             g = r["growth_exponent_nt"]
             lines.append(f"{'3. growth exponent in NT (NT >= 100)':<44} {g if g is None else round(g, 3)!s:>11}"
                          "  target <= 1.1")
@@ -329,7 +351,9 @@ def main(argv=None):
                6: lambda: row_sweep(args.quick)}
     for k in sorted(rows):
         t0 = time.perf_counter()
+        load_before = os.getloadavg()[0]
         res = runners[k]()
+        res["load_average_1min"] = [load_before, os.getloadavg()[0]]
         res["wall_seconds"] = time.perf_counter() - t0
         results.append(res)
         print(f"[row {k} done in {res['wall_seconds']:.1f} s]", file=sys.stderr, flush=True)

@@ -115,7 +115,7 @@ def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BY
     nd = system.nd
     eb = element_basis(ns, nq)
     M = system.M
-    minv = np.linalg.inv(M)
+    minv = 1.0 / M if nd == 1 else np.linalg.inv(M)  # (the 1x1 case saves ~5 us per call)
     n2 = 2 * nd
     m = (ns - 1) * nd
     per_element = 8 * (ns * nd) ** 2 * 3  # B, its transposed GEMM output, the solve copy

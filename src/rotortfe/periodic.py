@@ -342,8 +342,9 @@ def _chain_lu(T, g):
 def solve_transfer(tr, rcond_min):
     """The structured route: the cyclic chain of the 2ND end states from the element maps.
 
-    Single shooting first: Phi_h = T_(NT-1) ... T_0 (pairwise product),
-    (I - Phi_h) s_0 = sum_e T_(NT-1)...T_(e+1) g_e, then march the states from
+    Single shooting first: Phi_h = T_(NT-1) ... T_0 and the affine part
+    sum_e T_(NT-1)...T_(e+1) g_e from one pairwise product of the augmented
+    (2ND+1)-square maps, (I - Phi_h) s_0 = that sum, then march the states from
     s_0.  That is O(NT (2ND)^3) on top of the condensation and the fastest
     measured at every size (module docstring), and exact for stable and mildly
     unstable systems.  Its weakness is growth: when homogeneous solutions grow
@@ -358,8 +359,15 @@ def solve_transfer(tr, rcond_min):
     T, g = tr.T, tr.g
     nt, n, _ = T.shape
     nd = n // 2
-    Phi = product(T)
-    x = _affine_march(T, g, np.zeros(n))[-1]  # affine part over the period, from s_0 = 0
+    # one pairwise product of the augmented maps [[T_e, g_e], [0, 1]] gives both Phi_h and
+    # the affine part over the period (the end state from s_0 = 0)
+    aug = np.zeros((nt, n + 1, n + 1))
+    aug[:, :n, :n] = T
+    aug[:, :n, n] = g
+    aug[:, n, n] = 1.0
+    whole = product(aug)
+    Phi = whole[:n, :n]
+    x = whole[:n, n]
     I_minus_Phi = np.eye(n) - Phi
     try:
         inv = np.linalg.inv(I_minus_Phi)
