@@ -16,8 +16,10 @@ truncation error.  The *tail*
     t(NT, NS) = max_e max(|a_(e,NS-1)|, |a_(e,NS-2)|) / max |q_h|
 
 (max over elements and DOFs; the two last coefficients because odd and even
-ones decay in steps) is the estimate of the periodic error: it bounds
-max_nodes |q_h - q| / max|q|.  q' is measured at the element ends (the
+ones decay in steps) times exp(sigma), the fitted decay of the coefficients per
+degree (i.e. the predicted first neglected coefficient), is the estimate of the
+periodic error: it bounds max_nodes |q_h - q| / max|q| (measured: by a factor
+10 to 1000 on the test problems).  q' is measured at the element ends (the
 end-momentum velocity, Eq. 41), where it is superconvergent; its estimate is
 t scaled to the velocity, t * max|q_h| / max|q'_h| (far on the safe side).
 
@@ -32,7 +34,8 @@ eigenvectors) the exponent estimate is
 
 Prediction: for an analytic solution a_k on an element of length h scales like
 h^k, and the last coefficients decay like exp(sigma k) with sigma fitted from the
-coefficients of the last solve (clamped to a decay of at least 0.3 per degree).
+coefficients of the last solve (clamped to a decay of at least 0.7 per degree, i.e.
+about a factor 2 per degree: a pilot on a coarse mesh often shows no decay yet).
 This predicts t(NT', NS') for every candidate; the cheapest (NT' * NS' unknowns
 per DOF) predicted to meet tol / 2 is solved next.  The pilot is (NT, NS) =
 (2, 6).  ``cost`` counts the unknowns NS*ND*NT of every trial solve.
@@ -83,11 +86,11 @@ __all__ = [
 #: Allowed shape-function counts (inclusive).
 NS_RANGE = (4, 16)
 #: The first trial discretization (NT, NS).
-PILOT = (2, 4)
+PILOT = (2, 6)
 #: Single-element meshes are not used: there the tail is not a safe estimate.
 NT_MIN = 2
 _SAFETY = 0.5  # aim the prediction at tol * _SAFETY
-_MIN_DECAY = 0.3  # the least decay per degree assumed in a prediction (log units)
+_MIN_DECAY = 0.7  # the least decay per degree assumed in a prediction (log units)
 _FLOQUET_FACTOR = 1.0
 _MAX_TRIALS = 10
 
@@ -145,7 +148,7 @@ def _tail_model(c, scale):
     """From coefficients c (NT, NS, m) and scales (m,): tail t and fitted decay per degree.
 
     Returns (t, log t, sigma): t the largest relative tail over the m columns
-    and sigma <= -0.3 the decay of the pair maxima per degree (log units),
+    and sigma <= -0.7 the decay of the pair maxima per degree (log units),
     the slowest over the columns, so that log t(NS') ~ log t + sigma (NS' - NS).
     """
     c = c / np.where(scale > 0, scale, 1.0)
@@ -170,7 +173,7 @@ def periodic_tail(result):
         ``estimate`` bounds the relative error of q at the nodes and of q' at
         the ends; ``t_q`` is the displacement tail; ``model`` = (log t_q, sigma,
         NT, NS) with sigma the fitted decay of the Legendre coefficients per
-        degree (log units, <= -0.3); None if q = 0.
+        degree (log units, <= -0.7); None if q = 0.
     """
     c = _coefficients(result.element_nodes)  # (NT, NS, ND)
     qmax = np.max(np.abs(result.q_nodes))
@@ -180,7 +183,8 @@ def periodic_tail(result):
     c = c.max(axis=2, keepdims=True)
     t, log_t, sigma = _tail_model(c, np.array([qmax]))
     velocity = t * qmax / vmax if vmax > 0 else t
-    return float(max(t, velocity)), t, (log_t, sigma, result.nt, result.ns)
+    # the error is that of the first neglected coefficient: one more degree of decay
+    return float(max(t, velocity) * np.exp(sigma)), t, (log_t, sigma, result.nt, result.ns)
 
 
 def _next_discretization(log_target, model, nt_max, tried):
