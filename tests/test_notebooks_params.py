@@ -5,6 +5,7 @@ Each case executes a source notebook of ``notebooks/`` with papermill (a fresh k
 the file runs in about a minute.
 """
 
+import ast
 import json
 from pathlib import Path
 
@@ -77,6 +78,27 @@ def test_every_notebook_has_results_dir_and_no_outputs(name):
     assert "results_dir" in source, f"{name}: the parameters cell has no `results_dir`"
     assert not any(c.get("outputs") for c in nb.cells if c.cell_type == "code"), (
         f"{name}: source notebooks are stored without outputs (the executed copies live in book/)")
+
+
+# papermill's inspection skips a parameter line holding more than one "=" (e.g. ">=" in its
+# comment): such a parameter is missing from `papermill --help-notebook`.
+_HELP_PENDING = {"beyond_the_paper": "its parameter comments contain '=' (owner to fix)"}
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.xfail(reason=_HELP_PENDING[n], strict=False)) if n in _HELP_PENDING else n
+    for n in sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb"))
+])
+def test_help_notebook_lists_every_parameter(name):
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    names = set()
+    for node in ast.parse(nb.cells[_parameters_cell(name)].source).body:
+        if isinstance(node, ast.Assign):
+            names.update(t.id for t in node.targets if isinstance(t, ast.Name))
+        elif isinstance(node, ast.AnnAssign):
+            names.add(node.target.id)
+    listed = set(papermill.inspect_notebook(str(NOTEBOOKS / f"{name}.ipynb")))
+    assert names == listed, f"{name}: `papermill --help-notebook` misses {sorted(names - listed)}"
 
 
 def test_convergence_contract(tmp_path):
