@@ -52,4 +52,13 @@ def run(quick, median_time):
         stability_sweep(mus, (0.7, 1.4), ("propulsive",))
         out["fig7_sweep_seconds"] = time.perf_counter() - t0
         out["fig7_target_seconds"] = 10.0
+        # the same 82 points with rotortfe.sweep on the local cores
+        import rotortfe as rt
+
+        grid = [{"mu": float(m), "nu_zeta": nz, "trim_method": "propulsive", "resolve_frequency": False}
+                for nz in (0.7, 1.4) for m in mus]
+        t0 = time.perf_counter()
+        records = rt.sweep(stability, grid, progress=False)
+        out["fig7_sweep_parallel_seconds"] = time.perf_counter() - t0
+        out["fig7_sweep_parallel_failed"] = sum(not r.ok for r in records)
     return out

@@ -256,15 +256,20 @@ def row_sweep(quick):
     from rotortfe.sweep import grid_points
 
     n = 4 if quick else 8
-    grid = {"mu": list(np.linspace(0.0, 2.0, n)), "gamma": list(np.linspace(2.0, 14.0, n)), "nt": [2000], "ns": [12]}
+    grid = {"mu": list(np.linspace(0.0, 2.0, n)), "gamma": list(np.linspace(2.0, 14.0, n)),
+            "nt": [2000 if quick else 6000], "ns": [12]}
     times = {}
     values = {}
     for workers in (1, 2):
         with cf.ProcessPoolExecutor(workers) as pool:
-            rt.sweep(flapping_max_real, {"mu": [0.1], "gamma": [5.0]}, executor=pool, progress=False)  # warm up
-            t0 = time.perf_counter()
-            records = rt.sweep(flapping_max_real, grid, executor=pool, progress=False)
-            times[workers] = time.perf_counter() - t0
+            # warm up every worker (process start, BLAS pinning) outside the timing
+            rt.sweep(flapping_max_real, {"mu": [0.1] * (2 * workers), "gamma": [5.0]}, executor=pool, progress=False)
+            runs = []
+            for _ in range(1 if quick else 3):
+                t0 = time.perf_counter()
+                records = rt.sweep(flapping_max_real, grid, executor=pool, progress=False)
+                runs.append(time.perf_counter() - t0)
+            times[workers] = float(np.median(runs))
             values[workers] = [r.value for r in records]
     assert values[1] == values[2]
     return {"row": 6, "name": f"sweep (mu, gamma) {len(grid_points(grid))} points", "target_ratio": 1.7,
@@ -322,7 +327,9 @@ def print_table(results):
         if "ours_label" in r:
             lines.append(f"{'':<6}ours: {r['ours_label']}; baseline: {r['baseline_label']}")
         if "fig7_sweep_seconds" in r:
-            lines.append(f"{'':<6}Fig. 7 sweep (2 rotors x 41 mu): {r['fig7_sweep_seconds']:.1f} s (target < 10 s)")
+            lines.append(f"{'':<6}Fig. 7 sweep (2 rotors x 41 mu): {r['fig7_sweep_seconds']:.1f} s serial, "
+                         f"{r['fig7_sweep_parallel_seconds']:.1f} s with rotortfe.sweep on {os.cpu_count()} "
+                         f"processes ({r['fig7_sweep_parallel_failed']} failed points; target < 10 s)")
     text = "\n".join(lines)
     print(text)
     return text
