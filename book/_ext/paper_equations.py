@@ -57,28 +57,48 @@ def escape_absolute_values(app, what, name, obj, options, lines):
 
 
 # --- rotortfe.X (the public alias) resolves to rotortfe.<module>.X, where autodoc put it ------
-def resolve_public_aliases(app, env, node, contnode):
-    """Resolve a py reference to a name re-exported by ``rotortfe`` to its documented home."""
+def _lookup(dotted):
     import importlib
 
-    target = node.get("reftarget", "")
-    if node.get("refdomain") != "py" or not target.startswith("rotortfe."):
-        return None
-    head, _, attr = target.rpartition(".")
+    head, _, attr = dotted.rpartition(".")
     try:
-        obj = getattr(importlib.import_module(head), attr)
+        return getattr(importlib.import_module(head), attr)
     except (ImportError, AttributeError, ValueError):
         return None
-    home = getattr(obj, "__name__", None) if isinstance(obj, type(importlib)) else (
-        f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', '')}")
-    if home and home != target:
-        found = env.get_domain("py").resolve_xref(env, node["refdoc"], app.builder, node["reftype"], home, node,
-                                                  contnode)
-        if found is not None:
-            return found
-    # An existing but undocumented (not in __all__) object of the package: plain text, no
-    # link.  Only names that do not exist at all stay errors.
-    return contnode
+
+
+def resolve_public_aliases(app, env, node, contnode):
+    """Resolve a py reference to an object of the package that autodoc put elsewhere.
+
+    ``rotortfe.march`` (a public alias) links to ``rotortfe.marching.march``; a name written
+    relative to the current module (``solve_transfer`` in rotortfe.periodic) is looked up
+    there.  An existing object that is not documented (not in ``__all__``) becomes plain text;
+    only names that do not exist at all stay errors.
+    """
+    import types
+
+    if node.get("refdomain") != "py":
+        return None
+    target = node.get("reftarget", "").lstrip("~.")
+    module = node.get("py:module") or ""
+    candidates = [target] if target.startswith("rotortfe.") else []
+    if module.startswith("rotortfe"):
+        candidates.append(f"{module}.{target}")
+    for dotted in candidates:
+        obj = _lookup(dotted)
+        if obj is None:
+            continue
+        if isinstance(obj, types.ModuleType):
+            home = obj.__name__
+        else:
+            home = f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', '')}"
+        if home and home != node.get("reftarget"):
+            found = env.get_domain("py").resolve_xref(env, node["refdoc"], app.builder, node["reftype"], home,
+                                                      node, contnode)
+            if found is not None:
+                return found
+        return contnode
+    return None
 
 
 # --- offline pages: no thebe (live code needs a Binder server anyway) ----------------------
