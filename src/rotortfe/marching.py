@@ -120,6 +120,9 @@ def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BY
     m = (ns - 1) * nd
     per_element = 8 * (ns * nd) ** 2 * 3  # B, its transposed GEMM output, the solve copy
     chunk = max(1, min(nt, int(chunk_bytes // per_element)))
+    if chunk == nt:  # one pass: no copies into preallocated arrays
+        B, f = blocks_at(system, eb, h, np.arange(nt), forcing)
+        return Transfer(*_condense(B, f, M, minv), None)
     T = np.empty((nt, n2, n2))
     g = np.empty((nt, n2))
     Y = np.empty((nt, m, n2 + 1))

@@ -17,8 +17,10 @@ block: a block-cyclic chain.  Three routes solve it:
 * ``'structured'``: condense every element onto its end state in one batched
   solve (the element transfer maps s_e = T_e s_(e-1) + g_e of
   :mod:`rotortfe.marching`) and solve the cyclic chain of 2ND end states,
-  (I - Phi_h) s_0 = sum_e T_(NT-1)...T_(e+1) g_e.  O(NT (NS ND)^3) work,
-  O(NT (NS ND)^2) memory, never a global matrix.
+  (I - Phi_h) s_0 = sum_e T_(NT-1)...T_(e+1) g_e, checked by the closure of
+  the chain and re-solved as a block-cyclic sparse LU of the 2ND NT end states
+  when single shooting loses digits (:func:`solve_transfer`).  O(NT (NS ND)^3)
+  work, O(NT NS ND^2) memory (condensed in chunks), never a global matrix.
 
 Uniqueness: the discrete problem has a unique periodic solution iff I - Phi_h is
 invertible, Phi_h being the discrete transition matrix over one period.  Every
