@@ -34,10 +34,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import baselines  # noqa: E402
-import rotortfe as rt  # noqa: E402
-from rotortfe.models.synthetic import blade_chain  # noqa: E402
-from rotortfe.reference import fourier_periodic  # noqa: E402
+import baselines
+
+import rotortfe as rt
+from rotortfe.models.synthetic import blade_chain
+from rotortfe.reference import fourier_periodic
 
 
 def median_time(f, repeat=7, min_seconds=0.05):
@@ -79,7 +80,7 @@ def row_periodic(quick, target=1e-10):
     for nt, ns in ((2, 16), (4, 12), (8, 9), (4, 13)):
         err = periodic_error(rt.periodic(system, nt, ns), ref)
         if err <= target:
-            t = median_time(lambda: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
+            t = median_time(lambda nt=nt, ns=ns: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
             ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
     best = min(ours, key=lambda o: o["seconds"])
     base = None
@@ -87,7 +88,7 @@ def row_periodic(quick, target=1e-10):
     for rtol in (1e-9, 3e-10, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12):
         err = float(np.max(np.abs(baselines.eq49_shooting(rtol, rhs) - x_ref) / scale))
         if err <= target:
-            t = median_time(lambda: baselines.eq49_shooting(rtol, rhs), repeat=3 if quick else 7)
+            t = median_time(lambda rtol=rtol: baselines.eq49_shooting(rtol, rhs), repeat=3 if quick else 7)
             base = {"rtol": rtol, "error": err, "seconds": t}
             break
     return {
@@ -107,7 +108,7 @@ def row_floquet(quick, target=1e-12):
     for nt, ns in ((2, 12), (2, 13), (4, 9), (4, 10), (3, 11)):
         err = rel(rt.floquet(system, nt, ns).transition_matrix, Phi_ref)
         if err <= target:
-            t = median_time(lambda: rt.floquet(system, nt, ns), repeat=5 if quick else 15)
+            t = median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=5 if quick else 15)
             ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
     best = min(ours, key=lambda o: o["seconds"])
     base = None
@@ -115,7 +116,7 @@ def row_floquet(quick, target=1e-12):
     for rtol in (1e-11, 3e-12, 1e-12, 3e-13, 1e-13, 3e-14):
         err = rel(baselines.eq49_transition(rtol, rhs), Phi_ref)
         if err <= target:
-            t = median_time(lambda: baselines.eq49_transition(rtol, rhs), repeat=3 if quick else 7)
+            t = median_time(lambda rtol=rtol: baselines.eq49_transition(rtol, rhs), repeat=3 if quick else 7)
             base = {"rtol": rtol, "error": err, "seconds": t}
             break
     return {
@@ -133,7 +134,7 @@ def row_floquet(quick, target=1e-12):
 def run_case(method, nd, ns, nt, timeout=600):
     cmd = [sys.executable, str(HERE / "scale_case.py"), method, str(nd), str(ns), str(nt)]
     env = dict(os.environ)
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, check=False)
     if out.returncode != 0:
         return {"method": method, "nd": nd, "ns": ns, "nt": nt, "failed": out.stderr[-2000:]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -216,20 +217,20 @@ def row_floquet_chain(quick):
         err = rel(rt.floquet(system, nt, ns).transition_matrix, ref)
         if err <= target:
             cands.append({"nt": nt, "ns": ns, "error": err,
-                          "seconds": median_time(lambda: rt.floquet(system, nt, ns), repeat=3 if quick else 5)})
+                          "seconds": median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=3 if quick else 5)})
     ours = min(cands, key=lambda o: o["seconds"]) if cands else None
     base = None
     for rtol in (1e-9, 1e-10, 1e-11, 1e-12):
         err = rel(baselines.transition_ivp(system, rtol), ref)
         if err <= target:
             base = {"rtol": rtol, "error": err,
-                    "seconds": median_time(lambda: baselines.transition_ivp(system, rtol), repeat=3, min_seconds=0)}
+                    "seconds": median_time(lambda rtol=rtol: baselines.transition_ivp(system, rtol), repeat=3, min_seconds=0)}
             break
     return {"row": 4, "name": f"Floquet blade chain ND={nd} ({2 * nd}x{2 * nd}) <= 1e-10", "target_ratio": 5.0,
             "ours": ours, "ours_candidates": cands, "baseline": base,
             "ours_label": f"floquet(NT={ours['nt']}, NS={ours['ns']})" if ours else "-",
             "baseline_label": f"solve_ivp DOP853, {2 * nd} columns, rtol={base['rtol']:.0e}" if base else "-",
-            "reference": "floquet(16, 16); solve_ivp rtol 1e-13 agrees to %.1e" % ref_check}
+            "reference": f"floquet(16, 16); solve_ivp rtol 1e-13 agrees to {ref_check:.1e}"}
 
 
 # --------------------------------------------------------------------------- row 5
@@ -237,7 +238,7 @@ def row_floquet_chain(quick):
 
 def row_flaplag(quick):
     try:
-        import rotortfe.models.flaplag  # noqa: F401
+        import rotortfe.models.flaplag
         import rotortfe.models.trim  # noqa: F401
     except ImportError as exc:
         return {"row": 5, "name": "flap-lag", "skipped": f"not available: {exc}"}

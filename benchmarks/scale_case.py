@@ -17,7 +17,7 @@ import rotortfe as rt
 from rotortfe.models.synthetic import blade_chain
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
-from baselines import splu_periodic  # noqa: E402
+from baselines import splu_periodic
 
 
 def main(method, nd, ns, nt, permc="COLAMD"):

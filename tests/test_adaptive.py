@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import rotortfe as rt
-from rotortfe.adaptive import AdaptiveFloquetResult, AdaptivePeriodicResult, NS_RANGE
+from rotortfe.adaptive import NS_RANGE, AdaptiveFloquetResult, AdaptivePeriodicResult
 from rotortfe.errors import InputError, InputTypeError
 from rotortfe.reference import fourier_periodic, transition_matrix_ivp
 

@@ -59,7 +59,6 @@ Limits (documented, tested on fresh random problems, not proven)
 
 from dataclasses import dataclass, fields
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -70,17 +69,17 @@ from .basis import nodes as _nodes
 from .errors import ConvergenceError, InputTypeError
 from .floquet import FloquetResult, floquet
 from .marching import element_transfer
-from .periodic import PeriodicResult, periodic, RCOND_MIN
+from .periodic import RCOND_MIN, PeriodicResult, periodic
 from .systems import LinearSystem
 
 __all__ = [
-    "periodic_adaptive",
-    "floquet_adaptive",
-    "AdaptivePeriodicResult",
-    "AdaptiveFloquetResult",
-    "periodic_tail",
     "NS_RANGE",
     "PILOT",
+    "AdaptiveFloquetResult",
+    "AdaptivePeriodicResult",
+    "floquet_adaptive",
+    "periodic_adaptive",
+    "periodic_tail",
 ]
 
 #: Allowed shape-function counts (inclusive).

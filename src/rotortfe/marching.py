@@ -18,9 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
-from .basis import nodes as _nodes
 from .basis import element_basis
-from .element import ElementMatrices, blocks_at, check_counts, element_matrices, system_period
+from .basis import nodes as _nodes
+from .element import (
+    ElementMatrices,
+    blocks_at,
+    check_counts,
+    element_matrices,
+    system_period,
+)
 from .errors import NumericalError, SingularMatrixError
 from .systems import LinearSystem, NonlinearSystem
 

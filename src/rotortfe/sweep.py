@@ -21,13 +21,13 @@ import os
 import pickle
 import traceback as _traceback
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 from tqdm.auto import tqdm
 
 from .errors import InputError, InputTypeError
 
-__all__ = ["sweep", "Record", "grid_points"]
+__all__ = ["Record", "grid_points", "sweep"]
 
 
 @dataclass(frozen=True)
@@ -48,8 +48,8 @@ class Record:
 
     params: dict
     value: Any
-    error: Optional[str] = None
-    traceback: Optional[str] = None
+    error: str | None = None
+    traceback: str | None = None
 
     @property
     def ok(self):

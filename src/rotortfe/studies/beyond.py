@@ -20,7 +20,7 @@ from ..models.synthetic import blade_chain
 from ..periodic import periodic
 from ..reference import fourier_periodic, periodic_ivp
 
-__all__ = ["state_error", "timed", "work_precision", "scaling", "growth_exponent"]
+__all__ = ["growth_exponent", "scaling", "state_error", "timed", "work_precision"]
 
 
 def timed(f, repeat=3):
@@ -57,19 +57,19 @@ def work_precision(system=None, repeat=3):
     scale = (float(np.max(np.abs(ref.q(grid)))), float(np.max(np.abs(ref.qdot(grid)))))
     out = {"marching": [], "imposed periodicity": [], "solve_ivp shooting": [], "Fourier collocation": []}
     for nt, ns in ((2, 4), (4, 5), (4, 6), (8, 6), (8, 8), (16, 8)):
-        r, t = timed(lambda: march(system, 0.0, 0.0, nt, ns, until_periodic=True), repeat)
+        r, t = timed(lambda nt=nt, ns=ns: march(system, 0.0, 0.0, nt, ns, until_periodic=True), repeat)
         out["marching"].append({"setting": f"NT={nt} NS={ns} ({r.revolutions} rev)",
                                 "error": state_error(r.q_end, r.qdot_end, ref, scale), "seconds": t})
     for nt, ns in ((1, 4), (2, 4), (2, 6), (2, 8), (4, 8), (4, 10), (4, 12), (4, 14)):
-        r, t = timed(lambda: periodic(system, nt, ns), repeat)
+        r, t = timed(lambda nt=nt, ns=ns: periodic(system, nt, ns), repeat)
         out["imposed periodicity"].append({"setting": f"NT={nt} NS={ns}",
                                            "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
     for rtol in (1e-4, 1e-6, 1e-8, 1e-10, 1e-12):
-        r, t = timed(lambda: periodic_ivp(system, rtol=rtol, atol=rtol * 1e-3), repeat)
+        r, t = timed(lambda rtol=rtol: periodic_ivp(system, rtol=rtol, atol=rtol * 1e-3), repeat)
         out["solve_ivp shooting"].append({"setting": f"rtol={rtol:.0e}",
                                           "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
     for h in (2, 3, 4, 6, 8, 10):
-        r, t = timed(lambda: fourier_periodic(system, n_harmonics=h), repeat)
+        r, t = timed(lambda h=h: fourier_periodic(system, n_harmonics=h), repeat)
         out["Fourier collocation"].append({"setting": f"H={h}",
                                            "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
     return out
@@ -87,9 +87,9 @@ def scaling(nts=(10, 30, 100, 300, 1000), nd=10, ns=10, sparse_max=300, repeat=1
     system = blade_chain(nd)
     res = {"nt": [], "unknowns": [], "structured": [], "sparse": [], "agreement": []}
     for nt in nts:
-        a, ta = timed(lambda: periodic(system, nt, ns, method="structured"), repeat)
+        a, ta = timed(lambda nt=nt, ns=ns: periodic(system, nt, ns, method="structured"), repeat)
         if nt <= sparse_max:
-            b, tb = timed(lambda: periodic(system, nt, ns, method="sparse"), repeat)
+            b, tb = timed(lambda nt=nt, ns=ns: periodic(system, nt, ns, method="sparse"), repeat)
             agree = float(np.max(np.abs(a.q0 - b.q0)) / np.max(np.abs(b.q0)))
         else:
             tb, agree = float("nan"), float("nan")
