@@ -75,6 +75,9 @@ sphinx:
   config:
     # MathJax is served from _static/mathjax (copied there by sphinx-mathjax-offline): no CDN.
     mathjax_path: mathjax/tex-chtml.js
+    # Copied to the root of the HTML: the redirecting index.html has no favicon link, so a
+    # browser asks for /favicon.ico there.
+    html_extra_path: ["book/_extra"]
     # Equation numbers are the paper's: a label eqNN is shown as (NN) (book/_ext/paper_equations.py).
     math_numfig: false
     numfig: true

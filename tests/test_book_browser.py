@@ -1,8 +1,9 @@
 """The built book in headless Chromium: every page loads offline, its equations typeset, its
 figures show.
 
-Needs the HTML built by ``rotortfe book`` (or ``rotortfe book --no-execute``) in
-``_build/html`` and Debian's ``chromium`` (installed by ``.ci/run``).  Each page is served from
+Builds the HTML from the committed notebooks first (as ``rotortfe book --no-execute`` does)
+when ``_build/html`` is missing or older than its sources; needs Debian's ``chromium``
+(installed by ``.ci/run``).  Each page is served from
 a local HTTP server that records every request, opened with Chromium's own ``--dump-dom``
 switch (the DOM after the scripts ran, MathJax included), with every host but the local one
 unresolvable, as on a machine without network.  Screenshots of two pages go to
@@ -26,12 +27,30 @@ HTML = ROOT / "_build" / "html"
 SHOTS = ROOT / "_build" / "screenshots"
 SCREENSHOT_PAGES = ("book/convergence.html", "book/flapping_stability.html")
 
-if not (HTML / "index.html").is_file():
-    pytest.skip(
-        "the book has not been built: run `rotortfe book --no-execute` (HTML from the committed "
-        "notebooks) before this test",
-        allow_module_level=True,
-    )
+
+
+def _newest_source_mtime():
+    sources = [ROOT / "_config.yml", ROOT / "_toc.yml", *(ROOT / "book").rglob("*"), *(ROOT / "src").rglob("*.py")]
+    return max(p.stat().st_mtime for p in sources if p.is_file() and "results" not in p.parts)
+
+
+def _ensure_built():
+    """Build the HTML from the committed notebooks when it is missing or older than its sources.
+
+    The build is ``jupyter-book build . -W -n --keep-going`` (warnings are errors), so a
+    docstring or page that warns fails here, as it would fail ``rotortfe book``.
+    """
+    index = HTML / "index.html"
+    if index.is_file() and index.stat().st_mtime >= _newest_source_mtime():
+        return
+    from rotortfe.cli import build_book
+
+    code = build_book(ROOT)
+    if code != 0 or not index.is_file():
+        pytest.fail(f"`jupyter-book build . -W -n --keep-going` failed with exit code {code}", pytrace=False)
+
+
+_ensure_built()
 
 pytestmark = pytest.mark.browser
 
