@@ -38,7 +38,7 @@ coefficients of the last solve (clamped to a decay of at least 0.7 per degree, i
 about a factor 2 per degree: a pilot on a coarse mesh often shows no decay yet).
 This predicts t(NT', NS') for every candidate; the cheapest (NT' * NS' unknowns
 per DOF) predicted to meet tol / 2 is solved next.  The pilot is (NT, NS) =
-(2, 6).  ``cost`` counts the unknowns NS*ND*NT of every trial solve.
+(2, 5).  ``cost`` counts the unknowns NS*ND*NT of every trial solve.
 
 Limits (documented, tested on fresh random problems, not proven)
 ------------------------------------------------------------------
@@ -50,8 +50,10 @@ Limits (documented, tested on fresh random problems, not proven)
   tail decays slowly, the prediction is pessimistic and the cost grows.
 * On very coarse meshes (estimate > 1e-2) the tail can under-estimate the
   error by a small factor (pre-asymptotic); this only matters for tol > 1e-3.
-* Roundoff: errors below ~1e-13 relative (~1e-12 for NT > 30) are not
-  reachable; tol below 1e-12 raises :class:`~rotortfe.errors.InputError`.
+* Roundoff is not in the estimate: the true error has a floor of ~1e-13
+  relative for the periodic response (~1e-12 for NT > 30) and ~1e-12 for the
+  exponents, below which the estimate keeps falling while the error does not.
+  Hence tol below 1e-11 raises :class:`~rotortfe.errors.InputError`.
 * NS is kept in [4, 16] (the range where the element matrices stay well
   conditioned) and NT <= ``nt_max``; if no candidate meets tol a
   :class:`~rotortfe.errors.ConvergenceError` is raised.
@@ -85,7 +87,7 @@ __all__ = [
 #: Allowed shape-function counts (inclusive).
 NS_RANGE = (4, 16)
 #: The first trial discretization (NT, NS).
-PILOT = (2, 6)
+PILOT = (2, 5)
 #: Single-element meshes are not used: there the tail is not a safe estimate.
 NT_MIN = 2
 _SAFETY = 0.5  # aim the prediction at tol * _SAFETY
@@ -226,7 +228,7 @@ def _check(system, tol, nt_max):
             f"error control (`tol`) supports a rotortfe.LinearSystem, got {type(system).__name__}; "
             "give nt and ns instead."
         )
-    tol = _validate.real(tol, "tol", minimum=1e-12, maximum=0.1)
+    tol = _validate.real(tol, "tol", minimum=1e-11, maximum=0.1)
     nt_max = _validate.count(nt_max, "nt_max", minimum=PILOT[0])
     return tol, nt_max
 
@@ -266,7 +268,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     Parameters
     ----------
     system : LinearSystem
-    tol : float in [1e-12, 0.1]
+    tol : float in [1e-11, 0.1]
         Bound on max over the nodes of |q_h - q| / max|q| and of |q'_h - q'| / max|q'|
         at the element ends.
     nq, method, rcond_min
@@ -323,7 +325,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
     Parameters
     ----------
     system : LinearSystem
-    tol : float in [1e-12, 0.1]
+    tol : float in [1e-11, 0.1]
         Bound on max_k |eta_h,k - eta_k| (1/rad).
     nq : int, optional
     nt_max : int
