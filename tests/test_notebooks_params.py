@@ -81,14 +81,10 @@ def test_every_notebook_has_results_dir_and_no_outputs(name):
 
 
 # papermill's inspection skips a parameter line holding more than one "=" (e.g. ">=" in its
-# comment): such a parameter is missing from `papermill --help-notebook`.
-_HELP_PENDING = {"beyond_the_paper": "its parameter comments contain '=' (owner to fix)"}
+# comment): such a parameter is missing from `papermill --help-notebook`; this test catches it.
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(reason=_HELP_PENDING[n], strict=False)) if n in _HELP_PENDING else n
-    for n in sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb"))
-])
+@pytest.mark.parametrize("name", sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")))
 def test_help_notebook_lists_every_parameter(name):
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     names = set()

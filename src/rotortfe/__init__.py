@@ -34,6 +34,8 @@ __all__ = [
     "linearize",
     "NonlinearPeriodicResult",
     "NonlinearMarchResult",
+    "sweep",
+    "Record",
     "models",
     "nodes",
     "periodic",
