@@ -1,0 +1,44 @@
+"""The benchmark script runs and each side reaches the accuracy its row asks for.
+
+Speed is not asserted here (no timed assertions in unit tests): the ratios are
+printed by ``python benchmarks/run.py`` on the full sizes.  This smoke run keeps
+the script working and checks the *accuracy* half of every row: ours and the
+baseline are compared at equal accuracy only if both really reach it.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ACCURACY = {1: 1e-10, 2: 1e-12, 4: 1e-10}
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "results.json"
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--rows", "1,2,4", "--json", str(out)],
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    return run.stdout, json.loads(out.read_text())
+
+
+def test_table_is_printed_with_every_row(quick):
+    stdout, data = quick
+    for row in ACCURACY:
+        assert any(line.startswith(f"{row}. ") for line in stdout.splitlines()), stdout
+    assert data["meta"]["quick"] is True
+
+
+@pytest.mark.parametrize("row", sorted(ACCURACY))
+def test_both_sides_reach_the_row_accuracy(quick, row):
+    _, data = quick
+    entry = [r for r in data["rows"] if r["row"] == row][0]
+    assert entry["ours"]["error"] <= ACCURACY[row], entry
+    assert entry["baseline"]["error"] <= ACCURACY[row], entry
+    assert entry["ours"]["seconds"] > 0 and entry["baseline"]["seconds"] > 0
