@@ -91,3 +91,60 @@ def test_bad_march_input(args, kwargs, exc, match):
 def test_march_rejects_non_system():
     with pytest.raises(InputTypeError, match="`system` must be"):
         rt.march("not a system", [0.0], [0.0], 2, 4)
+
+
+# --------------------------------------------------------------- banded condensation
+
+
+def random_banded_system(rng, nd, lower, upper):
+    """Periodic M, C(psi), K(psi) with an asymmetric band (lower, upper) and a non-diagonal M."""
+    band = np.triu(np.tril(np.ones((nd, nd)), upper), -lower)
+    a = rng.standard_normal((nd, nd)) * band
+    M = np.eye(nd) * (2.0 + lower + upper) + 0.3 * np.tril(np.triu(a, -1), 1)
+    C0, C1, K0, K1 = (rng.standard_normal((nd, nd)) * band for _ in range(4))
+    K0 = K0 + 3 * np.eye(nd)
+
+    def damping(psi):
+        return 0.2 * C0 + 0.1 * np.sin(psi)[:, None, None] * C1
+
+    def stiffness(psi):
+        return K0 + 0.3 * np.cos(psi)[:, None, None] * K1
+
+    def forcing(psi):
+        return np.cos(psi)[:, None] * np.arange(1.0, nd + 1)
+
+    return rt.LinearSystem(M, damping, stiffness, F=forcing)
+
+
+@pytest.mark.parametrize("nd, lower, upper, nt, ns", [(7, 2, 1, 5, 4), (9, 0, 3, 3, 6), (6, 1, 1, 4, 2), (5, 4, 4, 2, 5)])
+def test_banded_condensation_equals_dense(nd, lower, upper, nt, ns):
+    from rotortfe.marching import transfer_chunked
+
+    s = random_banded_system(np.random.default_rng(nd + 10 * lower + 100 * upper), nd, lower, upper)
+    dense = transfer_chunked(s, nt, ns, banded=False)
+    for chunk_bytes in (10**9, 1):
+        banded = transfer_chunked(s, nt, ns, banded=True, chunk_bytes=chunk_bytes)
+        scale = np.max(np.abs(dense.T))
+        assert np.max(np.abs(banded.T - dense.T)) < 1e-12 * scale
+        assert np.max(np.abs(banded.g - dense.g)) < 1e-12 * max(1.0, np.max(np.abs(dense.g)))
+        assert np.max(np.abs(banded.Y - dense.Y)) < 1e-12 * max(1.0, np.max(np.abs(dense.Y)))
+    assert transfer_chunked(s, nt, ns, banded=True, nodal=False).Y is None
+
+
+def test_banded_route_is_chosen_for_a_wide_chain_and_matches_element_transfer():
+    from rotortfe.marching import banded_pays, transfer_chunked
+
+    assert banded_pays(9, 100, 1, 1) and not banded_pays(9, 100, 99, 99) and not banded_pays(10, 10, 1, 1)
+    chain = rt.models.blade_chain(40)
+    auto = transfer_chunked(chain, 3, 5)  # auto: the tridiagonal chain takes the banded route
+    ref = element_transfer(chain, 3, 5)  # always dense
+    assert np.max(np.abs(auto.T - ref.T)) < 1e-12 * np.max(np.abs(ref.T))
+    assert np.max(np.abs(auto.Y - ref.Y)) < 1e-12 * np.max(np.abs(ref.Y))
+
+
+def test_banded_option_is_checked():
+    from rotortfe.marching import transfer_chunked
+
+    s = rt.LinearSystem(np.eye(3), np.zeros((3, 3)), np.eye(3))
+    with pytest.raises(InputTypeError, match="banded"):
+        transfer_chunked(s, 2, 3, banded="yes")

@@ -26,10 +26,13 @@ from .systems import LinearSystem
 __all__ = [
     "ElementMatrices",
     "check_counts",
+    "coefficients_at",
+    "coupling_pattern",
     "element_blocks",
     "element_forcing",
     "element_grid",
     "element_matrices",
+    "pattern_blocks",
     "reference_tensors",
 ]
 
@@ -135,6 +138,57 @@ def element_blocks(eb, h, M, C, K):
     return B.reshape(nt, ns * nd, ns * nd)
 
 
+def coupling_pattern(M, C, K):
+    """Which DOF pairs (d, d') couple: M[d, d'], C or K at any of the given points nonzero.
+
+    Parameters
+    ----------
+    M : ndarray, shape (ND, ND)
+    C, K : ndarray, shape (n, ND, ND)
+        Damping and stiffness at the Gauss points of the elements condensed.
+
+    Returns
+    -------
+    rows, cols : ndarray of int, shape (npat,)
+        The nonzero pattern (row-major order) of every element block B_ij (Eq. 13).
+    """
+    mask = (M != 0) | np.any(C != 0, axis=0) | np.any(K != 0, axis=0)
+    return np.nonzero(mask)
+
+
+def pattern_blocks(eb, h, M, C, K, rows, cols):
+    """The entries (d, d') = (rows[p], cols[p]) of every element block B_ij (Eq. 13).
+
+    Same arithmetic as :func:`element_blocks` restricted to a sparsity pattern
+    (:func:`coupling_pattern`): O(NT NS^2 npat) instead of O(NT (NS ND)^2).
+
+    Parameters
+    ----------
+    eb : ElementBasis
+    h : float
+    M : ndarray, shape (ND, ND)
+    C, K : ndarray, shape (NT, NQ, ND, ND)
+    rows, cols : ndarray of int, shape (npat,)
+
+    Returns
+    -------
+    ndarray, shape (NS, NS, NT, npat)
+        V[i, j, e, p] = B_e[i*ND + rows[p], j*ND + cols[p]].
+    """
+    nt, nq = C.shape[:2]
+    ns = eb.ns
+    S, W, _ = reference_tensors(ns, nq)
+    jac = 0.5 * h
+    npat = len(rows)
+    CK = np.empty((2 * nq, nt, npat))
+    CK[:nq] = C[:, :, rows, cols].transpose(1, 0, 2)
+    np.multiply(K[:, :, rows, cols].transpose(1, 0, 2), jac, out=CK[nq:])
+    V = (W.T @ CK.reshape(2 * nq, nt * npat)).reshape(ns, ns, nt, npat)
+    np.negative(V, out=V)
+    V += (S / jac)[:, :, None, None] * M[rows, cols][None, None, None, :]
+    return V
+
+
 def element_forcing(eb, h, F):
     """f_i = int G_i F dpsi of every element from F at its Gauss points (NT, NQ, ND) -> (NT, NS*ND)."""
     nt, nq, nd = F.shape
@@ -153,16 +207,21 @@ def system_period(system):
 
 def blocks_at(system, eb, h, elements, forcing=True):
     """B (n, NS*ND, NS*ND) and f (n, NS*ND) of the elements with indices ``elements`` (n,), length h."""
+    C, K, f = coefficients_at(system, eb, h, elements, forcing)
+    return element_blocks(eb, h, system.M, C, K), f
+
+
+def coefficients_at(system, eb, h, elements, forcing=True):
+    """C, K (n, NQ, ND, ND) at the Gauss points of the elements ``elements`` (n,), and f (n, NS*ND)."""
     n, nq, nd = len(elements), eb.nq, system.nd
     psi = (h * np.asarray(elements, dtype=float)[:, None] + 0.5 * h * (eb.tau[None, :] + 1.0)).reshape(-1)
     C = system.damping(psi).reshape(n, nq, nd, nd)
     K = system.stiffness(psi).reshape(n, nq, nd, nd)
-    B = element_blocks(eb, h, system.M, C, K)
     if forcing and system.has_forcing:
         f = element_forcing(eb, h, system.forcing(psi).reshape(n, nq, nd))
     else:
         f = np.zeros((n, eb.ns * nd))
-    return B, f
+    return C, K, f
 
 
 def element_matrices(system, nt, ns, nq=None, forcing=True):

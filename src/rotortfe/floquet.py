@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 from . import _validate
 from .element import check_counts
 from .errors import InputError
-from .marching import element_transfer, product
+from .marching import product, transfer_chunked
 from .systems import LinearSystem
 
 __all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "stability_boundary"]
@@ -132,7 +132,8 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None):
             f"got {type(system).__name__}."
         )
     nt, ns, nq = check_counts(nt, ns, nq)
-    tr = element_transfer(system, nt, ns, nq, forcing=False)
+    # banded condensation when M, C, K are narrow-banded (e.g. a blade chain), dense otherwise
+    tr = transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)
     Phi = product(tr.T)
     lam, eta, vec = floquet_decomposition(Phi, system.period)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)

@@ -16,15 +16,19 @@ applies the maps in sequence; the Floquet transition matrix is their product.
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import get_lapack_funcs
 
 from . import _validate
 from .basis import element_basis
 from .basis import nodes as _nodes
 from .element import (
     ElementMatrices,
-    blocks_at,
     check_counts,
+    coefficients_at,
+    coupling_pattern,
+    element_blocks,
     element_matrices,
+    pattern_blocks,
     system_period,
 )
 from .errors import NumericalError, SingularMatrixError
@@ -49,9 +53,10 @@ class Transfer:
     ----------
     T : ndarray, shape (NT, 2ND, 2ND)
     g : ndarray, shape (NT, 2ND)
-    Y : ndarray, shape (NT, (NS-1)*ND, 2ND+1)
+    Y : ndarray, shape (NT, (NS-1)*ND, 2ND+1), or None
         Nodal displacements p_1..p_(NS-1) of each element (node-major) as
-        ``Y[..., :2ND] @ s_a + Y[..., 2ND]``.
+        ``Y[..., :2ND] @ s_a + Y[..., 2ND]`` (None from :func:`transfer_chunked`
+        with ``nodal=False``).
     matrices : ElementMatrices or None
         The element matrices condensed (None from :func:`transfer_chunked`).
     """
@@ -77,11 +82,7 @@ def _condense(B, f, M, minv):
     try:
         Y = np.linalg.solve(S, rhs)
     except np.linalg.LinAlgError:
-        bad = [e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m]
-        raise SingularMatrixError(
-            f"the element equations (Eq. 32) are singular in element(s) {bad[:5]}; "
-            "refine the mesh (larger nt) or check C, K."
-        ) from None
+        raise _singular(e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
     # (P_end | const) = Bend[:, :, nd:] (Y_state | Y_const) + (Bend[:, :, :nd] q_a | f_end)
     P = Bend[:, :, nd:] @ Y
@@ -91,6 +92,93 @@ def _condense(B, f, M, minv):
     TG[:, :nd] = Y[:, m - nd : m]
     np.matmul(minv, P, out=TG[:, nd:])  # end velocity = M^-1 P_end (Eq. 34)
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+def _singular(elements):
+    return SingularMatrixError(
+        f"the element equations (Eq. 32) are singular in element(s) {list(elements)[:5]}; "
+        "refine the mesh (larger nt) or check C, K."
+    )
+
+
+def banded_pays(ns, nd, kl_dof, ku_dof):
+    """Whether the banded condensation beats the dense one for DOF bandwidths (kl_dof, ku_dof).
+
+    Flop counts of the two (dense: LU of the ((NS-1) ND)-square S and 2ND+1
+    solves; banded: LAPACK gbtrf/gbtrs of the (NS ND)-square band, see
+    :func:`_condense_banded`) with the banded one weighted 4x: gbtrs runs at
+    level-2 speed and the band is built by scatter.  Measured on 2 cores, BLAS 1
+    thread: the blade chain (tridiagonal K) gains from ND ~ 30 at NS = 9
+    (ND = 100: 42 ms -> 12 ms a 3-element condensation); ND = 10 stays dense.
+    """
+    m, n, nc = (ns - 1) * nd, ns * nd, 2 * nd + 1
+    kl, ku = (kl_dof + 1) * ns - 1, (ku_dof + 1) * ns - 1
+    dense = 2.0 / 3.0 * m**3 + 2.0 * m * m * nc + 2.0 * nd * m * nc
+    banded = 2.0 * n * kl * (kl + ku + 1) + 2.0 * n * (2 * kl + ku + 1) * nc
+    return 4.0 * banded < dense
+
+
+def _condense_banded(V, f, M, minv, rows, cols, nodal=True):
+    """T, g, Y (see Transfer) from the pattern entries V (NS, NS, n, npat) of B (:func:`pattern_blocks`).
+
+    Unknowns are ordered DOF-major, (p_1 .. p_(NS-1), P_end) of DOF 0, then of
+    DOF 1, ...: with the equation of G_(NS-1) appended (sum_j B_(NS-1) j p_j -
+    P_end = -B_(NS-1) 0 q_a - f_end, Eq. 33) every element is one square
+    (NS ND) system whose band is (kl_dof + 1) NS - 1 below and (ku_dof + 1) NS - 1
+    above the diagonal, kl_dof/ku_dof the bandwidths of the DOF coupling pattern.
+    The n elements are stacked into one block-diagonal band matrix and solved by
+    a single LAPACK gbsv (partial pivoting stays inside each element: the
+    couplings between elements are zero), so there is no loop over elements.
+    Cost O(n NS ND bw (bw + 2ND)) instead of O(n (NS ND)^3).
+    """
+    ns, _, n, npat = V.shape
+    nd = M.shape[0]
+    n1, n2 = ns - 1, 2 * nd
+    nc = n2 + 1
+    mp = ns * nd  # unknowns per element
+    N = n * mp
+    kl = (max(0, int(np.max(rows - cols))) + 1) * ns - 1
+    ku = (max(0, int(np.max(cols - rows))) + 1) * ns - 1
+    ldab = 2 * kl + ku + 1
+    e = (np.arange(n) * mp)[None, :, None]
+    # band storage ab[kl + ku + R - U, U] = A[R, U], built transposed so that ab is Fortran-ordered
+    abT = np.zeros((N, ldab))
+    i = np.arange(ns)[:, None, None, None]
+    s = np.arange(n1)[None, :, None, None]
+    R = e[None] + rows * ns + i  # equation (DOF rows[p], test function i)
+    U = e[None] + cols * ns + s  # unknown (DOF cols[p], node s + 1)
+    abT.flat[U * ldab + (kl + ku) + R - U] = V[:, 1:]
+    Uend = (np.arange(n)[:, None] * mp + np.arange(nd)[None, :] * ns + n1).ravel()  # P_end, row G_(NS-1)
+    abT[Uend, kl + ku] = -1.0
+    rT = np.zeros((nc, n, nd, ns))  # right-hand sides, transposed: rT[c, e, d, i]
+    Ri = np.arange(ns)[:, None, None]
+    rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -V[:, 0]  # q_a terms
+    rT[nd:n2, :, :, 0] = -M.T[:, None, :]  # -G_0(0) P_start, P_start = M q'_a
+    rT[n2] = -f.reshape(n, ns, nd).transpose(0, 2, 1)
+    (gbsv,) = get_lapack_funcs(("gbsv",), (abT,))
+    _, _, x, info = gbsv(kl, ku, abT.T, rT.reshape(nc, N).T, overwrite_ab=True, overwrite_b=True)
+    if info > 0:
+        raise _singular([(info - 1) // mp])
+    X = x.T.reshape(nc, n, nd, ns)
+    TG = np.empty((n, n2, nc))
+    TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
+    np.matmul(minv, X[:, :, :, n1].transpose(1, 2, 0), out=TG[:, nd:])  # end velocity (Eq. 34)
+    Y = X[:, :, :, :n1].transpose(1, 3, 2, 0).reshape(n, n1 * nd, nc) if nodal else None
+    return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+def _condense_elements(system, eb, h, elements, forcing, minv, banded, nodal):
+    """T, g, Y of the elements ``elements``: banded condensation when it pays, dense otherwise."""
+    M = system.M
+    C, K, f = coefficients_at(system, eb, h, elements, forcing)
+    if banded is not False and system.nd > 1:
+        nd = system.nd
+        rows, cols = coupling_pattern(M, C.reshape(-1, nd, nd), K.reshape(-1, nd, nd))
+        kl_dof = max(0, int(np.max(rows - cols)))
+        ku_dof = max(0, int(np.max(cols - rows)))
+        if banded or banded_pays(eb.ns, nd, kl_dof, ku_dof):
+            return _condense_banded(pattern_blocks(eb, h, M, C, K, rows, cols), f, M, minv, rows, cols, nodal)
+    return _condense(element_blocks(eb, h, M, C, K), f, M, minv)
 
 
 def transfer_from_matrices(em, M):
@@ -109,14 +197,26 @@ def element_transfer(system, nt, ns, nq=None, forcing=True):
 CHUNK_BYTES = 64 * 2**20
 
 
-def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BYTES):
+def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BYTES, *, banded=None, nodal=True):
     """:func:`element_transfer` built in chunks of elements, never holding all element matrices.
 
     Same T, g, Y (to roundoff); ``matrices`` of the result is None.  Peak memory
     is that of T, g, Y (NT (NS ND) (2ND+1) floats) plus one chunk of element
     matrices (``chunk_bytes``), instead of NT (NS ND)^2 floats for all of B.
+
+    Parameters
+    ----------
+    banded : bool or None
+        Condense by banded LU in the DOF-major ordering (:func:`_condense_banded`):
+        None (default) when the coupling pattern of M, C, K at the Gauss points
+        is narrow enough to pay (:func:`banded_pays`), True always, False never.
+    nodal : bool
+        Also return the nodal displacements Y (False: ``Y`` is None, for the
+        transition matrix alone).
     """
     nt, ns, nq = check_counts(nt, ns, nq)
+    if banded is not None and not isinstance(banded, (bool, np.bool_)):
+        raise _validate.InputTypeError(f"`banded` must be None, True or False, got {banded!r}.")
     h = system_period(system) / nt
     nd = system.nd
     eb = element_basis(ns, nq)
@@ -127,16 +227,17 @@ def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BY
     per_element = 8 * (ns * nd) ** 2 * 3  # B, its transposed GEMM output, the solve copy
     chunk = max(1, min(nt, int(chunk_bytes // per_element)))
     if chunk == nt:  # one pass: no copies into preallocated arrays
-        B, f = blocks_at(system, eb, h, np.arange(nt), forcing)
-        return Transfer(*_condense(B, f, M, minv), None)
+        return Transfer(*_condense_elements(system, eb, h, np.arange(nt), forcing, minv, banded, nodal), None)
     T = np.empty((nt, n2, n2))
     g = np.empty((nt, n2))
-    Y = np.empty((nt, m, n2 + 1))
+    Y = np.empty((nt, m, n2 + 1)) if nodal else None
     for e0 in range(0, nt, chunk):  # chunks only bound the memory; each is one vectorized pass
-        B, f = blocks_at(system, eb, h, np.arange(e0, min(nt, e0 + chunk)), forcing)
-        e1 = e0 + B.shape[0]
-        T[e0:e1], g[e0:e1], Y[e0:e1] = _condense(B, f, M, minv)
-        del B, f
+        e1 = min(nt, e0 + chunk)
+        Tc, gc, Yc = _condense_elements(system, eb, h, np.arange(e0, e1), forcing, minv, banded, nodal)
+        T[e0:e1], g[e0:e1] = Tc, gc
+        if nodal:
+            Y[e0:e1] = Yc
+        del Tc, gc, Yc
     return Transfer(T, g, Y, None)
 
 
