@@ -148,3 +148,24 @@ def test_banded_option_is_checked():
     s = rt.LinearSystem(np.eye(3), np.zeros((3, 3)), np.eye(3))
     with pytest.raises(InputTypeError, match="banded"):
         transfer_chunked(s, 2, 3, banded="yes")
+
+
+def test_chunks_sized_for_the_banded_route_fall_back_to_dense_where_the_coupling_widens():
+    from rotortfe.marching import _bytes_per_element, banded_pays, transfer_chunked
+
+    nd, nt, ns = 30, 6, 5
+    assert banded_pays(ns, nd, 1, 1)
+    chain = rt.models.blade_chain(nd)
+    full = 0.01 * np.ones((nd, nd))
+
+    def stiffness(psi):  # tridiagonal in the first half period, full in the second
+        return chain.stiffness(psi) + (np.asarray(psi) > np.pi)[:, None, None] * full
+
+    s = rt.LinearSystem(chain.M, chain.damping, stiffness, F=chain.forcing)
+    ref = element_transfer(s, nt, ns)
+    dense_bytes = _bytes_per_element(ns, ns, nd, None)
+    for chunk_bytes in (2 * dense_bytes, nt * dense_bytes - 1):  # banded probe: chunks of all / many elements
+        tr = transfer_chunked(s, nt, ns, chunk_bytes=chunk_bytes)
+        assert np.max(np.abs(tr.T - ref.T)) < 1e-12 * np.max(np.abs(ref.T))
+        assert np.max(np.abs(tr.g - ref.g)) < 1e-12 * np.max(np.abs(ref.g))
+        assert np.max(np.abs(tr.Y - ref.Y)) < 1e-12 * np.max(np.abs(ref.Y))

@@ -162,23 +162,55 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True):
     X = x.T.reshape(nc, n, nd, ns)
     TG = np.empty((n, n2, nc))
     TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
-    np.matmul(minv, X[:, :, :, n1].transpose(1, 2, 0), out=TG[:, nd:])  # end velocity (Eq. 34)
+    P = X[:, :, :, n1].transpose(1, 2, 0)  # end momentum; end velocity M^-1 P (Eq. 34)
+    dinv = np.diag(minv)
+    if np.array_equal(minv, np.diag(dinv)):  # diagonal M (e.g. a blade chain): no (ND x ND) products
+        np.multiply(dinv[:, None], P, out=TG[:, nd:])
+    else:
+        np.matmul(minv, P, out=TG[:, nd:])
     Y = X[:, :, :, :n1].transpose(1, 3, 2, 0).reshape(n, n1 * nd, nc) if nodal else None
     return TG[:, :, :n2], TG[:, :, n2], Y
 
 
-def _condense_elements(system, eb, h, elements, forcing, minv, banded, nodal):
-    """T, g, Y of the elements ``elements``: banded condensation when it pays, dense otherwise."""
+def _banded_pattern(system, eb, C, K, banded):
+    """(rows, cols) of the DOF coupling pattern if the banded route is taken for C, K, else None."""
+    nd = system.nd
+    if banded is False or nd == 1:
+        return None
+    rows, cols = coupling_pattern(system.M, C.reshape(-1, nd, nd), K.reshape(-1, nd, nd))
+    kl_dof = max(0, int(np.max(rows - cols)))
+    ku_dof = max(0, int(np.max(cols - rows)))
+    return (rows, cols) if banded or banded_pays(eb.ns, nd, kl_dof, ku_dof) else None
+
+
+def _bytes_per_element(ns, nq, nd, pattern):
+    """Working memory of one element's condensation, dense (pattern None) or banded."""
+    if pattern is None:
+        return 8 * (ns * nd) ** 2 * 3  # B, its transposed GEMM output, the solve copy
+    rows, cols = pattern
+    kl_dof, ku_dof = max(0, int(np.max(rows - cols))), max(0, int(np.max(cols - rows)))
+    band = 2 * (kl_dof + 1) * ns + (ku_dof + 1) * ns
+    # C, K; V and the int64 scatter indices; the band; right-hand sides and solution
+    return 8 * (2 * nq * nd * nd + 4 * ns * ns * len(rows) + ns * nd * band + 3 * ns * nd * (2 * nd + 1))
+
+
+def _condense_elements(system, eb, h, elements, forcing, minv, banded, nodal, dense_chunk):
+    """T, g, Y of the elements ``elements``: banded condensation when it pays, dense otherwise.
+
+    Dense condensation runs in sub-chunks of at most ``dense_chunk`` elements
+    (a chunk sized for the banded route may meet a wider coupling pattern).
+    """
     M = system.M
     C, K, f = coefficients_at(system, eb, h, elements, forcing)
-    if banded is not False and system.nd > 1:
-        nd = system.nd
-        rows, cols = coupling_pattern(M, C.reshape(-1, nd, nd), K.reshape(-1, nd, nd))
-        kl_dof = max(0, int(np.max(rows - cols)))
-        ku_dof = max(0, int(np.max(cols - rows)))
-        if banded or banded_pays(eb.ns, nd, kl_dof, ku_dof):
-            return _condense_banded(pattern_blocks(eb, h, M, C, K, rows, cols), f, M, minv, rows, cols, nodal)
-    return _condense(element_blocks(eb, h, M, C, K), f, M, minv)
+    pattern = _banded_pattern(system, eb, C, K, banded)
+    if pattern is not None:
+        return _condense_banded(pattern_blocks(eb, h, M, C, K, *pattern), f, M, minv, *pattern, nodal)
+    parts = [
+        _condense(element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk]), f[a : a + dense_chunk], M, minv)
+        for a in range(0, len(elements), dense_chunk)  # memory bound only; each part one vectorized pass
+    ]
+    T, g, Y = parts[0] if len(parts) == 1 else (np.concatenate(x) for x in zip(*parts))
+    return T, g, (Y if nodal else None)
 
 
 def transfer_from_matrices(em, M):
@@ -224,16 +256,21 @@ def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BY
     minv = 1.0 / M if nd == 1 else np.linalg.inv(M)  # (the 1x1 case saves ~5 us per call)
     n2 = 2 * nd
     m = (ns - 1) * nd
-    per_element = 8 * (ns * nd) ** 2 * 3  # B, its transposed GEMM output, the solve copy
-    chunk = max(1, min(nt, int(chunk_bytes // per_element)))
+    dense_chunk = chunk = max(1, min(nt, int(chunk_bytes // _bytes_per_element(ns, nq, nd, None))))
+    if chunk < nt and banded is not False and nd > 1:
+        # the banded route holds far less per element: probe the coupling pattern of element 0
+        C0, K0, _ = coefficients_at(system, eb, h, np.arange(1), False)
+        pattern = _banded_pattern(system, eb, C0, K0, banded)
+        chunk = max(1, min(nt, int(chunk_bytes // _bytes_per_element(ns, nq, nd, pattern))))
+    args = (forcing, minv, banded, nodal, dense_chunk)
     if chunk == nt:  # one pass: no copies into preallocated arrays
-        return Transfer(*_condense_elements(system, eb, h, np.arange(nt), forcing, minv, banded, nodal), None)
+        return Transfer(*_condense_elements(system, eb, h, np.arange(nt), *args), None)
     T = np.empty((nt, n2, n2))
     g = np.empty((nt, n2))
     Y = np.empty((nt, m, n2 + 1)) if nodal else None
     for e0 in range(0, nt, chunk):  # chunks only bound the memory; each is one vectorized pass
         e1 = min(nt, e0 + chunk)
-        Tc, gc, Yc = _condense_elements(system, eb, h, np.arange(e0, e1), forcing, minv, banded, nodal)
+        Tc, gc, Yc = _condense_elements(system, eb, h, np.arange(e0, e1), *args)
         T[e0:e1], g[e0:e1] = Tc, gc
         if nodal:
             Y[e0:e1] = Yc
