@@ -76,8 +76,8 @@ def _condense(B, f, M, minv):
     S = B[:, :m, nd:]  # rows: test functions vanishing at the end; cols: unknown nodes
     rhs = np.empty((nt, m, n2 + 1))
     np.negative(B[:, :m, :nd], out=rhs[:, :, :nd])  # start displacement p_0 = q_a
-    rhs[:, :, nd:n2] = 0.0
-    rhs[:, :nd, nd:n2] -= M  # -G_0(0) P_start, P_start = M q'_a
+    rhs[:, nd:, nd:n2] = 0.0
+    np.negative(M, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
     np.negative(f[:, :m], out=rhs[:, :, n2])
     try:
         Y = np.linalg.solve(S, rhs)

@@ -222,8 +222,9 @@ def _uniqueness(Phi, inv_I_minus_Phi, rcond_min):
     measured against the terms that cancel: a relative error e in Phi_h changes
     the periodic state by about e / rcond relative.
     """
-    inorm = np.linalg.norm(inv_I_minus_Phi, 1) if inv_I_minus_Phi is not None else np.inf
-    scale = max(1.0, np.linalg.norm(Phi, 1))
+    # 1-norms as max column sums: what np.linalg.norm(., 1) computes, without its ~3 us dispatch
+    inorm = np.abs(inv_I_minus_Phi).sum(axis=0).max() if inv_I_minus_Phi is not None else np.inf
+    scale = max(1.0, np.abs(Phi).sum(axis=0).max())
     rcond = 0.0 if not np.isfinite(inorm) else 1.0 / (inorm * scale)
     if rcond < rcond_min:
         raise NoUniquePeriodicSolution(
