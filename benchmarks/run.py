@@ -77,7 +77,7 @@ def row_periodic(quick, target=1e-10):
     scale = np.array([np.max(np.abs(ref.q(grid))), np.max(np.abs(ref.qdot(grid)))])
     x_ref = np.array([ref.q0[0], ref.qdot0[0]])
     ours = []
-    for nt, ns in ((2, 16), (4, 12), (8, 9), (4, 13)):
+    for nt, ns in ((1, 24), (2, 16), (4, 12), (8, 9), (4, 13)):
         err = periodic_error(rt.periodic(system, nt, ns), ref)
         if err <= target:
             t = median_time(lambda nt=nt, ns=ns: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
