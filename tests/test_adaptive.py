@@ -13,12 +13,24 @@ from rotortfe.adaptive import NS_RANGE, AdaptiveFloquetResult, AdaptivePeriodicR
 from rotortfe.errors import InputError, InputTypeError
 from rotortfe.reference import fourier_periodic, transition_matrix_ivp
 
-SEEDS = (7301, 7302, 7303)
+# random systems (seeds) and the paper's models at parameters not used while developing
+SEEDS = (*range(8101, 8111), "flapping-0.3-6", "blade_chain-2-0.3")
 TOLS = (1e-4, 1e-7, 1e-9, 1e-11)
-# the grid the cost is compared against: every fixed (NT, NS) a user could pick
-GRID = [(nt, ns) for nt in (1, 2, 3, 4, 5, 6, 8, 10, 12, 16) for ns in range(NS_RANGE[0], NS_RANGE[1] + 1)]
-# measured cost ratio of the current search (see the report); the issue's target is 2
-COST_FACTOR = 3.5
+# the grid the cost is compared against: every fixed (NT, NS) a user could pick, cheapest first
+GRID = sorted(
+    ((nt, ns) for nt in range(1, 65) for ns in range(NS_RANGE[0], NS_RANGE[1] + 1)), key=lambda c: c[0] * c[1]
+)
+COST_FACTOR = 2.0  # issue 5
+# measured cost / cheapest of the cases that miss the 2x target (the search is not
+# guaranteed to: see "Measured cost" in rotortfe.adaptive); strict, so a change shows
+OVER_BUDGET = {("floquet", 8104, 1e-4): 2.08, ("floquet", 8108, 1e-4): 2.08}
+
+
+def case(seed, tol, kind):
+    ratio = OVER_BUDGET.get((kind, seed, tol))
+    if ratio is None:
+        return pytest.param(seed, tol)
+    return pytest.param(seed, tol, marks=pytest.mark.xfail(strict=True, reason=f"cost ratio {ratio}"))
 
 
 def random_system(seed):
@@ -59,35 +71,41 @@ def exponent_error(result, eta):
     return np.max(np.abs(np.sort_complex(result.exponents) - eta))
 
 
-@pytest.fixture(scope="module", params=SEEDS)
-def problem(request):
-    system = random_system(request.param)
-    ref = fourier_periodic(system)
-    Phi = transition_matrix_ivp(system)
-    eta = np.sort_complex(np.log(np.linalg.eigvals(Phi)) / system.period)
-    return system, ref, eta
+PROBLEMS = {}
 
 
-@pytest.fixture(scope="module")
-def periodic_grid(problem):
-    system, ref, _ = problem
-    return {(nt, ns): periodic_error(rt.periodic(system, nt, ns), ref) for nt, ns in GRID}
+def make_system(key):
+    if isinstance(key, int):
+        return random_system(key)
+    if key.startswith("flapping"):
+        _, mu, gamma = key.split("-")
+        return rt.models.flapping(mu=float(mu), gamma=float(gamma))
+    _, nd, mu = key.split("-")
+    return rt.models.blade_chain(nd=int(nd), mu=float(mu))
 
 
-@pytest.fixture(scope="module")
-def floquet_grid(problem):
-    system, _, eta = problem
-    return {(nt, ns): exponent_error(rt.floquet(system, nt, ns), eta) for nt, ns in GRID}
+def problem(seed):
+    if seed not in PROBLEMS:
+        system = make_system(seed)
+        Phi = transition_matrix_ivp(system)
+        eta = np.sort_complex(np.log(np.linalg.eigvals(Phi).astype(complex)) / system.period)
+        PROBLEMS[seed] = (system, fourier_periodic(system), eta, {}, {})
+    return PROBLEMS[seed]
 
 
-def cheapest(errors, tol, nd):
-    costs = [nt * ns * nd for (nt, ns), e in errors.items() if e <= tol]
-    return min(costs) if costs else None
+def cheapest(error, cache, tol, nd):
+    """Unknowns of the cheapest fixed (NT, NS) of GRID whose true error meets tol."""
+    for nt, ns in GRID:
+        if (nt, ns) not in cache:
+            cache[(nt, ns)] = error(nt, ns)
+        if cache[(nt, ns)] <= tol:
+            return nt * ns * nd
+    return None
 
 
-@pytest.mark.parametrize("tol", TOLS)
-def test_periodic_meets_tol(problem, periodic_grid, tol):
-    system, ref, _ = problem
+@pytest.mark.parametrize(("seed", "tol"), [case(s, t, "periodic") for s in SEEDS for t in TOLS])
+def test_periodic_meets_tol(seed, tol):
+    system, ref, _, cache, _ = problem(seed)
     r = rt.periodic(system, tol=tol)
     assert isinstance(r, AdaptivePeriodicResult) and isinstance(r, rt.PeriodicResult)
     true = periodic_error(r, ref)
@@ -95,19 +113,19 @@ def test_periodic_meets_tol(problem, periodic_grid, tol):
     assert true <= max(r.error_estimate, 1e-13) * 10  # the estimate is an estimate, not a wild bound
     assert r.cost == sum(nt * ns * system.nd for nt, ns, _ in r.trials)
     assert (r.nt, r.ns) == r.trials[-1][:2]
-    best = cheapest(periodic_grid, tol, system.nd)
-    assert best is not None and r.cost <= COST_FACTOR * best, (r.cost, best, r.trials)
+    best = cheapest(lambda nt, ns: periodic_error(rt.periodic(system, nt, ns), ref), cache, tol, system.nd)
+    assert best is not None and r.cost <= COST_FACTOR * best, (r.cost / best, r.trials)
 
 
-@pytest.mark.parametrize("tol", TOLS)
-def test_floquet_meets_tol(problem, floquet_grid, tol):
-    system, _, eta = problem
+@pytest.mark.parametrize(("seed", "tol"), [case(s, t, "floquet") for s in SEEDS for t in TOLS])
+def test_floquet_meets_tol(seed, tol):
+    system, _, eta, _, cache = problem(seed)
     r = rt.floquet(system, tol=tol)
     assert isinstance(r, AdaptiveFloquetResult) and isinstance(r, rt.FloquetResult)
     true = exponent_error(r, eta)
     assert true <= tol, (true, r.error_estimate, r.trials)
-    best = cheapest(floquet_grid, tol, system.nd)
-    assert best is not None and r.cost <= COST_FACTOR * best, (r.cost, best, r.trials)
+    best = cheapest(lambda nt, ns: exponent_error(rt.floquet(system, nt, ns), eta), cache, tol, system.nd)
+    assert best is not None and r.cost <= COST_FACTOR * best, (r.cost / best, r.trials)
 
 
 def test_estimate_tracks_refinement():

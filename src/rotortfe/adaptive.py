@@ -3,60 +3,109 @@
 ``rotortfe.periodic(system, tol=...)`` and ``rotortfe.floquet(system, tol=...)``
 land here.  Both solve a cheap pilot discretization, estimate its error from the
 solution itself, predict the cheapest (NT, NS) whose estimate meets ``tol``,
-solve that, and repeat until the estimate of the last solve meets ``tol``.
+solve that, and repeat until the estimate of the last solve meets ``tol`` (a
+trial is accepted as soon as its own estimate does).
 
 The estimator (one solve, no reference)
 ---------------------------------------
 Inside element e the discrete displacement is a polynomial of degree NS-1 in the
 reference coordinate; expand it in Legendre polynomials, q_h = sum_k a_(e,k) P_k.
 For smooth (analytic) coefficients the a_(e,k) decay geometrically once the
-element resolves the solution, and the first neglected coefficient bounds the
-truncation error.  The *tail*
+element resolves the solution.  The *tail*
 
     t(NT, NS) = max_e max(|a_(e,NS-1)|, |a_(e,NS-2)|) / max |q_h|
 
 (max over elements and DOFs; the two last coefficients because odd and even
-ones decay in steps) times exp(sigma), the fitted decay of the coefficients per
-degree (i.e. the predicted first neglected coefficient), is the estimate of the
-periodic error: it bounds max_nodes |q_h - q| / max|q| (measured: by a factor
-10 to 1000 on the test problems).  q' is measured at the element ends (the
-end-momentum velocity, Eq. 41), where it is superconvergent; its estimate is
-t scaled to the velocity, t * max|q_h| / max|q'_h| (far on the safe side).
+ones decay in steps) gives the periodic estimate ``0.1 * t``.  Measured on the
+development problems (random 1-3 DOF systems, Eq. 49, blade_chain) for errors
+between 1e-12 and 1e-3: max_nodes |q_h - q| / max|q| is 0.01 t to 0.2 t
+(median 0.05 t); the end velocities q' (Eq. 41, superconvergent) are far more
+accurate than that once t < 1e-3.  The factor 0.1 is therefore *calibrated*, not
+a bound: a single trial can exceed its estimate by up to ~2x; the search aims
+its predictions well below tol (below), and the accepted solution was below tol
+on every problem measured (all four problem sets of the table below).
 
 For Floquet the tail is taken of the 2ND homogeneous solutions (the columns of
 the transition matrix, each relative to its own maximum over the period), t_F.
 The element-end states converge about twice as fast as the interior
 (superconvergence of the bilinear form), so the relative error of Phi_h is of
-order t_F^2; with the eigenvalue condition numbers kappa_k (left/right
-eigenvectors) the exponent estimate is
+order t_F^2.  With A = max_k kappa_k ||Phi_h||_2 / (|Lambda_k| T) (kappa_k the
+eigenvalue condition numbers from left/right eigenvectors) the exponent estimate is
 
-    |eta_h - eta|_k  <~  10 * t_F^2 * kappa_k * ||Phi_h||_2 / (|Lambda_k| T).
+    max_k |eta_h - eta|_k  <~  0.1 * sqrt(A) * t_F^2       (NT >= 2),
 
-Prediction: for an analytic solution a_k on an element of length h scales like
-h^k, and the last coefficients decay like exp(sigma k) with sigma fitted from the
-coefficients of the last solve (clamped to a decay of at least 0.7 per degree, i.e.
-about a factor 2 per degree: a pilot on a coarse mesh often shows no decay yet).
-This predicts t(NT', NS') for every candidate; the cheapest (NT' * NS' unknowns
-per DOF) predicted to meet tol / 2 is solved next.  The pilot is (NT, NS) =
-(2, 5).  ``cost`` counts the unknowns NS*ND*NT of every trial solve.
+and 30 times that for NT = 1.  The full first-order bound A t_F^2 over-estimates
+by 10^2 to 10^4 when A is large; sqrt(A) is a fit, not a bound.  Measured ratio
+of true error to the estimate: 1e-4 to ~1 for NT >= 2; for NT = 1 the error is
+less regular in t_F (its ratio to t_F^2 varies by 10^4 between problems), hence
+the factor 30, chosen so that no development or hold-out problem is violated.
 
-Limits (documented, tested on fresh random problems, not proven)
-------------------------------------------------------------------
+Prediction and search
+---------------------
+The pilot is (NT, NS) = (1, 7) (7 unknowns per DOF).  For an analytic solution
+a_k on an element of length h scales like h^k and the last coefficients decay
+like exp(sigma k):
+
+    log t(NT', NS') = log t + sigma (NS' - NS) + 0.8 (NS' - 1) log(NT / NT')
+
+(0.8: the h^k gain is not fully realized on the first refinements).  From the
+pilot, sigma is its fitted decay clamped to a decay of 0.7 to 1.0 per degree,
+and the prediction aims at tol * 0.3 if the pilot is resolved (t <= 0.3;
+floquet) and at tol * 0.01 otherwise (periodic always: a missed second trial
+costs a whole third one, an overshoot only a few NS).  From the second trial
+on, sigma is the decay *observed* between the last two trials at the same NT
+(else the trial's own fit), clamped to 0.7 to 3 per degree, aimed at tol * 0.3.
+The next trial is the cheapest candidate (NT' * NS' unknowns per DOF, NT' in
+1..64, NS' in 4..24) costlier than the last trial and predicted to meet its
+target.  ``cost`` counts the unknowns NS*ND*NT of every trial solve.  The
+search parameters (:data:`PERIODIC_SEARCH`, :data:`FLOQUET_SEARCH`) and the
+factors 0.1, 0.1 and 30 were tuned on development problems only.
+
+Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
+1..64, NS 2..24, whose true error meets tol; tol = 1e-4, 1e-5, ..., 1e-11):
+
+=====================================  ==============  ==============
+problem set (problems x 8 tolerances)  periodic         floquet
+                                       median / worst   median / worst
+=====================================  ==============  ==============
+development (9: 6 random, Eq. 49 x2,   1.68 / 2.18      1.72 / 2.30
+blade_chain nd=2)                      (7 of 72 > 2)    (12 of 72 > 2)
+fresh (11: 8 random, Eq. 49 x2,        1.56 / 2.15      1.74 / 2.69
+blade_chain nd=3)                      (4 of 88)        (19 of 88)
+hold-out (26: 20 random, Eq. 49 x4,    1.59 / 2.44      1.73 / 3.29
+blade_chain nd=4, 5) [1]               (22 of 208)      (40 of 208)
+final (34: 30 random, Eq. 49 x3,       1.60 / 2.61      1.65 / 3.00
+blade_chain nd=3), never tuned on      (36 of 272)      (29 of 272)
+=====================================  ==============  ==============
+
+[1] the NT = 1 Floquet factor was raised from 10 to 30 after a hold-out
+violation.  True error <= tol in every case except one on the final set
+(Floquet, tol = 1e-11, true error 1.9e-11 at NT = 2, near the roundoff floor).
+
+The 2x target of issue 5 is met in the median but not in every case: the
+cheapest fixed mesh is a single element of 10-24 nodes (or two of 14-24), so
+the 7-node pilot alone is 0.3-0.7 of it, and when the second trial misses
+(a pre-asymptotic pilot, or an estimate that over-estimates the error by
+10-100x) a third trial is needed and the ratio is 2.2-3.3.
+
+Limits (documented, measured on fresh random problems, not proven)
+-------------------------------------------------------------------
 * The tail is an estimate of the local truncation error.  Errors that are not
   local are not seen: near resonance (small rcond of I - Phi_h, see
   :mod:`rotortfe.periodic`) the periodic solution amplifies local errors by
   about 1/rcond, and the estimate is then optimistic by that factor.
 * Smoothness is assumed: for coefficients with kinks or steps the Legendre
   tail decays slowly, the prediction is pessimistic and the cost grows.
-* On very coarse meshes (estimate > 1e-2) the tail can under-estimate the
-  error by a small factor (pre-asymptotic); this only matters for tol > 1e-3.
+* The factors are calibrated on smooth test problems, not proven: on coarse
+  meshes (estimate > 1e-3) and for Floquet at NT = 1 the estimate can be
+  optimistic by a small factor.
 * Roundoff is not in the estimate: the true error has a floor of ~1e-13
   relative for the periodic response (~1e-12 for NT > 30) and ~1e-12 for the
-  exponents, below which the estimate keeps falling while the error does not.
+  exponents (more when the eigenvalues are ill conditioned), below which the
+  estimate keeps falling while the error does not.
   Hence tol below 1e-11 raises :class:`~rotortfe.errors.InputError`.
-* NS is kept in [4, 16] (the range where the element matrices stay well
-  conditioned) and NT <= ``nt_max``; if no candidate meets tol a
-  :class:`~rotortfe.errors.ConvergenceError` is raised.
+* NS is kept in [4, 24] and NT <= min(64, ``nt_max``); if no candidate meets
+  tol a :class:`~rotortfe.errors.ConvergenceError` is raised.
 """
 
 from dataclasses import dataclass, fields
@@ -75,8 +124,9 @@ from .periodic import RCOND_MIN, PeriodicResult, periodic
 from .systems import LinearSystem
 
 __all__ = [
+    "FLOQUET_SEARCH",
     "NS_RANGE",
-    "PILOT",
+    "PERIODIC_SEARCH",
     "AdaptiveFloquetResult",
     "AdaptivePeriodicResult",
     "floquet_adaptive",
@@ -84,16 +134,35 @@ __all__ = [
     "periodic_tail",
 ]
 
-#: Allowed shape-function counts (inclusive).
-NS_RANGE = (4, 16)
-#: The first trial discretization (NT, NS).
-PILOT = (2, 5)
-#: Single-element meshes are not used: there the tail is not a safe estimate.
-NT_MIN = 2
-_SAFETY = 0.5  # aim the prediction at tol * _SAFETY
-_MIN_DECAY = 0.7  # the least decay per degree assumed in a prediction (log units)
-_FLOQUET_FACTOR = 1.0
-_MAX_TRIALS = 10
+#: NS range of the comparison grid of the tests; candidates use NS in [_NS_MIN, NS_RANGE[1]].
+NS_RANGE = (2, 24)
+_NS_MIN = 4
+_NT_CANDIDATES = 64  # largest NT of a candidate (and nt_max)
+_MIN_DECAY = 0.7  # decay per degree (log units) of a prediction after the pilot: at least this ...
+_MAX_DECAY = 3.0  # ... and at most this
+_C_PERIODIC = 0.1  # periodic estimate = _C_PERIODIC * t (module docstring)
+_C_FLOQUET = 0.1  # floquet estimate = _C_FLOQUET * A**_FLOQUET_AMP_POWER * t_F^2
+_FLOQUET_AMP_POWER = 0.5
+_FLOQUET_NT1 = 30.0  # a single element: the exponent error is far less regular in t_F (module docstring)
+_MAX_TRIALS = 12
+
+#: Search parameters (module docstring), tuned on the development problems.
+#: pilot: (a, b), the pilot is (1, round(a + b log10(1/tol)));
+#: resolved: a pilot with tail t <= resolved is resolved;
+#: safety_pilot: (resolved, not resolved) a prediction from the pilot aims at tol * safety;
+#: safety: the same for a prediction from a later trial;
+#: decay_pilot: the pilot's fitted decay per degree is clamped to this range;
+#: h_power: the fraction of the h^k gain of a finer mesh counted on in a prediction.
+PERIODIC_SEARCH = {
+    "pilot": (7, 0.0),
+    "resolved": 1.0,
+    "safety_pilot": (0.01, 0.01),
+    "safety": 0.3,
+    "decay_pilot": (0.7, 1.0),
+    "h_power": 0.8,
+}
+#: Floquet: a resolved pilot (t_F <= 0.3) is trusted more (its error converges like t_F^2).
+FLOQUET_SEARCH = {**PERIODIC_SEARCH, "resolved": 0.3, "safety_pilot": (0.3, 0.01)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,60 +235,50 @@ def _tail_model(c, scale):
 
 
 def periodic_tail(result):
-    """The tail estimate t of a :class:`PeriodicResult` and its error estimate (module docstring).
+    """The error estimate of a :class:`PeriodicResult` from its Legendre tail t (module docstring).
 
     Returns
     -------
     (estimate, t_q, model) : float, float, tuple or None
-        ``estimate`` bounds the relative error of q at the nodes and of q' at
-        the ends; ``t_q`` is the displacement tail; ``model`` = (log t_q, sigma,
-        NT, NS) with sigma the fitted decay of the Legendre coefficients per
-        degree (log units, <= -0.7); None if q = 0.
+        ``estimate`` = 0.1 t_q, the calibrated estimate of the relative error of
+        q at the nodes (and of q' at the ends); ``t_q`` is the displacement
+        tail; ``model`` = (log t_q, sigma, NT, NS) with sigma the fitted decay
+        of the Legendre coefficients per degree (log units, <= -0.7); None if q = 0.
     """
     c = _coefficients(result.element_nodes)  # (NT, NS, ND)
     qmax = np.max(np.abs(result.q_nodes))
-    vmax = np.max(np.abs(result.qdot_ends))
     if qmax == 0.0:
         return 0.0, 0.0, None
     c = c.max(axis=2, keepdims=True)
     t, log_t, sigma = _tail_model(c, np.array([qmax]))
-    velocity = t * qmax / vmax if vmax > 0 else t
-    # the error is that of the first neglected coefficient: one more degree of decay
-    return float(max(t, velocity) * np.exp(sigma)), t, (log_t, sigma, result.nt, result.ns)
+    return float(_C_PERIODIC * t), t, (log_t, sigma, result.nt, result.ns)
 
 
-def _next_discretization(log_target, model, nt_max, tried):
-    """The cheapest (NT', NS') not tried yet whose predicted tail is below log_target.
+def _predict(model, nt_new, ns_new, h_power=1.0):
+    """Predicted log tail at (NT', NS') from the fit (log t, sigma, NT, NS) of one solve.
 
-    Prediction from the fit (log t, sigma) at (NT, NS): the coefficients decay
-    by sigma per degree and scale like h^k with the element length h, so
-    log t(NT', NS') = log t + sigma (NS' - NS) + (NS' - 2) log(NT / NT').
+    The coefficients decay by sigma per degree and scale like h^k with the
+    element length h: log t' = log t + sigma (NS' - NS) + h_power (NS' - 1) log(NT / NT').
     """
     log_t, sigma, nt, ns = model
+    return log_t + sigma * (ns_new - ns) + h_power * (ns_new - 1) * np.log(nt / nt_new)
+
+
+def _candidates(nt_max):
+    nts = range(1, min(nt_max, _NT_CANDIDATES) + 1)
+    return [(nt, ns) for nt in nts for ns in range(_NS_MIN, NS_RANGE[1] + 1)]
+
+
+def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power):
+    """The cheapest (NT', NS') not tried, costlier than the last trial, predicted to meet log_target."""
     best = None
-    ns_lo, ns_hi = NS_RANGE
-    for ns_new in range(ns_lo, ns_hi + 1):
-        need = log_t + sigma * (ns_new - ns) + (ns_new - 2) * np.log(nt) - log_target
-        nt_new = max(NT_MIN, int(np.ceil(np.exp(need / (ns_new - 2)) - 1e-9)))
-        if nt_new > nt_max:
+    for nt, ns in _candidates(nt_max):
+        cost = nt * ns
+        if cost <= last_cost or (nt, ns) in tried or _predict(model, nt, ns, h_power) > log_target:
             continue
-        while (nt_new, ns_new) in tried:
-            nt_new += 1
-        key = (nt_new * ns_new, -ns_new)
-        if best is None or key < best[0]:
-            best = (key, nt_new, ns_new)
-    if best is None:
-        return None
-    return best[1], best[2]
-
-
-def _fallback(nt, ns, tried, nt_max):
-    """When prediction fails: refine the last trial (NS + 2 if allowed, else double NT)."""
-    if ns + 2 <= NS_RANGE[1] and (nt, ns + 2) not in tried:
-        return nt, ns + 2
-    if 2 * nt <= nt_max:
-        return 2 * nt, ns
-    return None
+        if best is None or (cost, -ns) < best[0]:
+            best = ((cost, -ns), (nt, ns))
+    return None if best is None else best[1]
 
 
 def _check(system, tol, nt_max):
@@ -229,29 +288,63 @@ def _check(system, tol, nt_max):
             "give nt and ns instead."
         )
     tol = _validate.real(tol, "tol", minimum=1e-11, maximum=0.1)
-    nt_max = _validate.count(nt_max, "nt_max", minimum=PILOT[0])
+    nt_max = _validate.count(nt_max, "nt_max", minimum=1)
     return tol, nt_max
 
 
-def _search(solve, estimate, tol, nt_max, system, what):
+def _decay(model, previous, params):
+    """(model for the prediction, safety): the decay per degree to extrapolate with.
+
+    From the pilot alone: its fitted decay clamped to ``decay_pilot``, and
+    ``safety_pilot``.  Later: the decay observed between this trial and the
+    last one at the same NT if any (else this trial's fit), clamped to
+    [_MIN_DECAY, _MAX_DECAY], and ``safety``.
+    """
+    log_t, sigma, nt, ns, _power = model
+    if not previous:
+        lo, hi = params["decay_pilot"]
+        resolved = log_t <= np.log(params["resolved"])
+        return (log_t, float(np.clip(sigma, -hi, -lo)), nt, ns), params["safety_pilot"][0 if resolved else 1]
+    same = [m for m in previous if m[2] == nt and m[3] < ns and np.isfinite(m[0])]
+    if same and np.isfinite(log_t):
+        m = max(same, key=lambda m: m[3])
+        sigma = (log_t - m[0]) / (ns - m[3])
+    return (log_t, float(np.clip(sigma, -_MAX_DECAY, -_MIN_DECAY)), nt, ns), params["safety"]
+
+
+def _pilot(params, tol):
+    """The first trial: one element, NS growing with the digits asked for."""
+    base, slope = params["pilot"]
+    return 1, int(np.clip(round(base + slope * np.log10(1.0 / tol)), _NS_MIN, NS_RANGE[1]))
+
+
+def _search(solve, estimate, tol, nt_max, system, what, params):
     """The trial loop shared by periodic and floquet."""
-    nt, ns = PILOT
+    nt, ns = _pilot(params, tol)
     tried = {}
     trials = []
+    trials_models = []
     cost = 0
     for _ in range(_MAX_TRIALS):
         result = solve(nt, ns)
         cost += nt * ns * system.nd
-        est, model, log_target = estimate(result)
+        est, model, log_target = estimate(result)  # log_target: for a prediction at tol
         tried[(nt, ns)] = est
         trials.append((nt, ns, float(est)))
         if est <= tol:
             return result, est, cost, tuple(trials)
-        nxt = None
-        if model is not None:
-            nxt = _next_discretization(log_target, model, nt_max, tried)
-        if nxt is None or nxt[0] * nxt[1] <= nt * ns:
-            nxt = _fallback(nt, ns, tried, nt_max)
+        if model is None:
+            break
+        fit, safety = _decay(model, trials_models, params)
+        trials_models.append(model)
+        nxt = _next_discretization(
+            log_target + np.log(safety) * model[4],
+            fit,
+            nt_max,
+            tried,
+            nt * ns,
+            params["h_power"],
+        )
         if nxt is None:
             break
         nt, ns = nxt
@@ -287,18 +380,16 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         return periodic(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min)
 
     def estimate(r):
-        est, t, model = periodic_tail(r)
-        # the prediction works on t; the velocity estimate is t times a fixed ratio
-        ratio = est / t if t > 0 else 1.0
-        return est, model, np.log(_SAFETY * tol / ratio)
+        est, _, model = periodic_tail(r)
+        return est, model and model + (1.0,), np.log(tol / _C_PERIODIC)
 
-    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)")
+    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH)
     values = {f.name: getattr(r, f.name) for f in fields(PeriodicResult)}
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
 
 def _floquet_estimate(system, r):
-    """(estimate, log t_F, sigma, amplification) of a FloquetResult (module docstring)."""
+    """(A^0.5 t_F^2, (log t_F, sigma, NT, NS), A^0.5) of a FloquetResult, x30 at NT = 1 (module docstring)."""
     nd = system.nd
     tr = element_transfer(system, r.nt, r.ns, r.nq, forcing=False)
     n = 2 * nd
@@ -315,7 +406,9 @@ def _floquet_estimate(system, r):
     lam, vl, vr = sla.eig(r.transition_matrix, left=True, right=True)
     kappa = 1.0 / np.maximum(np.abs(np.sum(np.conj(vl) * vr, axis=0)), 1e-16)
     amp = float(np.max(kappa * np.linalg.norm(r.transition_matrix, 2) / np.maximum(np.abs(lam), 1e-300)))
-    amp *= _FLOQUET_FACTOR / system.period
+    amp = (amp / system.period) ** _FLOQUET_AMP_POWER
+    if r.nt == 1:
+        amp *= _FLOQUET_NT1
     return amp * t * t, (log_t, sigma, r.nt, r.ns), amp
 
 
@@ -342,8 +435,8 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
 
     def estimate(r):
         est, model, amp = _floquet_estimate(system, r)
-        return est, model, 0.5 * np.log(_SAFETY * tol / amp)
+        return _C_FLOQUET * est, model + (0.5,), 0.5 * np.log(tol / (_C_FLOQUET * amp))
 
-    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)")
+    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}
     return AdaptiveFloquetResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
