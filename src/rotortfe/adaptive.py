@@ -56,7 +56,7 @@ costs a whole third one, an overshoot only a few NS).  From the second trial
 on, sigma is the decay *observed* between the last two trials at the same NT
 (else the trial's own fit), clamped to 0.7 to 3 per degree, aimed at tol * 0.3.
 The next trial is the cheapest candidate (NT' * NS' unknowns per DOF, NT' in
-1..64, NS' in 4..24) costlier than the last trial and predicted to meet its
+1..nt_max, NS' in 4..24) costlier than the last trial and predicted to meet its
 target.  ``cost`` counts the unknowns NS*ND*NT of every trial solve.  The
 search parameters (:data:`PERIODIC_SEARCH`, :data:`FLOQUET_SEARCH`) and the
 factors 0.1, 0.1 and 30 were tuned on development problems only.
@@ -94,8 +94,13 @@ Limits (documented, measured on fresh random problems, not proven)
   local are not seen: near resonance (small rcond of I - Phi_h, see
   :mod:`rotortfe.periodic`) the periodic solution amplifies local errors by
   about 1/rcond, and the estimate is then optimistic by that factor.
-* Smoothness is assumed: for coefficients with kinks or steps the Legendre
-  tail decays slowly, the prediction is pessimistic and the cost grows.
+* Smoothness is assumed.  For coefficients with a kink or step *inside* an
+  element the Legendre tail decays algebraically and the estimate can be
+  optimistic by orders of magnitude: K = 1.5 + 0.5 |sin psi| (kink at psi = pi)
+  with tol = 1e-4 ends at NT = 1, NS = 20 with estimate 3e-5 and true error
+  5e-3.  The slow decay is not a usable signal (smooth problems showed observed
+  decays down to 0.2 per degree from a coarse pilot, the kink 0.37).  For such
+  coefficients give nt and ns, with the kinks at element ends.
 * The factors are calibrated on smooth test problems, not proven: on coarse
   meshes (estimate > 1e-3) and for Floquet at NT = 1 the estimate can be
   optimistic by a small factor.
@@ -104,8 +109,8 @@ Limits (documented, measured on fresh random problems, not proven)
   exponents (more when the eigenvalues are ill conditioned), below which the
   estimate keeps falling while the error does not.
   Hence tol below 1e-11 raises :class:`~rotortfe.errors.InputError`.
-* NS is kept in [4, 24] and NT <= min(64, ``nt_max``); if no candidate meets
-  tol a :class:`~rotortfe.errors.ConvergenceError` is raised.
+* NS is kept in [4, 24] and NT <= ``nt_max``; if no candidate meets tol a
+  :class:`~rotortfe.errors.ConvergenceError` is raised.
 """
 
 from dataclasses import dataclass, fields
@@ -137,7 +142,6 @@ __all__ = [
 #: NS range of the comparison grid of the tests; candidates use NS in [_NS_MIN, NS_RANGE[1]].
 NS_RANGE = (2, 24)
 _NS_MIN = 4
-_NT_CANDIDATES = 64  # largest NT of a candidate (and nt_max)
 _MIN_DECAY = 0.7  # decay per degree (log units) of a prediction after the pilot: at least this ...
 _MAX_DECAY = 3.0  # ... and at most this
 _C_PERIODIC = 0.1  # periodic estimate = _C_PERIODIC * t (module docstring)
@@ -264,21 +268,22 @@ def _predict(model, nt_new, ns_new, h_power=1.0):
     return log_t + sigma * (ns_new - ns) + h_power * (ns_new - 1) * np.log(nt / nt_new)
 
 
-def _candidates(nt_max):
-    nts = range(1, min(nt_max, _NT_CANDIDATES) + 1)
-    return [(nt, ns) for nt in nts for ns in range(_NS_MIN, NS_RANGE[1] + 1)]
-
-
 def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power):
-    """The cheapest (NT', NS') not tried, costlier than the last trial, predicted to meet log_target."""
-    best = None
-    for nt, ns in _candidates(nt_max):
-        cost = nt * ns
-        if cost <= last_cost or (nt, ns) in tried or _predict(model, nt, ns, h_power) > log_target:
-            continue
-        if best is None or (cost, -ns) < best[0]:
-            best = ((cost, -ns), (nt, ns))
-    return None if best is None else best[1]
+    """The cheapest (NT', NS') not tried, costlier than the last trial, predicted to meet log_target.
+
+    Candidates: NT' in 1..nt_max, NS' in _NS_MIN..NS_RANGE[1]; ties in cost go to the larger NS'.
+    """
+    nt, ns = np.meshgrid(np.arange(1, nt_max + 1), np.arange(_NS_MIN, NS_RANGE[1] + 1), indexing="ij")
+    cost = nt * ns
+    ok = (cost > last_cost) & (_predict(model, nt, ns, h_power) <= log_target)
+    for i, j in tried:
+        if 1 <= i <= nt_max and _NS_MIN <= j <= NS_RANGE[1]:
+            ok[i - 1, j - _NS_MIN] = False
+    if not ok.any():
+        return None
+    key = np.where(ok, cost * (NS_RANGE[1] + 1) - ns, np.iinfo(np.int64).max)
+    i, j = np.unravel_index(np.argmin(key), key.shape)
+    return int(nt[i, j]), int(ns[i, j])
 
 
 def _check(system, tol, nt_max):
