@@ -32,7 +32,6 @@ __all__ = [
     "element_forcing",
     "element_grid",
     "element_matrices",
-    "gemm_weights",
     "pattern_blocks",
     "reference_tensors",
 ]
@@ -107,19 +106,6 @@ def reference_tensors(ns, nq):
     return S, W, Wf
 
 
-@lru_cache(maxsize=128)
-def gemm_weights(ns, nq):
-    """``W`` of :func:`reference_tensors` with the inertia row ``S`` appended: (2 NQ + 1, NS*NS).
-
-    Multiplied by the column (C, jac K, -M / jac) it gives minus every element
-    block in one GEMM, inertia included (no separate pass over B).
-    """
-    S, W, _ = reference_tensors(ns, nq)
-    WS = np.concatenate([W, S.reshape(1, ns * ns)])
-    WS.setflags(write=False)
-    return WS
-
-
 def element_blocks(eb, h, M, C, K):
     """B of Eq. (13) for every element from C, K tabulated at its Gauss points.
 
@@ -139,15 +125,16 @@ def element_blocks(eb, h, M, C, K):
     """
     nt, nq, nd, _ = C.shape
     ns = eb.ns
+    S, W, _ = reference_tensors(ns, nq)
     jac = 0.5 * h  # dpsi = (h/2) dtau
-    # one GEMM for all elements, inertia included: (NS*NS, 2NQ+1) @ (2NQ+1, NT*ND*ND)
-    CK = np.empty((2 * nq + 1, nt, nd * nd))
+    # one GEMM for all elements: (NS*NS, 2NQ) @ (2NQ, NT*ND*ND)
+    CK = np.empty((2 * nq, nt, nd * nd))
     CK[:nq] = C.reshape(nt, nq, nd * nd).transpose(1, 0, 2)
-    np.multiply(K.reshape(nt, nq, nd * nd).transpose(1, 0, 2), jac, out=CK[nq : 2 * nq])
-    np.multiply(M.reshape(-1), -1.0 / jac, out=CK[2 * nq])  # broadcast: the same every element
-    X = (gemm_weights(ns, nq).T @ CK.reshape(2 * nq + 1, nt * nd * nd)).reshape(ns, ns, nt, nd, nd)
+    np.multiply(K.reshape(nt, nq, nd * nd).transpose(1, 0, 2), jac, out=CK[nq:])
+    X = (W.T @ CK.reshape(2 * nq, nt * nd * nd)).reshape(ns, ns, nt, nd, nd)
     B = np.empty((nt, ns, nd, ns, nd))
     np.negative(X.transpose(2, 0, 3, 1, 4), out=B)
+    B += (S / jac)[None, :, None, :, None] * M[None, None, :, None, :]  # inertia (same every element)
     return B.reshape(nt, ns * nd, ns * nd)
 
 
@@ -192,12 +179,14 @@ def pattern_blocks(eb, h, M, C, K, rows, cols):
     ns = eb.ns
     jac = 0.5 * h
     npat = len(rows)
-    CK = np.empty((2 * nq + 1, nt, npat))
+    S, W, _ = reference_tensors(ns, nq)
+    CK = np.empty((2 * nq, nt, npat))
     CK[:nq] = C[:, :, rows, cols].transpose(1, 0, 2)
-    np.multiply(K[:, :, rows, cols].transpose(1, 0, 2), jac, out=CK[nq : 2 * nq])
-    np.multiply(M[rows, cols], -1.0 / jac, out=CK[2 * nq])
-    V = (gemm_weights(ns, nq).T @ CK.reshape(2 * nq + 1, nt * npat)).reshape(ns, ns, nt, npat)
-    return np.negative(V, out=V)
+    np.multiply(K[:, :, rows, cols].transpose(1, 0, 2), jac, out=CK[nq:])
+    V = (W.T @ CK.reshape(2 * nq, nt * npat)).reshape(ns, ns, nt, npat)
+    np.negative(V, out=V)
+    V += (S / jac)[:, :, None, None] * M[rows, cols][None, None, None, :]  # inertia, as in element_blocks
+    return V
 
 
 def element_forcing(eb, h, F):

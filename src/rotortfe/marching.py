@@ -11,6 +11,13 @@ M^-1 lambda (Eq. 34).  This is linear in s_a, so every element is an affine map
 
 computed here for all elements at once with one batched solve.  Marching
 applies the maps in sequence; the Floquet transition matrix is their product.
+
+When M, C(psi), K(psi) couple each DOF only to a few neighbours (a banded
+pattern in the DOF index, detected at the Gauss points), the element equations
+ordered DOF-major are a band matrix and the condensation is one banded LU
+(:func:`_condense_banded`) instead of a dense one: O(n bw (bw + 2ND)) instead
+of O(n^3) for n = NS ND unknowns per element; :func:`transfer_chunked` picks
+it when its flop model says it pays (:func:`banded_pays`).
 """
 
 from dataclasses import dataclass
@@ -108,8 +115,10 @@ def banded_pays(ns, nd, kl_dof, ku_dof):
     solves; banded: LAPACK gbtrf/gbtrs of the (NS ND)-square band, see
     :func:`_condense_banded`) with the banded one weighted 4x: gbtrs runs at
     level-2 speed and the band is built by scatter.  Measured on 2 cores, BLAS 1
-    thread: the blade chain (tridiagonal K) gains from ND ~ 30 at NS = 9
-    (ND = 100: 42 ms -> 12 ms a 3-element condensation); ND = 10 stays dense.
+    thread, blade chain (tridiagonal K), NS = 10: ND = 10 dense 12.5 ms vs
+    banded 14.4 ms (stays dense), ND = 20 26 vs 21 ms, ND = 100 250 vs 49 ms
+    (NT = 100, 50, 10 elements); Floquet at ND = 100, (NT, NS) = (3, 9):
+    condensation 53 -> 11 ms.
     """
     m, n, nc = (ns - 1) * nd, ns * nd, 2 * nd + 1
     kl, ku = (kl_dof + 1) * ns - 1, (ku_dof + 1) * ns - 1

@@ -20,7 +20,10 @@ block: a block-cyclic chain.  Three routes solve it:
   (I - Phi_h) s_0 = sum_e T_(NT-1)...T_(e+1) g_e, checked by the closure of
   the chain and re-solved as a block-cyclic sparse LU of the 2ND NT end states
   when single shooting loses digits (:func:`solve_transfer`).  O(NT (NS ND)^3)
-  work, O(NT NS ND^2) memory (condensed in chunks), never a global matrix.
+  work, O(NT NS ND^2) memory (condensed in chunks), never a global matrix;
+  when M, C, K couple the DOFs in a narrow band (e.g. a blade chain) the
+  condensation is banded instead, O(NT NS ND bw (bw + 2ND)) for bandwidth bw
+  (chosen automatically, :func:`rotortfe.marching.transfer_chunked`).
 
 Uniqueness: the discrete problem has a unique periodic solution iff I - Phi_h is
 invertible, Phi_h being the discrete transition matrix over one period.  Every
