@@ -23,7 +23,7 @@ GRID = sorted(
 COST_FACTOR = 2.0  # issue 5
 # measured cost / cheapest of the cases that miss the 2x target (the search is not
 # guaranteed to: see "Measured cost" in rotortfe.adaptive); strict, so a change shows
-OVER_BUDGET = {("floquet", 8104, 1e-4): 2.08, ("floquet", 8108, 1e-4): 2.08}
+OVER_BUDGET = {("floquet", "blade_chain-2-0.3", 1e-4): 2.1}
 
 
 def case(seed, tol, kind):
@@ -110,7 +110,8 @@ def test_periodic_meets_tol(seed, tol):
     assert isinstance(r, AdaptivePeriodicResult) and isinstance(r, rt.PeriodicResult)
     true = periodic_error(r, ref)
     assert true <= tol, (true, r.error_estimate, r.trials)
-    assert true <= max(r.error_estimate, 1e-13) * 10  # the estimate is an estimate, not a wild bound
+    # the estimate is an estimate, not a wild bound; it ignores roundoff (~1e-12 at NS > 20)
+    assert true <= max(r.error_estimate, 1e-12) * 10
     assert r.cost == sum(nt * ns * system.nd for nt, ns, _ in r.trials)
     assert (r.nt, r.ns) == r.trials[-1][:2]
     best = cheapest(lambda nt, ns: periodic_error(rt.periodic(system, nt, ns), ref), cache, tol, system.nd)

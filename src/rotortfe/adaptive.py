@@ -42,9 +42,13 @@ the factor 30, chosen so that no development or hold-out problem is violated.
 
 Prediction and search
 ---------------------
-The pilot is (NT, NS) = (1, 7) (7 unknowns per DOF).  For an analytic solution
-a_k on an element of length h scales like h^k and the last coefficients decay
-like exp(sigma k):
+The pilot is one element: (NT, NS) = (1, 7) for periodic; for floquet
+(1, round(3 + 1.5 omega T / 2 pi)), omega the largest |eigenvalue| of the state
+matrix over the period (the homogeneous solutions oscillate that fast, and the
+cheapest Floquet mesh was measured to grow with omega; the forced response
+depends more on the forcing, and omega did not help there).  For an analytic
+solution a_k on an element of length h scales like h^k and the last
+coefficients decay like exp(sigma k):
 
     log t(NT', NS') = log t + sigma (NS' - NS) + 0.8 (NS' - 1) log(NT / NT')
 
@@ -68,25 +72,28 @@ Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
 problem set (problems x 8 tolerances)  periodic         floquet
                                        median / worst   median / worst
 =====================================  ==============  ==============
-development (9: 6 random, Eq. 49 x2,   1.68 / 2.18      1.72 / 2.30
-blade_chain nd=2)                      (7 of 72 > 2)    (12 of 72 > 2)
-fresh (11: 8 random, Eq. 49 x2,        1.56 / 2.15      1.74 / 2.69
-blade_chain nd=3)                      (4 of 88)        (19 of 88)
-hold-out (26: 20 random, Eq. 49 x4,    1.59 / 2.44      1.73 / 3.29
-blade_chain nd=4, 5) [1]               (22 of 208)      (40 of 208)
-final (34: 30 random, Eq. 49 x3,       1.60 / 2.61      1.65 / 3.00
-blade_chain nd=3), never tuned on      (36 of 272)      (29 of 272)
+development (9: 6 random, Eq. 49 x2,   1.68 / 2.18      1.73 / 2.33
+blade_chain nd=2)                      (7 of 72 > 2)    (6 of 72 > 2)
+fresh (11: 8 random, Eq. 49 x2,        1.56 / 2.15      1.69 / 2.44
+blade_chain nd=3)                      (4 of 88)        (7 of 88)
+hold-out (26: 20 random, Eq. 49 x4,    1.59 / 2.44      1.63 / 3.00
+blade_chain nd=4, 5) [1]               (22 of 208)      (18 of 208)
+final (34: 30 random, Eq. 49 x3,       1.60 / 2.61      1.59 / 2.33
+blade_chain nd=3) [2]                  (36 of 272)      (9 of 272)
 =====================================  ==============  ==============
 
+True error <= tol in every case of the table.
 [1] the NT = 1 Floquet factor was raised from 10 to 30 after a hold-out
-violation.  True error <= tol in every case except one on the final set
-(Floquet, tol = 1e-11, true error 1.9e-11 at NT = 2, near the roundoff floor).
+violation, and the omega pilot of floquet (chosen on the development set) was
+compared with two alternatives on the fresh and hold-out sets.  [2] never tuned
+on; it was evaluated once before the omega pilot was added (then one Floquet
+case, tol = 1e-11, had true error 1.9e-11, and 29 of 272 were > 2).
 
 The 2x target of issue 5 is met in the median but not in every case: the
 cheapest fixed mesh is a single element of 10-24 nodes (or two of 14-24), so
-the 7-node pilot alone is 0.3-0.7 of it, and when the second trial misses
+the pilot alone is 0.2-0.7 of it, and when the second trial misses
 (a pre-asymptotic pilot, or an estimate that over-estimates the error by
-10-100x) a third trial is needed and the ratio is 2.2-3.3.
+10-100x) a third trial is needed and the ratio is 2.05-3.0.
 
 Limits (documented, measured on fresh random problems, not proven)
 -------------------------------------------------------------------
@@ -105,7 +112,7 @@ Limits (documented, measured on fresh random problems, not proven)
   meshes (estimate > 1e-3) and for Floquet at NT = 1 the estimate can be
   optimistic by a small factor.
 * Roundoff is not in the estimate: the true error has a floor of ~1e-13
-  relative for the periodic response (~1e-12 for NT > 30) and ~1e-12 for the
+  relative for the periodic response (~1e-12 for NT > 30 or NS > 20) and ~1e-12 for the
   exponents (more when the eigenvalues are ill conditioned), below which the
   estimate keeps falling while the error does not.
   Hence tol below 1e-11 raises :class:`~rotortfe.errors.InputError`.
@@ -151,14 +158,15 @@ _FLOQUET_NT1 = 30.0  # a single element: the exponent error is far less regular 
 _MAX_TRIALS = 12
 
 #: Search parameters (module docstring), tuned on the development problems.
-#: pilot: (a, b), the pilot is (1, round(a + b log10(1/tol)));
+#: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega)), omega the largest
+#: |eigenvalue| of the state matrix over the period (rad^-1);
 #: resolved: a pilot with tail t <= resolved is resolved;
 #: safety_pilot: (resolved, not resolved) a prediction from the pilot aims at tol * safety;
 #: safety: the same for a prediction from a later trial;
 #: decay_pilot: the pilot's fitted decay per degree is clamped to this range;
 #: h_power: the fraction of the h^k gain of a finer mesh counted on in a prediction.
 PERIODIC_SEARCH = {
-    "pilot": (7, 0.0),
+    "pilot": (7, 0.0, 0.0),
     "resolved": 1.0,
     "safety_pilot": (0.01, 0.01),
     "safety": 0.3,
@@ -166,7 +174,7 @@ PERIODIC_SEARCH = {
     "h_power": 0.8,
 }
 #: Floquet: a resolved pilot (t_F <= 0.3) is trusted more (its error converges like t_F^2).
-FLOQUET_SEARCH = {**PERIODIC_SEARCH, "resolved": 0.3, "safety_pilot": (0.3, 0.01)}
+FLOQUET_SEARCH = {**PERIODIC_SEARCH, "pilot": (3, 0.0, 1.5), "resolved": 0.3, "safety_pilot": (0.3, 0.01)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -317,15 +325,19 @@ def _decay(model, previous, params):
     return (log_t, float(np.clip(sigma, -_MAX_DECAY, -_MIN_DECAY)), nt, ns), params["safety"]
 
 
-def _pilot(params, tol):
-    """The first trial: one element, NS growing with the digits asked for."""
-    base, slope = params["pilot"]
-    return 1, int(np.clip(round(base + slope * np.log10(1.0 / tol)), _NS_MIN, NS_RANGE[1]))
+def _pilot(params, tol, system):
+    """The first trial: one element, NS from the digits asked for and the fastest natural frequency."""
+    base, slope, per_omega = params["pilot"]
+    ns = base + slope * np.log10(1.0 / tol)
+    if per_omega:
+        psi = np.linspace(0.0, system.period, 16, endpoint=False)
+        ns += per_omega * float(np.max(np.abs(np.linalg.eigvals(system.state_matrix(psi))))) * system.period / (2 * np.pi)
+    return 1, int(np.clip(round(ns), _NS_MIN, NS_RANGE[1]))
 
 
 def _search(solve, estimate, tol, nt_max, system, what, params):
     """The trial loop shared by periodic and floquet."""
-    nt, ns = _pilot(params, tol)
+    nt, ns = _pilot(params, tol, system)
     tried = {}
     trials = []
     trials_models = []
