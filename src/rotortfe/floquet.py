@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 from . import _validate
 from .element import check_counts
 from .errors import InputError
-from .marching import product, transfer_chunked
+from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
 __all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "stability_boundary"]
@@ -133,7 +133,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None):
         )
     nt, ns, nq = check_counts(nt, ns, nq)
     # banded condensation when M, C, K are narrow-banded (e.g. a blade chain), dense otherwise
-    tr = transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)
+    tr = _transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)
     Phi = product(tr.T)
     lam, eta, vec = floquet_decomposition(Phi, system.period)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)

@@ -214,11 +214,14 @@ def _condense_elements(system, eb, h, elements, forcing, minv, banded, nodal, de
     pattern = _banded_pattern(system, eb, C, K, banded)
     if pattern is not None:
         return _condense_banded(pattern_blocks(eb, h, M, C, K, *pattern), f, M, minv, *pattern, nodal)
+    if len(elements) <= dense_chunk:
+        T, g, Y = _condense(element_blocks(eb, h, M, C, K), f, M, minv)
+        return T, g, (Y if nodal else None)
     parts = [
         _condense(element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk]), f[a : a + dense_chunk], M, minv)
         for a in range(0, len(elements), dense_chunk)  # memory bound only; each part one vectorized pass
     ]
-    T, g, Y = parts[0] if len(parts) == 1 else (np.concatenate(x) for x in zip(*parts))
+    T, g, Y = (np.concatenate(x) for x in zip(*parts))
     return T, g, (Y if nodal else None)
 
 
@@ -258,7 +261,13 @@ def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BY
     nt, ns, nq = check_counts(nt, ns, nq)
     if banded is not None and not isinstance(banded, (bool, np.bool_)):
         raise _validate.InputTypeError(f"`banded` must be None, True or False, got {banded!r}.")
-    h = system_period(system) / nt
+    system_period(system)
+    return _transfer_chunked(system, nt, ns, nq, forcing, chunk_bytes, banded, nodal)
+
+
+def _transfer_chunked(system, nt, ns, nq, forcing=True, chunk_bytes=CHUNK_BYTES, banded=None, nodal=True):
+    """:func:`transfer_chunked` on arguments already validated (by the public callers)."""
+    h = system.period / nt
     nd = system.nd
     eb = element_basis(ns, nq)
     M = system.M

@@ -46,7 +46,7 @@ from .basis import nodes as _nodes
 from .basis import shape_functions
 from .element import check_counts, element_matrices
 from .errors import NoUniquePeriodicSolution
-from .marching import product, transfer_chunked, transfer_from_matrices
+from .marching import _transfer_chunked, product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
 __all__ = ["RCOND_MIN", "PeriodicResult", "assemble", "periodic"]
@@ -298,7 +298,8 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     N = nt * ns * nd
     route = _choose(method, N)
     if route == "structured":  # chunked condensation: never all element matrices at once
-        p, u, Phi, rcond = solve_transfer(transfer_chunked(system, nt, ns, nq), rcond_min)
+        # (system and counts validated above)
+        p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min)
     else:
         em = element_matrices(system, nt, ns, nq)
         p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
@@ -382,8 +383,8 @@ def solve_transfer(tr, rcond_min):
     rcond = _uniqueness(Phi, inv, rcond_min)
     s = inv @ x
     starts = _affine_march(T, g, s)
-    scale = np.max(np.abs(starts))
-    if not np.isfinite(scale) or np.max(np.abs(starts[-1] - s)) > CLOSURE_TOL * max(scale, 1e-300):
+    scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
+    if not np.isfinite(scale) or np.abs(starts[-1] - s).max() > CLOSURE_TOL * max(scale, 1e-300):
         starts = _chain_lu(T, g)
     ns1 = tr.Y.shape[1] // nd
     p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
