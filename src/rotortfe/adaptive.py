@@ -131,7 +131,7 @@ from . import _validate
 from .basis import nodes as _nodes
 from .errors import ConvergenceError, InputTypeError
 from .floquet import FloquetResult, floquet
-from .marching import element_transfer
+from .marching import _transfer_chunked
 from .periodic import RCOND_MIN, PeriodicResult, periodic
 from .systems import LinearSystem
 
@@ -408,7 +408,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
 def _floquet_estimate(system, r):
     """(A^0.5 t_F^2, (log t_F, sigma, NT, NS), A^0.5) of a FloquetResult, x30 at NT = 1 (module docstring)."""
     nd = system.nd
-    tr = element_transfer(system, r.nt, r.ns, r.nq, forcing=False)
+    tr = _transfer_chunked(system, r.nt, r.ns, r.nq, forcing=False)  # banded when it pays
     n = 2 * nd
     starts = np.empty((r.nt, n, n))
     s = np.eye(n)
