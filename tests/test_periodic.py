@@ -101,3 +101,26 @@ def test_det_and_transition_matrix_reported(flap):
 def test_bad_periodic_input(flap, kwargs, exc, match):
     with pytest.raises(exc, match=match):
         rt.periodic(flap, **kwargs)
+
+
+@pytest.mark.parametrize("c", [-5.0, -10.0, -20.0])
+def test_strongly_growing_modes_are_not_taken_for_resonance(c):
+    """Negative damping: the homogeneous solutions grow by up to e^60 per period, the
+    periodic solution is unique and well determined (no multiplier near 1)."""
+    s = rt.LinearSystem([[1.0]], [[c]], lambda p: (2 + np.cos(p))[:, None, None], lambda p: np.cos(p)[:, None])
+    ref = rt.reference.fourier_periodic(s)
+    psi = np.linspace(0, 2 * np.pi, 50)
+    for method in ("auto", "sparse", "dense"):
+        r = rt.periodic(s, 32, 10, method=method)
+        err = np.abs(r.q(psi) - ref.q(psi)).max() / np.abs(ref.q(psi)).max()
+        assert err < 1e-11, (method, err)
+        assert r.rcond > 0.1
+
+
+def test_periodicity_rcond_measures_the_distance_of_multipliers_from_one():
+    from rotortfe.floquet import periodicity_rcond
+
+    assert periodicity_rcond(np.eye(2) * (1 - 1e-9)) == pytest.approx(1e-9, rel=1e-6)
+    assert periodicity_rcond(np.diag([1e20, 1e-20])) == pytest.approx(1.0)
+    lam = np.diag([1e20, 0.5])
+    np.testing.assert_allclose(periodicity_rcond(lam, inverse=np.linalg.inv(np.eye(2) - lam)), 0.5, rtol=1e-12)

@@ -81,6 +81,51 @@ def exponent_order(eta):
     return np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
 
 
+def periodicity_rcond(Phi, inverse=None):
+    """Reciprocal condition number of I - Phi, measured mode by mode: min_k |1 - Lambda_k| / max(1, |Lambda_k|).
+
+    With Phi = V diag(Lambda) V^-1 the periodic state solves, mode by mode,
+    (1 - Lambda_k) s_k = g_k.  Each mode is measured on its own scale,
+    d_k = max(1, |Lambda_k|): a relative error e of Lambda_k changes s_k by
+    about e |Lambda_k| / |1 - Lambda_k|, so the periodic state is determined to
+    a relative accuracy of about e / rcond.  The value lies in [0, 2]; it is
+    small exactly when a multiplier approaches 1 (resonance: a periodic
+    solution of the homogeneous system) -- also when I - Phi = d I (undamped
+    resonance, where the plain condition number of I - Phi is 1) -- and it is
+    not fooled by modes that grow or decay by many orders over the period
+    (where the plain condition number of I - Phi is huge although the solution
+    is well determined).  The conditioning of the eigenvectors is not included.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (n, n)
+    inverse : ndarray, shape (n, n), optional
+        (I - Phi)^-1 when it is at hand (the assembled routes get it directly).
+        Its eigenvalues mu_k = 1 / (1 - Lambda_k) are then used instead: when
+        modes grow by many orders, Phi's small multipliers drown in the
+        roundoff of its large entries, while the inverse is O(1) and keeps the
+        multipliers near 1 -- the ones that matter here -- accurate.
+
+    Returns
+    -------
+    float
+    """
+    if inverse is not None:
+        W = np.asarray(inverse)
+        if not np.all(np.isfinite(W)):
+            return 0.0
+        mu = np.linalg.eigvals(W)
+        mu = np.where(mu == 0, np.finfo(float).tiny, mu)
+        d = np.abs(1.0 / mu)  # |1 - Lambda_k|
+        lam = np.abs(1.0 - 1.0 / mu)
+        return float(np.min(d / np.maximum(1.0, lam)))
+    Phi = np.asarray(Phi)
+    if not np.all(np.isfinite(Phi)):
+        return 0.0
+    lam = np.linalg.eigvals(Phi)
+    return float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
+
+
 def floquet_decomposition(Phi, period):
     """Multipliers, exponents and eigenvectors of a transition matrix, in the package's order.
 

@@ -31,7 +31,11 @@ route obtains I - Phi_h (the structured route directly; the assembled routes as
 the Schur complement of the global matrix onto the periodic state, with 2ND
 extra solves, see :func:`_schur_periodicity`) and raises
 :class:`~rotortfe.errors.NoUniquePeriodicSolution` when its reciprocal condition
-number (1-norm) is below ``rcond_min`` (default 1e-10).
+number, measured mode by mode in the eigenbasis of Phi_h
+(:func:`rotortfe.floquet.periodicity_rcond`: the minimum over the multipliers of
+|1 - Lambda_k| / max(1, |Lambda_k|)), is below ``rcond_min`` (default 1e-10).
+Undamped resonance gives about 1e-13 at (NT, NS) = (4, 8); a lightly damped
+oscillator (c = 1e-9) at resonance is still solved (3e-9).
 """
 
 from dataclasses import dataclass, field
@@ -46,6 +50,7 @@ from .basis import nodes as _nodes
 from .basis import shape_functions
 from .element import check_counts, element_matrices
 from .errors import NoUniquePeriodicSolution
+from .floquet import periodicity_rcond
 from .marching import _transfer_chunked, product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
@@ -217,23 +222,20 @@ def _schur_periodicity(solve, em, M, N):
     return inv_I_minus_Phi
 
 
-def _uniqueness(Phi, inv_I_minus_Phi, rcond_min):
-    """rcond = 1 / (||(I - Phi_h)^-1||_1 max(1, ||Phi_h||_1)); raise below ``rcond_min``.
+def _uniqueness(Phi, rcond_min, inverse=None):
+    """rcond of I - Phi_h (:func:`rotortfe.floquet.periodicity_rcond`); raise below ``rcond_min``.
 
-    The plain condition number of I - Phi_h is blind to scale (I - Phi_h = d*I has
-    condition 1 for any d, and that is exactly undamped resonance), so it is
-    measured against the terms that cancel: a relative error e in Phi_h changes
-    the periodic state by about e / rcond relative.
+    A relative error e in the multipliers changes the periodic state by about
+    e / rcond relative; the plain condition number of I - Phi_h would be blind
+    to undamped resonance (I - Phi_h = d I has condition 1) and alarmed by
+    strongly growing modes (huge condition, well-determined solution).
     """
-    # 1-norms as max column sums: what np.linalg.norm(., 1) computes, without its ~3 us dispatch
-    inorm = np.abs(inv_I_minus_Phi).sum(axis=0).max() if inv_I_minus_Phi is not None else np.inf
-    scale = max(1.0, np.abs(Phi).sum(axis=0).max())
-    rcond = 0.0 if not np.isfinite(inorm) else 1.0 / (inorm * scale)
+    rcond = periodicity_rcond(Phi, inverse)
     if rcond < rcond_min:
         raise NoUniquePeriodicSolution(
             f"no unique periodic solution: the reciprocal condition number of I - Phi_h is {rcond:.3e} "
-            f"(< rcond_min = {rcond_min:.1e}); the homogeneous system has (nearly) a periodic "
-            "solution of its own (resonance).",
+            f"(< rcond_min = {rcond_min:.1e}); a Floquet multiplier is (nearly) 1, so the homogeneous "
+            "system has (nearly) a periodic solution of its own (resonance).",
             rcond=rcond,
             threshold=rcond_min,
         )
@@ -299,8 +301,11 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     route = _choose(method, N)
     if route == "structured":  # chunked condensation: never all element matrices at once
         # (system and counts validated above)
-        p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min)
-    else:
+        try:
+            p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min)
+        except _ShootingFailed:
+            route = "sparse"
+    if route != "structured":
         em = element_matrices(system, nt, ns, nq)
         p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
     return package(system, nt, ns, nq, p, u, Phi, rcond, route)
@@ -346,6 +351,10 @@ def _chain_lu(T, g):
     return np.concatenate([z, z[:1]])
 
 
+class _ShootingFailed(Exception):
+    """Single shooting cannot decide the structured route; periodic() re-solves it assembled."""
+
+
 def solve_transfer(tr, rcond_min):
     """The structured route: the cyclic chain of the 2ND end states from the element maps.
 
@@ -377,11 +386,12 @@ def solve_transfer(tr, rcond_min):
     x = whole[:n, n]
     I_minus_Phi = np.eye(n) - Phi
     try:
-        inv = np.linalg.inv(I_minus_Phi)
+        s = np.linalg.solve(I_minus_Phi, x)
     except np.linalg.LinAlgError:
-        inv = None
-    rcond = _uniqueness(Phi, inv, rcond_min)
-    s = inv @ x
+        # I - Phi_h exactly singular in floating point: a true resonance, or modes growing so
+        # much that Phi_h's product lost its small multipliers; the assembled route decides
+        raise _ShootingFailed from None
+    rcond = _uniqueness(Phi, rcond_min)
     starts = _affine_march(T, g, s)
     scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
     if not np.isfinite(scale) or np.abs(starts[-1] - s).max() > CLOSURE_TOL * max(scale, 1e-300):
@@ -404,7 +414,10 @@ def solve_matrices(em, M, route, rcond_min):
     nt, ns, nd = em.nt, em.ns, em.nd
     N = nt * ns * nd
     if route == "structured":
-        return solve_transfer(transfer_from_matrices(em, M), rcond_min)
+        try:
+            return solve_transfer(transfer_from_matrices(em, M), rcond_min)
+        except _ShootingFailed:
+            route = "sparse"
     else:
         rows, cols, vals, b = _coo(em, M)
         if route == "dense":
@@ -425,14 +438,14 @@ def solve_matrices(em, M, route, rcond_min):
             except RuntimeError:  # "Factor is exactly singular"
                 solve = None
         if solve is None:
-            _uniqueness(np.eye(2 * nd), None, rcond_min)
+            _uniqueness(np.eye(2 * nd), rcond_min)  # exactly singular: raises
         inv = _schur_periodicity(solve, em, M, N)
         try:
             I_minus_Phi = np.linalg.inv(inv)
         except np.linalg.LinAlgError:
             I_minus_Phi = np.zeros_like(inv)
         Phi = np.eye(2 * nd) - I_minus_Phi
-        rcond = _uniqueness(Phi, inv, rcond_min)
+        rcond = _uniqueness(Phi, rcond_min, inverse=inv)
         xsol = solve(b).reshape(nt, ns, nd)
         p = xsol[:, : ns - 1]
         u = np.concatenate([xsol[-1:, ns - 1], xsol[:, ns - 1]])

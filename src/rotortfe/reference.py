@@ -30,7 +30,7 @@ from .errors import (
     NoUniquePeriodicSolution,
     NumericalError,
 )
-from .floquet import exponent_order, floquet_decomposition
+from .floquet import exponent_order, floquet_decomposition, periodicity_rcond
 from .systems import LinearSystem
 
 __all__ = [
@@ -52,11 +52,11 @@ __all__ = [
 #: already ~1e-4 relative, useless for a reference.
 RCOND_THRESHOLD = 1e-12
 
-#: periodic_ivp raises NoUniquePeriodicSolution when
-#: sigma_min(I - Phi) / (1 + ||Phi||_2) < IVP_SINGULARITY_FACTOR * rtol: Phi
-#: itself is only known to ~rtol * ||Phi||, so a smaller singular value cannot
-#: be told from zero (a scale-invariant rcond of I - Phi cannot see that: at
-#: an undamped resonance I - Phi is pure integration noise, of any rcond).
+#: periodic_ivp raises NoUniquePeriodicSolution when min_k |1 - Lambda_k| /
+#: max(1, |Lambda_k|) < IVP_SINGULARITY_FACTOR * rtol: each multiplier is only
+#: known to ~rtol of its size, so a smaller distance from 1 cannot be told from
+#: zero (a scale-invariant rcond of I - Phi cannot see that: at an undamped
+#: resonance I - Phi is pure integration noise, of any rcond).
 IVP_SINGULARITY_FACTOR = 1e3
 
 # The doubling sequence tried by fourier_periodic(n_harmonics=None).
@@ -177,8 +177,9 @@ class IVPPeriodicResult:
     det_I_minus_Phi : float
         det(I - Phi(T, 0)); nonzero means a unique periodic solution.
     rcond : float
-        sigma_min(I - Phi) / (1 + ||Phi||_2): how far I - Phi is from
-        singular on the scale at which Phi is known.
+        min_k |1 - Lambda_k| / max(1, |Lambda_k|)
+        (:func:`rotortfe.floquet.periodicity_rcond`): how far a multiplier is
+        from 1 on the scale at which it is known.
     periodicity_residual : float
         max |x(T) - x(0)| of the final dense integration started from the
         periodic state (a direct check of the result, same units as q, q').
@@ -241,7 +242,7 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     Raises
     ------
     NoUniquePeriodicSolution
-        When sigma_min(I - Phi) / (1 + ||Phi||_2) is below
+        When min_k |1 - Lambda_k| / max(1, |Lambda_k|) is below
         ``IVP_SINGULARITY_FACTOR * rtol`` (e.g. an undamped resonance).
 
     Notes
@@ -270,12 +271,13 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     end = _integrate(system, x0, forced, rtol, atol).y[:, -1].reshape(n, n + 1)
     phi, yp = end[:, :n], end[:, n]
     i_phi = np.eye(n) - phi
-    sigma = np.linalg.svd(i_phi, compute_uv=False)
-    rcond = float(sigma[-1] / (1.0 + np.linalg.norm(phi, 2)))
+    # mode by mode (rotortfe.floquet.periodicity_rcond): sigma_min / |Phi| would call a
+    # strongly growing but non-resonant system singular
+    rcond = periodicity_rcond(phi)
     threshold = IVP_SINGULARITY_FACTOR * max(rtol, np.finfo(float).eps)
     if rcond < threshold:
         raise NoUniquePeriodicSolution(
-            f"I - Phi(T, 0) is singular within the integration accuracy (sigma_min / (1 + |Phi|) = "
+            f"I - Phi(T, 0) is singular within the integration accuracy (min |1 - Lambda| / max(1, |Lambda|) = "
             f"{rcond:.3g} < {threshold:.3g}): the system has no unique periodic solution.",
             rcond=rcond,
             threshold=threshold,
