@@ -26,8 +26,8 @@ __all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "
 
 
 @dataclass(frozen=True)
-class FloquetResult:
-    """Floquet analysis of a linear periodic system.
+class FloquetModes:
+    """Multipliers, exponents and modes of a transition matrix (any method).
 
     Attributes
     ----------
@@ -42,7 +42,6 @@ class FloquetResult:
         Column k is the eigenvector of ``multipliers[k]`` (unit 2-norm): its
         first ND entries are the displacement part, the last ND the velocity.
     period : float
-    nt, ns, nq : int
     """
 
     transition_matrix: np.ndarray
@@ -50,9 +49,6 @@ class FloquetResult:
     exponents: np.ndarray
     eigenvectors: np.ndarray
     period: float
-    nt: int
-    ns: int
-    nq: int
 
     @property
     def max_real(self):
@@ -62,6 +58,18 @@ class FloquetResult:
     @property
     def stable(self):
         return self.max_real < 0.0
+
+
+@dataclass(frozen=True)
+class FloquetResult(FloquetModes):
+    """Floquet analysis of a linear periodic system by time finite elements.
+
+    The fields of :class:`FloquetModes`, plus the discretization ``nt``, ``ns``, ``nq`` (int).
+    """
+
+    nt: int
+    ns: int
+    nq: int
 
 
 def exponents_from_multipliers(multipliers, period):

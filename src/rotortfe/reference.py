@@ -30,7 +30,7 @@ from .errors import (
     NoUniquePeriodicSolution,
     NumericalError,
 )
-from .floquet import exponent_order, floquet_decomposition, periodicity_rcond
+from .floquet import FloquetModes, exponent_order, floquet_decomposition, periodicity_rcond
 from .systems import LinearSystem
 
 __all__ = [
@@ -299,28 +299,16 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     )
 
 
-@dataclass(frozen=True, eq=False)
-class IVPFloquetResult:
+@dataclass(frozen=True)
+class IVPFloquetResult(FloquetModes):
     """Floquet analysis from the solve_ivp transition matrix, see :func:`floquet_ivp`.
 
-    Attributes
-    ----------
-    transition_matrix : ndarray, shape (2ND, 2ND)
-        Phi(T, 0) for the state (q, q').
-    multipliers : ndarray, shape (2ND,), complex
-        Eigenvalues Lambda_k of Phi.
-    exponents : ndarray, shape (2ND,), complex
-        eta_k = ln(Lambda_k) / T (principal log), sorted by descending real
-        part, ties by ascending imaginary part.  Re eta_k > 0 means
-        instability; Im eta_k is defined only modulo 2 pi / T.
-    eigenvectors : ndarray, shape (2ND, 2ND), complex
-        Column k is the eigenvector of Lambda_k.
+    The fields of :class:`rotortfe.floquet.FloquetModes` (the same ordering of the
+    exponents as :func:`rotortfe.floquet`), plus the DOP853 tolerances ``rtol``, ``atol``.
     """
 
-    transition_matrix: np.ndarray
-    multipliers: np.ndarray
-    exponents: np.ndarray
-    eigenvectors: np.ndarray
+    rtol: float
+    atol: float
 
 
 def floquet_ivp(system, rtol=1e-13, atol=1e-15):
@@ -340,7 +328,7 @@ def floquet_ivp(system, rtol=1e-13, atol=1e-15):
     phi = transition_matrix_ivp(system, rtol=rtol, atol=atol)
     # eigen-decomposition and ordering only (no time finite elements): the package's convention
     lam, eta, vec = floquet_decomposition(phi, system.period)
-    return IVPFloquetResult(transition_matrix=phi, multipliers=lam, exponents=eta, eigenvectors=vec)
+    return IVPFloquetResult(phi, lam, eta, vec, system.period, rtol, atol)
 
 
 def exact_hover_exponents(gamma):
