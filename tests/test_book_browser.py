@@ -11,6 +11,7 @@ unresolvable, as on a machine without network.  Screenshots of two pages go to
 """
 
 import functools
+import os
 import http.server
 import re
 import shutil
@@ -69,7 +70,10 @@ def _chromium():
         path = shutil.which(name)
         if path:
             return path
-    pytest.fail("headless Chromium is needed for the book test: `apt-get install -y chromium` (see .ci/run)")
+    message = "headless Chromium is needed for the book test: `apt-get install -y chromium` (see .ci/run)"
+    if os.environ.get("CI"):
+        pytest.fail(message)  # CI installs it: a missing browser there is a broken setup, not a skip
+    pytest.skip(message)
 
 
 class _RecordingHandler(http.server.SimpleHTTPRequestHandler):
