@@ -373,6 +373,12 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         The paper's procedure of Table 1: march period after period until the
         change of q(T) between consecutive periods stops decreasing (or reaches
         zero), at most ``max_revolutions``.  ``revolutions`` is then the minimum.
+        The rule converges only where the homogeneous system decays: for an
+        unstable one the change grows from the start and the march stops after
+        three periods, far from any periodic state (``end_history`` shows it;
+        use :func:`rotortfe.periodic` for the periodic solution of any system),
+        and where the multipliers are complex the change can stall early -- the
+        paper's Table 1 entry NT = NS = 2 stopped after four periods so.
 
     Returns
     -------
