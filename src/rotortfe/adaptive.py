@@ -130,8 +130,8 @@ from numpy.polynomial import legendre as npleg
 from . import _validate
 from .basis import nodes as _nodes
 from .errors import ConvergenceError, InputTypeError
-from .floquet import FloquetResult, floquet
-from .marching import _transfer_chunked
+from .floquet import FloquetResult, floquet_decomposition
+from .marching import _transfer_chunked, product
 from .periodic import RCOND_MIN, PeriodicResult, periodic
 from .systems import LinearSystem
 
@@ -405,10 +405,12 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
 
-def _floquet_estimate(system, r):
-    """(A^0.5 t_F^2, (log t_F, sigma, NT, NS), A^0.5) of a FloquetResult, x30 at NT = 1 (module docstring)."""
+def _floquet_estimate(system, r, tr):
+    """(A^0.5 t_F^2, (log t_F, sigma, NT, NS), A^0.5) of a FloquetResult, x30 at NT = 1 (module docstring).
+
+    ``tr`` is the Transfer (with nodal values) that ``r`` was computed from.
+    """
     nd = system.nd
-    tr = _transfer_chunked(system, r.nt, r.ns, r.nq, forcing=False)  # banded when it pays
     n = 2 * nd
     starts = np.empty((r.nt, n, n))
     s = np.eye(n)
@@ -447,11 +449,20 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
     """
     tol, nt_max = _check(system, tol, nt_max)
 
+    maps = {}
+
     def solve(nt, ns):
-        return floquet(system, nt, ns, nq=nq)
+        # one condensation per trial, with the nodal values the estimate needs (floquet()
+        # itself skips them): the same numbers as rotortfe.floquet(system, nt, ns)
+        tr = _transfer_chunked(system, nt, ns, nq, forcing=False)  # banded when it pays
+        Phi = product(tr.T)
+        lam, eta, vec = floquet_decomposition(Phi, system.period)
+        r = FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, ns if nq is None else nq)
+        maps[id(r)] = tr
+        return r
 
     def estimate(r):
-        est, model, amp = _floquet_estimate(system, r)
+        est, model, amp = _floquet_estimate(system, r, maps[id(r)])
         return _C_FLOQUET * est, model + (0.5,), 0.5 * np.log(tol / (_C_FLOQUET * amp))
 
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH)
