@@ -157,6 +157,38 @@ def _fd_jacobian(fun, x, batch=64):
     return J
 
 
+def _newton(evaluate, x, tol, max_iterations, where):
+    """Newton's iteration shared by both modes.
+
+    ``evaluate(x) -> (max-norm of the residual, step, extra)``: ``step()`` returns
+    the Newton correction (computed only when needed), ``extra`` is passed back
+    from the last evaluation.  Stops when the residual is below
+    tol * max(1, initial residual) or the step below tol * max(1, max|x|).
+
+    Returns (x, residual history, extra).
+    """
+    history, scale = [], None
+    for it in range(max_iterations + 1):
+        res, step, extra = evaluate(x)
+        history.append(res)
+        scale = max(1.0, res) if scale is None else scale
+        if res <= tol * scale:
+            break
+        if it == max_iterations:
+            raise ConvergenceError(
+                f"Newton did not converge{where} in {max_iterations} iterations: residual max-norm {res:.3e} "
+                f"(tolerance {tol * scale:.1e}).",
+                residual=res,
+            )
+        dx = step()
+        x = x + dx
+        if np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
+            res, _, extra = evaluate(x)
+            history.append(res)
+            break
+    return x, history, extra
+
+
 def periodic_nonlinear(
     system, nt, ns, *, nq=None, solver="newton", method="auto", tol=1e-12, max_iterations=50, rcond_min=RCOND_MIN, x0=None
 ):
@@ -210,26 +242,12 @@ def periodic_nonlinear(
     else:
         x = _guess_from(x0, d)
     history = []
-    scale = None
     if solver == "newton":
-        for it in range(max_iterations + 1):
+        def evaluate(x):
             R, dx, Phi, rcond = newton_step(x)
-            res = float(np.abs(R).max())
-            history.append(res)
-            scale = max(1.0, res) if scale is None else scale
-            if res <= tol * scale:
-                break
-            if it == max_iterations:
-                raise ConvergenceError(
-                    f"Newton did not converge in {max_iterations} iterations: residual max-norm {res:.3e} "
-                    f"(tolerance {tol * scale:.1e}).",
-                    residual=res,
-                )
-            x = x + dx
-            if np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
-                R, _, Phi, rcond = newton_step(x)
-                history.append(float(np.abs(R).max()))
-                break
+            return float(np.abs(R).max()), lambda: dx, (Phi, rcond)
+
+        x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "")
         iterations = len(history) - 1
     else:
         def fun(v):
@@ -307,26 +325,17 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
 
         y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
         h_el = []
-        scale = None
         if solver == "newton":
-            for it in range(max_iterations + 1):
+            def evaluate(y):
                 r = res(y)
-                rn = float(np.abs(r[:-1]).max())
-                h_el.append(rn)
-                scale = max(1.0, rn) if scale is None else scale
-                if rn <= tol * scale:
-                    break
-                if it == max_iterations:
-                    raise ConvergenceError(
-                        f"Newton did not converge in element {k}: residual max-norm {rn:.3e}.", residual=rn
-                    )
-                nodes = np.concatenate([q[None], y])
-                J = d1.blocks(nodes[None])[0][:m, nd:]
-                dy = np.linalg.solve(J, -r[:-1].reshape(-1)).reshape(ns - 1, nd)
-                y = y + dy
-                if np.abs(dy).max() <= tol * max(1.0, np.abs(y).max()):
-                    h_el.append(float(np.abs(res(y)[:-1]).max()))
-                    break
+
+                def step():
+                    J = d1.blocks(np.concatenate([q[None], y])[None])[0][:m, nd:]
+                    return np.linalg.solve(J, -r[:-1].reshape(-1)).reshape(ns - 1, nd)
+
+                return float(np.abs(r[:-1]).max()), step, None
+
+            y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}")
         else:
             def fun(z):
                 r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
