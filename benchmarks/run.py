@@ -60,6 +60,19 @@ def rel(a, b):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(b)))
 
 
+def loosest_baseline(rtols, run, error, target, **timing):
+    """The baseline at the loosest tolerance (first in ``rtols``) whose error meets ``target``.
+
+    ``run(rtol)`` computes the baseline's answer, ``error(answer)`` its error
+    against the reference; returns {"rtol", "error", "seconds"} or None.
+    """
+    for rtol in rtols:
+        err = float(error(run(rtol)))
+        if err <= target:
+            return {"rtol": rtol, "error": err, "seconds": median_time(lambda: run(rtol), **timing)}
+    return None
+
+
 # --------------------------------------------------------------------------- rows 1, 2
 
 
@@ -83,14 +96,13 @@ def row_periodic(quick, target=1e-10):
             t = median_time(lambda nt=nt, ns=ns: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
             ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
     best = min(ours, key=lambda o: o["seconds"])
-    base = None
     rhs = baselines.eq49_rhs()
-    for rtol in (1e-9, 3e-10, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12):
-        err = float(np.max(np.abs(baselines.eq49_shooting(rtol, rhs) - x_ref) / scale))
-        if err <= target:
-            t = median_time(lambda rtol=rtol: baselines.eq49_shooting(rtol, rhs), repeat=3 if quick else 7)
-            base = {"rtol": rtol, "error": err, "seconds": t}
-            break
+    base = loosest_baseline(
+        (1e-9, 3e-10, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12),
+        lambda rtol: baselines.eq49_shooting(rtol, rhs),
+        lambda x: np.max(np.abs(x - x_ref) / scale),
+        target, repeat=3 if quick else 7,
+    )
     return {
         "row": 1, "name": "periodic Eq. 49 <= 1e-10", "target_ratio": 30.0,
         "ours": best, "ours_candidates": ours, "baseline": base,
@@ -111,14 +123,13 @@ def row_floquet(quick, target=1e-12):
             t = median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=5 if quick else 15)
             ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
     best = min(ours, key=lambda o: o["seconds"])
-    base = None
     rhs = baselines.eq49_rhs()[0]
-    for rtol in (1e-11, 3e-12, 1e-12, 3e-13, 1e-13, 3e-14):
-        err = rel(baselines.eq49_transition(rtol, rhs), Phi_ref)
-        if err <= target:
-            t = median_time(lambda rtol=rtol: baselines.eq49_transition(rtol, rhs), repeat=3 if quick else 7)
-            base = {"rtol": rtol, "error": err, "seconds": t}
-            break
+    base = loosest_baseline(
+        (1e-11, 3e-12, 1e-12, 3e-13, 1e-13, 3e-14),
+        lambda rtol: baselines.eq49_transition(rtol, rhs),
+        lambda Phi: rel(Phi, Phi_ref),
+        target, repeat=3 if quick else 7,
+    )
     return {
         "row": 2, "name": "transition matrix Eq. 49 <= 1e-12", "target_ratio": 20.0,
         "ours": best, "ours_candidates": ours, "baseline": base,
@@ -219,13 +230,12 @@ def row_floquet_chain(quick):
             cands.append({"nt": nt, "ns": ns, "error": err,
                           "seconds": median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=3 if quick else 5)})
     ours = min(cands, key=lambda o: o["seconds"]) if cands else None
-    base = None
-    for rtol in (1e-9, 1e-10, 1e-11, 1e-12):
-        err = rel(baselines.transition_ivp(system, rtol), ref)
-        if err <= target:
-            base = {"rtol": rtol, "error": err,
-                    "seconds": median_time(lambda rtol=rtol: baselines.transition_ivp(system, rtol), repeat=3, min_seconds=0)}
-            break
+    base = loosest_baseline(
+        (1e-9, 1e-10, 1e-11, 1e-12),
+        lambda rtol: baselines.transition_ivp(system, rtol),
+        lambda Phi: rel(Phi, ref),
+        target, repeat=3, min_seconds=0,
+    )
     return {"row": 4, "name": f"Floquet blade chain ND={nd} ({2 * nd}x{2 * nd}) <= 1e-10", "target_ratio": 5.0,
             "ours": ours, "ours_candidates": cands, "baseline": base,
             "ours_label": f"floquet(NT={ours['nt']}, NS={ours['ns']})" if ours else "-",
