@@ -82,9 +82,10 @@ def test_span_integral_converges_exponentially_with_the_reverse_flow_split():
     assert np.max(np.abs(plain - exact)) > 1e3 * np.max(np.abs(split - exact))
 
 
-def test_complex_step_jacobian_includes_the_moving_reverse_flow_jump():
-    system = flap_lag(0.4, 0.05, 0.2, d1=0.1, d2=0.5)
-    assert system.jacobian_method == "complex-step"
+@pytest.mark.parametrize("jacobian", ["complex-step", "analytic"])
+def test_jacobian_includes_the_moving_reverse_flow_jump(jacobian):
+    system = flap_lag(0.4, 0.05, 0.2, d1=0.1, d2=0.5, jacobian=jacobian)
+    assert system.jacobian_method == jacobian
     jq, jv = system.jacobians(Q, QD, PSI)
     h = 1e-6
     for k in range(2):
@@ -94,6 +95,28 @@ def test_complex_step_jacobian_includes_the_moving_reverse_flow_jump():
         fd_v = (system.g(Q, QD + e, PSI) - system.g(Q, QD - e, PSI)) / (2 * h)
         assert np.max(np.abs(jq[:, :, k] - fd_q)) < 1e-7
         assert np.max(np.abs(jv[:, :, k] - fd_v)) < 1e-7
+
+
+@pytest.mark.parametrize("inertia", ["truncated", "full"])
+@pytest.mark.parametrize("mu", [0.0, 0.4])
+def test_analytic_jacobian_equals_the_complex_step_one(mu, inertia):
+    """Differentiating the split span rule (moving r* included) = complex step through g, to roundoff."""
+    rng = np.random.default_rng(7)
+    n = 300
+    q = rng.uniform(-0.2, 0.2, (n, 2))
+    qd = rng.uniform(-0.2, 0.2, (n, 2))
+    psi = rng.uniform(0.0, 2 * np.pi, n)
+    kw = dict(theta1c=0.03, theta1s=-0.1, d1=0.1, d2=0.5, c0=0.1, zeta_beta=0.02, zeta_zeta=0.03, inertia=inertia)
+    analytic = flap_lag(mu, 0.04, 0.2, **kw)
+    reference = flap_lag(mu, 0.04, 0.2, jacobian="complex-step", **kw)
+    assert analytic.jacobian_method == "analytic"
+    r_star = aero.reverse_flow_radius(q[:, 0], q[:, 1], qd[:, 1], psi, mu, 0.04)
+    inside = np.mean((r_star > 0) & (r_star < 1))
+    if mu > 0:  # the moving split (and its boundary term) is exercised at many states
+        assert inside > 0.2, f"reverse flow inside the blade at only {inside:.0%} of the states"
+    for got, want, name in zip(analytic.jacobians(q, qd, psi), reference.jacobians(q, qd, psi), ("dg/dq", "dg/dq'")):
+        err = np.max(np.abs(got - want)) / np.max(np.abs(want))
+        assert err < 1e-12, f"{name}: relative difference {err:.2e}"
 
 
 def test_full_inertia_matches_a_sympy_lagrange_derivation_and_truncation_is_second_order():

@@ -39,6 +39,28 @@ are therefore taken by Gauss-Legendre on [0, s] and [s, 1] with s = r* clipped t
 states).  The split radius is taken from the real part of r* for the branch choice
 and keeps the imaginary part of r*, so that a complex-step derivative also picks
 up the Leibniz term of the moving jump.
+
+Analytic Jacobian
+-----------------
+:func:`moment_integrals_jacobian` differentiates the discrete rule itself,
+I_h = sum_i W_i(s) f(r_i(s), x) with r_i = s t_i, W_i = s w_i on [0, s] and
+r_i = s + (1 - s) t_i, W_i = (1 - s) w_i on [s, 1]:
+
+.. math::
+
+    \frac{dI_h}{dx} = \sum_i W_i \frac{\partial f}{\partial x}(r_i)
+      + \frac{ds}{dx}\sum_i \Big(\frac{dW_i}{ds} f(r_i)
+      + W_i \frac{dr_i}{ds}\frac{\partial f}{\partial r}(r_i)\Big),
+    \qquad \frac{ds}{dx} = -\frac{1}{A}\frac{\partial U_T}{\partial x}\Big|_{r=s},
+
+ds/dx = 0 where r* is outside (0, 1).  The second sum is the Gauss rule of
+d/dt[t f(s t)] on [0, 1] minus that of d/dt[(1 - t) f(s + (1 - s) t)], i.e. to
+quadrature accuracy the Leibniz boundary term f(s-) - f(s+).  It does not vanish:
+at U_T = 0 the principal-value arctan makes alpha jump by -pi sign(U_P), so
+F_z = -V (C_L U_P + C_D U_T) jumps by c1 pi U_P^2 (and F_n by V U_P times the jump
+of C_D when d1, d2 != 0); only a continuous integrand would make it vanish.
+Differentiating the rule (not the exact integral) makes the result equal the
+complex-step derivative of :func:`span_integrals` to roundoff.
 """
 
 from dataclasses import dataclass
@@ -50,7 +72,9 @@ from .. import _validate
 
 __all__ = [
     "BladeElement",
+    "moment_integrals_jacobian",
     "reverse_flow_radius",
+    "section_load_partials",
     "section_loads",
     "section_velocities",
     "span_integrals",
@@ -115,6 +139,33 @@ def section_loads(u_t, u_p, theta, c0, c1, d0, d1, d2):
     f_n = v * (c_l * u_t - c_d * u_p)
     f_z = -v * (c_l * u_p + c_d * u_t)
     return f_n, f_z, alpha
+
+
+def section_load_partials(u_t, u_p, theta, c0, c1, d0, d1, d2):
+    """Partial derivatives of the section forces with respect to U_T and U_P.
+
+    Real arguments broadcasting as in :func:`section_loads`.  Returns
+    (F_n, F_z, dF_n/dU_T, dF_n/dU_P, dF_z/dU_T, dF_z/dU_P), on the smooth branch of
+    the principal-value arctan (d alpha/dU_T = U_P/V^2, d alpha/dU_P = -U_T/V^2).
+    """
+    v2 = u_t * u_t + u_p * u_p
+    v = np.sqrt(v2)
+    # V = 0 only where U_T = U_P = 0 (zero-weight nodes of an empty piece): keep it finite
+    v_safe = np.where(v == 0, 1.0, v)
+    alpha = theta - np.arctan(u_p / np.where(u_t == 0, 1.0, u_t))
+    c_l = c0 + c1 * alpha
+    c_d = d0 + (d1 + d2 * alpha) * alpha
+    dcd = d1 + 2.0 * d2 * alpha
+    da_t = u_p / (v_safe * v_safe)
+    da_p = -u_t / (v_safe * v_safe)
+    x = c_l * u_t - c_d * u_p  # F_n = V x
+    y = c_l * u_p + c_d * u_t  # F_z = -V y
+    x_t = (c1 * u_t - dcd * u_p) * da_t + c_l
+    x_p = (c1 * u_t - dcd * u_p) * da_p - c_d
+    y_t = (c1 * u_p + dcd * u_t) * da_t + c_d
+    y_p = (c1 * u_p + dcd * u_t) * da_p + c_l
+    vt, vp = u_t / v_safe, u_p / v_safe
+    return v * x, -v * y, vt * x + v * x_t, vp * x + v * x_p, -(vt * y + v * y_t), -(vp * y + v * y_p)
 
 
 def reverse_flow_radius(beta, zeta, zeta_dot, psi, mu, inflow):
@@ -196,6 +247,69 @@ def span_integrals(q, qdot, psi, theta, blade):
         "Fn": np.sum(w * f_n, axis=1),
         "Fz": np.sum(w * f_z, axis=1),
     }
+
+
+def moment_integrals_jacobian(q, qdot, psi, theta, blade):
+    """The moment integrals int r F_n dr, int r F_z dr and their state derivatives.
+
+    Exact derivatives of the split Gauss rule of :func:`span_integrals` (module
+    docstring, *Analytic Jacobian*), including the moving reverse-flow radius.
+
+    Parameters
+    ----------
+    q, qdot : array_like, shape (n, 2)
+        (beta, zeta) and their psi-derivatives, real.
+    psi, theta : array_like, shape (n,)
+        Azimuth and blade pitch, rad.
+    blade : BladeElement
+
+    Returns
+    -------
+    moments : ndarray, shape (n, 2)
+        (int r F_n dr, int r F_z dr).
+    jacobian : ndarray, shape (n, 2, 4)
+        Their derivatives with respect to x = (beta, zeta, beta', zeta').
+    """
+    q = np.asarray(q, dtype=float)
+    qdot = np.asarray(qdot, dtype=float)
+    psi = np.asarray(psi, dtype=float)
+    b, z, bd, zd = q[:, 0], q[:, 1], qdot[:, 0], qdot[:, 1]
+    mu, lam = blade.mu, blade.inflow
+    cb, sb, cz, sz, cp, sp = np.cos(b), np.sin(b), np.cos(z), np.sin(z), np.cos(psi), np.sin(psi)
+    zero, one = np.zeros_like(b), np.ones_like(b)
+    # U_T = A r + B and U_P = C + D r; their derivatives with respect to x, each (4, n)
+    a_coef, d_coef = cb + zd, bd * cz + sb * sz
+    da = np.stack([-sb, zero, zero, one])
+    db = np.stack([-mu * cp * sb * sz - lam * cb * sz, mu * (cp * cb * cz - sp * sz) - lam * sb * cz, zero, zero])
+    dc = np.stack([mu * cb * cp - lam * sb, zero, zero, zero])
+    dd = np.stack([cb * sz, sb * cz - bd * sz, cz, zero])
+
+    r_star = reverse_flow_radius(b, z, zd, psi, mu, lam)
+    r, w = span_rule(r_star, blade.n_span)
+    u_t, u_p = section_velocities(b[:, None], z[:, None], bd[:, None], zd[:, None], psi[:, None], r, mu, lam)
+    f_n, f_z, fn_t, fn_p, fz_t, fz_p = section_load_partials(
+        u_t, u_p, np.asarray(theta, dtype=float)[:, None], blade.c0, blade.c1, blade.d0, blade.d1, blade.d2)
+    f = np.stack([f_n, f_z])  # (2, n, m)
+    f_t, f_p = np.stack([fn_t, fz_t]), np.stack([fn_p, fz_p])
+    wr = w * r
+    s_t0, s_t1 = np.sum(wr * f_t, axis=2), np.sum(wr * r * f_t, axis=2)  # (2, n)
+    s_p0, s_p1 = np.sum(wr * f_p, axis=2), np.sum(wr * r * f_p, axis=2)
+    jac = (s_t1[:, None] * da + s_t0[:, None] * db + s_p0[:, None] * dc + s_p1[:, None] * dd[None])  # (2, 4, n)
+
+    # the moving split: d/ds of the rule, times ds/dx = -(dU_T/dx at r = s) / A
+    re = np.real(r_star)
+    inside = (re > 0.0) & (re < 1.0)
+    if np.any(inside):
+        t, wg = _gauss01(blade.n_span)
+        dw = np.concatenate([wg, -wg])  # dW_i/ds
+        dr = np.concatenate([t, 1.0 - t])  # dr_i/ds
+        f_r = f + r * (f_t * a_coef[:, None] + f_p * d_coef[:, None])  # d(r F)/dr
+        e = np.sum(dw * r * f + w * dr * f_r, axis=2)  # (2, n)
+        s = np.where(inside, r_star, 0.0)
+        ds = np.where(inside, -(da * s + db) / np.where(inside, a_coef, 1.0), 0.0)  # (4, n)
+        jac = jac + e[:, None] * ds[None]
+    moments = np.stack([np.sum(wr * f_n, axis=1), np.sum(wr * f_z, axis=1)], axis=1)
+    return moments, np.transpose(jac, (2, 0, 1))
 
 
 def check_blade(blade):

@@ -37,7 +37,7 @@ import numpy as np
 
 from .. import _validate
 from ..systems import NonlinearSystem
-from .aero import BladeElement, check_blade, span_integrals
+from .aero import BladeElement, check_blade, moment_integrals_jacobian, span_integrals
 
 __all__ = ["FlapLag", "flap_lag"]
 
@@ -114,10 +114,56 @@ class FlapLag:
             )
         return np.stack([g_b, g_z], axis=1)
 
+    def jacobian(self, q, qdot, psi):
+        """Analytic (dg/dq, dg/dq') of :meth:`g`, each (n, 2, 2), [:, i, k] = dg_i/dx_k.
+
+        Exact derivatives of the discrete span rule, moving reverse-flow radius
+        included (:func:`rotortfe.models.aero.moment_integrals_jacobian`); equal to
+        the complex-step Jacobian of :meth:`g` to roundoff.
+        """
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        b, z = q[:, 0], q[:, 1]
+        bd, zd = qdot[:, 0], qdot[:, 1]
+        moments, dmom = moment_integrals_jacobian(q, qdot, psi, self.pitch(psi), self.blade)
+        i_n, d_n, d_z = moments[:, 0], dmom[:, 0].T, dmom[:, 1].T  # (n,), (4, n), (4, n)
+        scale = self.gamma / (2.0 * self.a)
+        cz, sz = np.cos(z), np.sin(z)
+        cdb = 2.0 * self.zeta_beta * self.nu_beta
+        cdz = 2.0 * self.zeta_zeta * self.nu_zeta
+        zero = np.zeros_like(b)
+        # j[i, k] = d g_i / d x_k, x = (beta, zeta, beta', zeta'), each (n,)
+        if self.inertia == "truncated":
+            # M_beta = scale cos(zeta) I_n, M_zeta = scale I_z
+            m_b = scale * cz * d_n
+            m_b[1] -= scale * sz * i_n
+            row_b = [2.0 * zd + self.nu_beta**2, zero, cdb + zero, 2.0 * b]
+            row_z = [-2.0 * bd, self.nu_zeta**2 + zero, -2.0 * b, cdz + zero]
+        else:
+            sb, cb = np.sin(b), np.cos(b)
+            c2, s2z, c2z = cz * cz, 2.0 * sz * cz, cz * cz - sz * sz
+            lin = (self.nu_beta**2 - 1.0) * b + cdb * bd
+            # g_beta = N / cos^2 zeta - scale I_n / cos zeta
+            m_b = scale * d_n / cz
+            m_b[1] += scale * i_n * sz / c2
+            row_b = [2.0 * cb * zd + (cb * cb - sb * sb) + (self.nu_beta**2 - 1.0) / c2,
+                     -2.0 * bd * zd / c2 + 2.0 * lin * sz / (c2 * cz),
+                     -2.0 * sz / cz * zd + cdb / c2,
+                     -2.0 * sz / cz * bd + 2.0 * sb]
+            row_z = [-cb * bd - s2z * sb * cb - c2z * cb * bd,
+                     -sb * sb * c2z + c2z * bd * bd + 2.0 * s2z * sb * bd + self.nu_zeta**2,
+                     -sb + s2z * bd - c2z * sb,
+                     cdz + zero]
+        jb = np.stack(row_b) - m_b  # (4, n)
+        jz = np.stack(row_z) - scale * d_z
+        jac = np.stack([jb, jz], axis=1)  # (4, 2, n): [k, i]
+        return np.transpose(jac[:2], (2, 1, 0)), np.transpose(jac[2:], (2, 1, 0))
+
 
 def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta=1.4, gamma=5.0,
              a=5.7, c0=0.0, c1=5.7, d0=0.01, d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0,
-             n_span=24, inertia="truncated"):
+             n_span=24, inertia="truncated", jacobian="analytic"):
     r"""The rigid flap-lag blade of Eq. (8) as a NonlinearSystem for q = (beta, zeta).
 
     Parameters
@@ -144,20 +190,23 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
         Gauss-Legendre points on each side of the reverse-flow radius.
     inertia : {'truncated', 'full'}
         Second-order inertia terms as in Eq. (8), or the complete Lagrange terms.
+    jacobian : {'analytic', 'complex-step'}
+        dg/dq, dg/dq' from :meth:`FlapLag.jacobian` (default; about 4x faster), or by
+        complex step through ``g`` (kept for checking); both include the moving
+        reverse-flow jump and agree to roundoff.
 
     Returns
     -------
     NonlinearSystem
         ND = 2, M = I, period 2 pi; ``g(q, qdot, psi)`` with q, qdot (n, 2), psi (n,)
-        returns (n, 2) and accepts complex states (the Jacobian is by complex step and
-        includes the moving reverse-flow jump).  The parameters are ``system.g.__self__``
-        (a :class:`FlapLag`).
+        returns (n, 2) and accepts complex states.  The parameters are
+        ``system.g.__self__`` (a :class:`FlapLag`).
 
     Raises
     ------
     InputError
         Non-finite or out-of-range arguments (gamma <= 0, a <= 0, nu < 0, mu < 0,
-        damping < 0, n_span < 1, unknown inertia).
+        damping < 0, n_span < 1, unknown inertia or jacobian).
     """
     mu = _validate.real(mu, "mu", minimum=0.0)
     inflow = _validate.real(inflow, "inflow")
@@ -171,10 +220,11 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
     zeta_beta = _validate.real(zeta_beta, "zeta_beta", minimum=0.0)
     zeta_zeta = _validate.real(zeta_zeta, "zeta_zeta", minimum=0.0)
     _validate.choice(inertia, "inertia", ("truncated", "full"))
+    _validate.choice(jacobian, "jacobian", ("analytic", "complex-step"))
     blade = check_blade(BladeElement(mu=mu, inflow=inflow, c0=c0, c1=c1, d0=d0, d1=d1, d2=d2, n_span=n_span))
     blade = BladeElement(mu=mu, inflow=inflow, c0=float(c0), c1=float(c1), d0=float(d0), d1=float(d1),
                          d2=float(d2), n_span=int(n_span))
     model = FlapLag(blade=blade, theta0=theta0, theta1c=theta1c, theta1s=theta1s, nu_beta=nu_beta,
                     nu_zeta=nu_zeta, gamma=gamma, a=a, zeta_beta=zeta_beta, zeta_zeta=zeta_zeta,
                     inertia=inertia)
-    return NonlinearSystem(np.eye(2), model.g)
+    return NonlinearSystem(np.eye(2), model.g, model.jacobian if jacobian == "analytic" else None)
