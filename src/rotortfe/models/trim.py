@@ -125,6 +125,19 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
             "CMx": k * mx.mean(), "CMy": k * my.mean()}
 
 
+def _sampled(q_func):
+    """q_func keeping its last result: the same psi is not evaluated twice."""
+    last = {}
+
+    def q(psi):
+        psi = np.asarray(psi)
+        if "psi" not in last or not np.array_equal(last["psi"], psi):
+            last["psi"], last["q"] = psi.copy(), q_func(psi)
+        return last["q"]
+
+    return q
+
+
 def moment_trim_inflow(mu, ct, f_over_a):
     """(lambda, alpha) of the moment trim: tan alpha = f/A mu^2 / (2 C_T), lambda from momentum theory."""
     tan_a = 0.5 * f_over_a * mu**2 / ct
@@ -162,7 +175,8 @@ class Trim:
     backend : str
         Periodic solver used: 'tfe' (rotortfe.periodic), 'fourier' or 'shooting'.
     iterations : int
-        Residual evaluations of the trim (each one a periodic solve).
+        Periodic solves of the trim (a residual evaluation at the controls and inflow
+        just evaluated reuses that solve).
     residual : float
         Max-norm of the trim equations at the solution.
     """
@@ -305,16 +319,22 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     # linear-theory start (uniform inflow, hinged blade): thrust and zero first harmonics
     th0 = (2 * ct_sigma / c1 + lam_m / 2) * 3 / (1 + 1.5 * mu**2)
     th1s = -(8.0 / 3.0 * mu * th0 - 2 * mu * lam_m) / (1 + 1.5 * mu**2)
-    state = {"count": 0, "last": None}
+    state = {"count": 0, "last": None, "key": None}
 
     def evaluate(theta0, theta1c, theta1s, lam):
-        system = flap_lag(mu, lam, theta0, theta1c, theta1s, **blade_kw)
-        sol = solve(system)
-        loads = rotor_loads(system.g.__self__, sol.q, sol.qdot)
-        h0, hc, hs = harmonics(sol.q)
-        state["count"] += 1
-        state["last"] = (system, sol, loads, h0, hc, hs)
-        return loads, h0, hc, hs
+        key = (float(theta0), float(theta1c), float(theta1s), float(lam))
+        # root() asks twice at its start and once more at the end (below) for the values
+        # it has just evaluated; a new solve would start from that very solution and take
+        # no Newton step, so it is reused.  Earlier solves are not: they converged from
+        # other starts and differ within the Newton tolerance.
+        if key != state["key"]:
+            system = flap_lag(mu, lam, theta0, theta1c, theta1s, **blade_kw)
+            sol = solve(system)
+            q = _sampled(sol.q)  # rotor_loads and harmonics sample q on the same grid
+            loads = rotor_loads(system.g.__self__, q, sol.qdot)
+            state["last"], state["key"] = (system, sol, loads, *harmonics(q)), key
+            state["count"] += 1
+        return state["last"][2:]
 
     if method == "moment":
         def residual(x):
