@@ -276,25 +276,24 @@ def moment_integrals_jacobian(q, qdot, psi, theta, blade):
     b, z, bd, zd = q[:, 0], q[:, 1], qdot[:, 0], qdot[:, 1]
     mu, lam = blade.mu, blade.inflow
     cb, sb, cz, sz, cp, sp = np.cos(b), np.sin(b), np.cos(z), np.sin(z), np.cos(psi), np.sin(psi)
-    zero, one = np.zeros_like(b), np.ones_like(b)
-    # U_T = A r + B and U_P = C + D r; their derivatives with respect to x, each (4, n)
-    a_coef, d_coef = cb + zd, bd * cz + sb * sz
-    da = np.stack([-sb, zero, zero, one])
-    db = np.stack([-mu * cp * sb * sz - lam * cb * sz, mu * (cp * cb * cz - sp * sz) - lam * sb * cz, zero, zero])
-    dc = np.stack([mu * cb * cp - lam * sb, zero, zero, zero])
-    dd = np.stack([cb * sz, sb * cz - bd * sz, cz, zero])
-
     r_star = reverse_flow_radius(b, z, zd, psi, mu, lam)
     r, w = span_rule(r_star, blade.n_span)
     u_t, u_p = section_velocities(b[:, None], z[:, None], bd[:, None], zd[:, None], psi[:, None], r, mu, lam)
     f_n, f_z, fn_t, fn_p, fz_t, fz_p = section_load_partials(
         u_t, u_p, np.asarray(theta, dtype=float)[:, None], blade.c0, blade.c1, blade.d0, blade.d1, blade.d2)
-    f = np.stack([f_n, f_z])  # (2, n, m)
-    f_t, f_p = np.stack([fn_t, fz_t]), np.stack([fn_p, fz_p])
+    f = np.stack([f_n, f_z, fn_t, fz_t, fn_p, fz_p])  # (6, n, m)
     wr = w * r
-    s_t0, s_t1 = np.sum(wr * f_t, axis=2), np.sum(wr * r * f_t, axis=2)  # (2, n)
-    s_p0, s_p1 = np.sum(wr * f_p, axis=2), np.sum(wr * r * f_p, axis=2)
-    jac = (s_t1[:, None] * da + s_t0[:, None] * db + s_p0[:, None] * dc + s_p1[:, None] * dd[None])  # (2, 4, n)
+    s0, s1 = np.einsum("knm,nm->kn", f, wr), np.einsum("knm,nm->kn", f, wr * r)  # (6, n): rules of r f, r^2 f
+    # U_T = A r + B, U_P = C + D r; the x-derivatives that are not identically zero
+    a_coef, d_coef = cb + zd, bd * cz + sb * sz
+    b_b, b_z = -mu * cp * sb * sz - lam * cb * sz, mu * (cp * cb * cz - sp * sz) - lam * sb * cz
+    c_b, d_z = mu * cb * cp - lam * sb, sb * cz - bd * sz
+    t0, t1, p0, p1 = s0[2:4], s1[2:4], s0[4:6], s1[4:6]  # (2, n): forces n, z
+    jac = np.empty((2, 4, b.size))
+    jac[:, 0] = -sb * t1 + b_b * t0 + c_b * p0 + cb * sz * p1
+    jac[:, 1] = b_z * t0 + d_z * p1
+    jac[:, 2] = cz * p1
+    jac[:, 3] = t1
 
     # the moving split: d/ds of the rule, times ds/dx = -(dU_T/dx at r = s) / A
     re = np.real(r_star)
@@ -303,12 +302,14 @@ def moment_integrals_jacobian(q, qdot, psi, theta, blade):
         t, wg = _gauss01(blade.n_span)
         dw = np.concatenate([wg, -wg])  # dW_i/ds
         dr = np.concatenate([t, 1.0 - t])  # dr_i/ds
-        f_r = f + r * (f_t * a_coef[:, None] + f_p * d_coef[:, None])  # d(r F)/dr
-        e = np.sum(dw * r * f + w * dr * f_r, axis=2)  # (2, n)
-        s = np.where(inside, r_star, 0.0)
-        ds = np.where(inside, -(da * s + db) / np.where(inside, a_coef, 1.0), 0.0)  # (4, n)
-        jac = jac + e[:, None] * ds[None]
-    moments = np.stack([np.sum(wr * f_n, axis=1), np.sum(wr * f_z, axis=1)], axis=1)
+        f_r = f[:2] + r * (f[2:4] * a_coef[:, None] + f[4:6] * d_coef[:, None])  # d(r F)/dr
+        e = np.einsum("knm,nm->kn", f[:2], dw * r) + np.einsum("knm,nm->kn", f_r, w * dr)  # (2, n)
+        e = np.where(inside, e / np.where(inside, a_coef, 1.0), 0.0)
+        s_in = np.where(inside, r_star, 0.0)
+        jac[:, 0] -= e * (b_b - sb * s_in)
+        jac[:, 1] -= e * b_z
+        jac[:, 3] -= e * s_in
+    moments = s0[:2].T
     return moments, np.transpose(jac, (2, 0, 1))
 
 
