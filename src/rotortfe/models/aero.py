@@ -241,11 +241,12 @@ def span_integrals(q, qdot, psi, theta, blade):
     r, w = span_rule(r_star, blade.n_span)
     u_t, u_p = section_velocities(beta, zeta, beta_dot, zeta_dot, p, r, blade.mu, blade.inflow)
     f_n, f_z, _ = section_loads(u_t, u_p, np.asarray(theta)[:, None], blade.c0, blade.c1, blade.d0, blade.d1, blade.d2)
+    wr = w * r
     return {
-        "rFn": np.sum(w * r * f_n, axis=1),
-        "rFz": np.sum(w * r * f_z, axis=1),
-        "Fn": np.sum(w * f_n, axis=1),
-        "Fz": np.sum(w * f_z, axis=1),
+        "rFn": np.einsum("nm,nm->n", wr, f_n),
+        "rFz": np.einsum("nm,nm->n", wr, f_z),
+        "Fn": np.einsum("nm,nm->n", w, f_n),
+        "Fz": np.einsum("nm,nm->n", w, f_z),
     }
 
 
