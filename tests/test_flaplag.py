@@ -166,6 +166,7 @@ def test_full_inertia_matches_a_sympy_lagrange_derivation_and_truncation_is_seco
         ({"d0": np.nan}, "d0"),
         ({"zeta_zeta": -0.01}, "zeta_zeta"),
         ({"inertia": "exact"}, "inertia"),
+        ({"jacobian": "finite-difference"}, "jacobian"),
     ],
 )
 def test_bad_input_raises_naming_the_argument(kwargs, name):
