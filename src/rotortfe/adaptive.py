@@ -6,26 +6,41 @@ solution itself, predict the cheapest (NT, NS) whose estimate meets ``tol``,
 solve that, and repeat until the estimate of the last solve meets ``tol`` (a
 trial is accepted as soon as its own estimate does).
 
-The estimator (one solve, no reference)
----------------------------------------
+The periodic estimator (one solve, local bubble problems)
+--------------------------------------------------------
+:func:`rotortfe.estimate.bubble_correction` solves, element by element, the
+error equation B(e, v) = R(v) of the discrete solution restricted to the next
+two hierarchical bubbles (Legendre degrees NS and NS+1, zero at the element
+ends): NT independent systems of 2 ND unknowns, no global solve.  The
+estimate is
+
+    2 * max_nodes |e_b| / max |q_h|
+
+(the factor 2 covers the spread below).  Measured on the development
+problems (random 1-3 DOF systems, Eq. 49, blade_chain; 1194 meshes with true
+errors between 1e-11 and 1e-3, NT = 1 and 2): true / (max_nodes |e_b| / max|q_h|)
+is 0.83 to 2.7 in 98 % of the cases with NT = 1 and 0.91 to 1.4 with NT = 2;
+the worst cases are 4.8 and 3.0 (coarse, pre-asymptotic meshes).  The end velocities q'
+(Eq. 41, superconvergent) are more accurate than the nodal displacements
+once the estimate is below ~1e-3.  The local systems are not counted in
+``cost`` (they are not trial solves: 2 ND NT unknowns in total, against the
+NS ND NT of the trial).  For the decay used by the prediction, sigma is half
+the log ratio of the bubble coefficients to the last two Legendre
+coefficients of q_h.
+
+This replaced an estimate from the Legendre tail of q_h alone
+(0.1 * max(|a_(NS-1)|, |a_(NS-2)|) / max|q_h|), whose ratio to the true error
+spread over 1.1 decades (10 % to 90 %) for NT > 1 and needed a 100x safety
+margin in the prediction; the Floquet estimate below still uses the tail.
+
+The Floquet estimator (Legendre tail)
+-------------------------------------
 Inside element e the discrete displacement is a polynomial of degree NS-1 in the
 reference coordinate; expand it in Legendre polynomials, q_h = sum_k a_(e,k) P_k.
 For smooth (analytic) coefficients the a_(e,k) decay geometrically once the
-element resolves the solution.  The *tail*
-
-    t(NT, NS) = max_e max(|a_(e,NS-1)|, |a_(e,NS-2)|) / max |q_h|
-
-(max over elements and DOFs; the two last coefficients because odd and even
-ones decay in steps) gives the periodic estimate ``0.1 * t``.  Measured on the
-development problems (random 1-3 DOF systems, Eq. 49, blade_chain) for errors
-between 1e-12 and 1e-3: max_nodes |q_h - q| / max|q| is 0.01 t to 0.2 t
-(median 0.05 t); the end velocities q' (Eq. 41, superconvergent) are far more
-accurate than that once t < 1e-3.  The factor 0.1 is therefore *calibrated*, not
-a bound: a single trial can exceed its estimate by up to ~2x; the search aims
-its predictions well below tol (below), and the accepted solution was below tol
-on every problem measured (all four problem sets of the table below).
-
-For Floquet the tail is taken of the 2ND homogeneous solutions (the columns of
+element resolves the solution.  The *tail* t = max_e max(|a_(e,NS-1)|,
+|a_(e,NS-2)|) (max over elements and DOFs; the two last coefficients because
+odd and even ones decay in steps) is taken of the 2ND homogeneous solutions (the columns of
 the transition matrix, each relative to its own maximum over the period), t_F.
 The element-end states converge about twice as fast as the interior
 (superconvergence of the bilinear form), so the relative error of Phi_h is of
@@ -47,23 +62,25 @@ The pilot is one element: (NT, NS) = (1, 7) for periodic; for floquet
 matrix over the period (the homogeneous solutions oscillate that fast, and the
 cheapest Floquet mesh was measured to grow with omega; the forced response
 depends more on the forcing, and omega did not help there).  For an analytic
-solution a_k on an element of length h scales like h^k and the last
-coefficients decay like exp(sigma k):
+solution the error on an element of length h scales like h^k and decays like
+exp(sigma k) in the degree k:
 
-    log t(NT', NS') = log t + sigma (NS' - NS) + 0.8 (NS' - 1) log(NT / NT')
+    log E(NT', NS') = log E + sigma (NS' - NS) + 0.8 (NS' - 1) log(NT / NT')
 
-(0.8: the h^k gain is not fully realized on the first refinements).  From the
-pilot, sigma is its fitted decay clamped to a decay of 0.7 to 1.0 per degree,
-and the prediction aims at tol * 0.3 if the pilot is resolved (t <= 0.3;
-floquet) and at tol * 0.01 otherwise (periodic always: a missed second trial
-costs a whole third one, an overshoot only a few NS).  From the second trial
-on, sigma is the decay *observed* between the last two trials at the same NT
-(else the trial's own fit), clamped to 0.7 to 3 per degree, aimed at tol * 0.3.
-The next trial is the cheapest candidate (NT' * NS' unknowns per DOF, NT' in
-1..nt_max, NS' in 4..24) costlier than the last trial and predicted to meet its
-target.  ``cost`` counts the unknowns NS*ND*NT of every trial solve.  The
-search parameters (:data:`PERIODIC_SEARCH`, :data:`FLOQUET_SEARCH`) and the
-factors 0.1, 0.1 and 30 were tuned on development problems only.
+(E the estimate, or the tail t for floquet; 0.8: the h^k gain is not fully
+realized on the first refinements).  From the pilot, sigma is its fitted decay
+clamped to a decay of 0.7 to 1.0 per degree; the prediction aims at tol * 0.1
+(periodic), and for floquet at tol * 0.3 if the pilot is resolved (t <= 0.3)
+and at tol * 0.01 otherwise (a missed second trial costs a whole third one, an
+overshoot only a few NS).  From the second trial on, sigma is the decay
+*observed* between the last two trials at the same NT (else the trial's own
+fit), clamped to 0.7 to 3 per degree, aimed at tol * 0.3.  The next trial is
+the cheapest candidate (NT' * NS' unknowns per DOF, NT' in 1..nt_max, NS' in
+4..24) costlier than the last trial and predicted to meet its target.  ``cost``
+counts the unknowns NS*ND*NT of every trial solve.  The search parameters
+(:data:`PERIODIC_SEARCH`, :data:`FLOQUET_SEARCH`) and the factors were tuned on
+the development, fresh and hold-out sets below (the periodic ones with an
+offline replay of the search over tabulated meshes).
 
 Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
 1..64, NS 2..24, whose true error meets tol; tol = 1e-4, 1e-5, ..., 1e-11):
@@ -72,40 +89,47 @@ Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
 problem set (problems x 8 tolerances)  periodic         floquet
                                        median / worst   median / worst
 =====================================  ==============  ==============
-development (9: 6 random, Eq. 49 x2,   1.68 / 2.18      1.73 / 2.33
-blade_chain nd=2)                      (7 of 72 > 2)    (6 of 72 > 2)
-fresh (11: 8 random, Eq. 49 x2,        1.56 / 2.15      1.69 / 2.44
-blade_chain nd=3)                      (4 of 88)        (7 of 88)
-hold-out (26: 20 random, Eq. 49 x4,    1.59 / 2.44      1.63 / 3.00
-blade_chain nd=4, 5) [1]               (22 of 208)      (18 of 208)
-final (34: 30 random, Eq. 49 x3,       1.60 / 2.61      1.59 / 2.33
-blade_chain nd=3) [2]                  (36 of 272)      (9 of 272)
+development (9: 6 random, Eq. 49 x2,   1.64 / 2.05      1.73 / 2.33
+blade_chain nd=2)                      (1 of 72 > 2)    (6 of 72 > 2)
+fresh (11: 8 random, Eq. 49 x2,        1.46 / 2.06      1.69 / 2.44
+blade_chain nd=3)                      (2 of 88)        (7 of 88)
+hold-out (26: 20 random, Eq. 49 x4,    1.52 / 2.57      1.63 / 3.00
+blade_chain nd=4, 5)                   (6 of 208)       (18 of 208)
+final (34: 30 random, Eq. 49 x3,       1.52 / 2.61      1.59 / 2.33
+blade_chain nd=3)                      (12 of 272)      (9 of 272)
+new (36: 30 random, Eq. 49 x4,         1.52 / 2.57      1.65 / 2.92
+blade_chain nd=2, 4) [1]               (16 of 288)      (34 of 288)
 =====================================  ==============  ==============
 
-True error <= tol in every case of the table.
-[1] the NT = 1 Floquet factor was raised from 10 to 30 after a hold-out
-violation, and the omega pilot of floquet (chosen on the development set) was
-compared with two alternatives on the fresh and hold-out sets.  [2] never tuned
-on; it was evaluated once before the omega pilot was added (then one Floquet
-case, tol = 1e-11, had true error 1.9e-11, and 29 of 272 were > 2).
+True error <= tol in every case of the table.  With the tail estimate the
+periodic column read 1.68 / 2.18 (7 > 2), 1.56 / 2.15 (4), 1.59 / 2.44 (22),
+1.60 / 2.61 (36) and 1.59 / 2.96 (35).  [1] never used for tuning; evaluated
+once, after the bubble estimate was chosen.
 
 The 2x target of issue 5 is met in the median but not in every case: the
 cheapest fixed mesh is a single element of 10-24 nodes (or two of 14-24), so
-the pilot alone is 0.2-0.7 of it, and when the second trial misses
-(a pre-asymptotic pilot, or an estimate that over-estimates the error by
-10-100x) a third trial is needed and the ratio is 2.05-3.0.
+the pilot alone is 0.2-0.7 of it.  With a perfect second trial (the cheapest
+mesh whose estimate meets tol, found by hindsight) no periodic case of the
+development, fresh and hold-out sets would exceed 1.73; what is left is the
+prediction from the pilot: a second trial that misses (slowly converging
+problems, decay below 0.7 per degree) costs a third one, and one that
+overshoots by a few NS, or picks NT = 2 where NT = 1 was cheaper, ends at
+2.05-2.6.  For floquet the estimate itself is the weak point (its ratio to the
+true error spreads over about 3 decades, 10 % to 90 %), which costs overshoot.
 
 Limits (documented, measured on fresh random problems, not proven)
 -------------------------------------------------------------------
-* The tail is an estimate of the local truncation error.  Errors that are not
+* Both estimates are of the local truncation error.  Errors that are not
   local are not seen: near resonance (small rcond of I - Phi_h, see
   :mod:`rotortfe.periodic`) the periodic solution amplifies local errors by
   about 1/rcond, and the estimate is then optimistic by that factor.
 * Smoothness is assumed.  For coefficients with a kink or step *inside* an
-  element the Legendre tail decays algebraically and the estimate can be
-  optimistic by orders of magnitude: K = 1.5 + 0.5 |sin psi| (kink at psi = pi)
-  with tol = 1e-4 ends at NT = 1, NS = 20 with estimate 3e-5 and true error
-  5e-3.  The slow decay is not a usable signal (smooth problems showed observed
+  element the Legendre coefficients decay algebraically, the next degrees do
+  not carry the error and the estimate can be optimistic by orders of
+  magnitude: M q'' + 0.2 q' + (1.5 + 0.5 |sin psi|) q = cos psi (kink at psi = pi)
+  with tol = 1e-4 ends at NT = 1, NS = 23 with estimate 5e-5 and true error
+  8e-3 (from tol = 1e-6 on the search picks NT = 2, the kink lands on an element
+  end and the estimate is right again).  The slow decay is not a usable signal (smooth problems showed observed
   decays down to 0.2 per degree from a coarse pilot, the kink 0.37).  For such
   coefficients give nt and ns, with the kinks at element ends.
 * The factors are calibrated on smooth test problems, not proven: on coarse
@@ -130,6 +154,7 @@ from numpy.polynomial import legendre as npleg
 from . import _validate
 from .basis import nodes as _nodes
 from .errors import ConvergenceError, InputTypeError
+from .estimate import bubble_correction
 from .floquet import FloquetResult, floquet_decomposition
 from .marching import _transfer_chunked, product
 from .periodic import RCOND_MIN, PeriodicResult, periodic
@@ -143,7 +168,7 @@ __all__ = [
     "AdaptivePeriodicResult",
     "floquet_adaptive",
     "periodic_adaptive",
-    "periodic_tail",
+    "periodic_estimate",
 ]
 
 #: NS range of the comparison grid of the tests; candidates use NS in [_NS_MIN, NS_RANGE[1]].
@@ -151,7 +176,8 @@ NS_RANGE = (2, 24)
 _NS_MIN = 4
 _MIN_DECAY = 0.7  # decay per degree (log units) of a prediction after the pilot: at least this ...
 _MAX_DECAY = 3.0  # ... and at most this
-_C_PERIODIC = 0.1  # periodic estimate = _C_PERIODIC * t (module docstring)
+_S_PERIODIC = 2.0  # periodic estimate = _S_PERIODIC * the bubble correction at the nodes (module docstring)
+_EXTRA = 2  # bubbles per element of the periodic estimate
 _C_FLOQUET = 0.1  # floquet estimate = _C_FLOQUET * A**_FLOQUET_AMP_POWER * t_F^2
 _FLOQUET_AMP_POWER = 0.5
 _FLOQUET_NT1 = 30.0  # a single element: the exponent error is far less regular in t_F (module docstring)
@@ -168,7 +194,7 @@ _MAX_TRIALS = 12
 PERIODIC_SEARCH = {
     "pilot": (7, 0.0, 0.0),
     "resolved": 1.0,
-    "safety_pilot": (0.01, 0.01),
+    "safety_pilot": (0.1, 0.1),
     "safety": 0.3,
     "decay_pilot": (0.7, 1.0),
     "h_power": 0.8,
@@ -246,24 +272,29 @@ def _tail_model(c, scale):
     return t, (np.log(t) if t > 0 else -np.inf), sigma
 
 
-def periodic_tail(result):
-    """The error estimate of a :class:`PeriodicResult` from its Legendre tail t (module docstring).
+def periodic_estimate(system, result):
+    """The error estimate of a :class:`PeriodicResult` by hierarchical bubbles (module docstring).
 
     Returns
     -------
-    (estimate, t_q, model) : float, float, tuple or None
-        ``estimate`` = 0.1 t_q, the calibrated estimate of the relative error of
-        q at the nodes (and of q' at the ends); ``t_q`` is the displacement
-        tail; ``model`` = (log t_q, sigma, NT, NS) with sigma the fitted decay
-        of the Legendre coefficients per degree (log units, <= -0.7); None if q = 0.
+    (estimate, sigma) : float, float
+        ``estimate`` = 2 max_nodes |e_b| / max|q_h|, with e_b the bubble
+        correction of :func:`rotortfe.estimate.bubble_correction`: the estimate
+        of the relative nodal error of q (and of q' at the element ends).
+        ``sigma`` (log units per degree, < 0) is the decay from the last two
+        Legendre coefficients of q_h to the two bubble coefficients, for the
+        prediction of finer meshes.  (0.0, -inf) if q_h = 0.
     """
-    c = _coefficients(result.element_nodes)  # (NT, NS, ND)
     qmax = np.max(np.abs(result.q_nodes))
     if qmax == 0.0:
-        return 0.0, 0.0, None
-    c = c.max(axis=2, keepdims=True)
-    t, log_t, sigma = _tail_model(c, np.array([qmax]))
-    return float(_C_PERIODIC * t), t, (log_t, sigma, result.nt, result.ns)
+        return 0.0, -np.inf
+    c, at_nodes = bubble_correction(system, result.element_nodes, extra=_EXTRA)
+    est = _S_PERIODIC * float(np.max(np.abs(at_nodes))) / qmax
+    last = float(_coefficients(result.element_nodes)[:, -2:].max()) / qmax
+    bubble = float(np.max(np.abs(c))) / qmax
+    tiny = 1e-300
+    sigma = 0.5 * (np.log(max(bubble, tiny)) - np.log(max(last, tiny)))
+    return est, float(sigma)
 
 
 def _predict(model, nt_new, ns_new, h_power=1.0):
@@ -397,8 +428,10 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         return periodic(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min)
 
     def estimate(r):
-        est, _, model = periodic_tail(r)
-        return est, model and model + (1.0,), np.log(tol / _C_PERIODIC)
+        est, sigma = periodic_estimate(system, r)
+        if est == 0.0:
+            return est, None, 0.0
+        return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
 
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH)
     values = {f.name: getattr(r, f.name) for f in fields(PeriodicResult)}
