@@ -20,9 +20,11 @@ of O(n^3) for n = NS ND unknowns per element; :func:`transfer_chunked` picks
 it when its flop model says it pays (:func:`banded_pays`).
 """
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 from scipy.linalg import get_lapack_funcs
 
 from . import _validate
@@ -74,8 +76,14 @@ class Transfer:
     matrices: ElementMatrices
 
 
-def _condense(B, f, M, minv):
-    """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer)."""
+def _condense(B, f, M, minv, factors=False):
+    """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer).
+
+    With ``factors=True`` also the batched LU factors (lu, piv) of the interior
+    matrices S = B[:, :m, ND:] (m = (NS-1) ND), for further solves with S or
+    S^T (the discrete adjoint of :func:`rotortfe.estimate.transition_correction`):
+    returns (T, g, Y, (lu, piv)).
+    """
     nt = B.shape[0]
     nd = M.shape[0]
     m = B.shape[1] - nd
@@ -86,10 +94,19 @@ def _condense(B, f, M, minv):
     rhs[:, nd:, nd:n2] = 0.0
     np.negative(M, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
     np.negative(f[:, :m], out=rhs[:, :, n2])
-    try:
-        Y = np.linalg.solve(S, rhs)
-    except np.linalg.LinAlgError:
-        raise _singular(e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
+    if factors:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)  # a zero pivot is reported below
+            lu = sla.lu_factor(S, check_finite=False)
+        singular = ~np.all(np.diagonal(lu[0], axis1=-2, axis2=-1) != 0, axis=-1)
+        if np.any(singular):
+            raise _singular(np.flatnonzero(singular))
+        Y = sla.lu_solve(lu, rhs, check_finite=False)
+    else:
+        try:
+            Y = np.linalg.solve(S, rhs)
+        except np.linalg.LinAlgError:
+            raise _singular(e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
     # (P_end | const) = Bend[:, :, nd:] (Y_state | Y_const) + (Bend[:, :, :nd] q_a | f_end)
     P = Bend[:, :, nd:] @ Y
@@ -98,6 +115,8 @@ def _condense(B, f, M, minv):
     TG = np.empty((nt, n2, n2 + 1))
     TG[:, :nd] = Y[:, m - nd : m]
     np.matmul(minv, P, out=TG[:, nd:])  # end velocity = M^-1 P_end (Eq. 34)
+    if factors:
+        return TG[:, :, :n2], TG[:, :, n2], Y, lu
     return TG[:, :, :n2], TG[:, :, n2], Y
 
 
