@@ -23,7 +23,7 @@ GRID = sorted(
 COST_FACTOR = 2.0  # issue 5
 # measured cost / cheapest of the cases that miss the 2x target (the search is not
 # guaranteed to: see "Measured cost" in rotortfe.adaptive); strict, so a change shows
-OVER_BUDGET = {("floquet", "blade_chain-2-0.3", 1e-4): 2.1}
+OVER_BUDGET = {}
 
 
 def case(seed, tol, kind):
@@ -147,3 +147,12 @@ def test_arguments():
         rt.periodic(system, 4, 6, tol=1e-6)
     with pytest.raises(InputTypeError, match="LinearSystem"):
         rt.adaptive.periodic_adaptive("not a system", 1e-6)
+
+
+def test_floquet_refuses_a_tol_below_the_roundoff_of_a_double_multiplier():
+    # critical damping: a double, defective multiplier e^(-2 pi); its exponents carry ~1e-7 of roundoff
+    system = rt.LinearSystem(np.eye(1), 2.0, 1.0)
+    r = rt.floquet(system, tol=1e-4)
+    assert np.max(np.abs(r.exponents + 1.0)) <= 1e-4
+    with pytest.raises(rt.errors.ConvergenceError, match="roundoff"):
+        rt.floquet(system, tol=1e-8)

@@ -74,3 +74,60 @@ def test_arguments():
         bubble_correction(system, q, extra=0)
     with pytest.raises(InputError, match="NS"):
         bubble_correction(system, q[:, :1])
+
+
+# --- the dual-weighted estimate of the transition matrix (transition_correction) ---
+
+# measured ||Phi - Phi_h - correction|| / ||Phi - Phi_h||: 0.35, 0.27, 0.41, 0.07 (an estimate, not a corrector)
+FLOQUET_CASES = [("flapping", 1, 9), ("flapping", 2, 7), ("chain", 1, 12), ("chain", 3, 6)]
+
+
+@pytest.fixture(scope="module")
+def exact_transition():
+    systems = {"flapping": rt.models.flapping(mu=0.35, gamma=7.5), "chain": rt.models.blade_chain(nd=2, mu=0.2)}
+    return {k: (s, rt.reference.transition_matrix_ivp(s)) for k, s in systems.items()}
+
+
+@pytest.mark.parametrize(("name", "nt", "ns"), FLOQUET_CASES)
+def test_transition_correction_estimates_the_error_of_phi(exact_transition, name, nt, ns):
+    system, Phi = exact_transition[name]
+    tc = rt.estimate.transition_correction(system, nt, ns)
+    np.testing.assert_allclose(tc.transition_matrix, rt.floquet(system, nt, ns).transition_matrix, rtol=0, atol=1e-13)
+    assert tc.correction.shape == tc.transition_matrix.shape == (2 * system.nd,) * 2
+    assert tc.element_corrections.shape == tc.transfer.shape == (nt, 2 * system.nd, 2 * system.nd)
+    before = np.linalg.norm(Phi - tc.transition_matrix)
+    after = np.linalg.norm(Phi - tc.transition_matrix - tc.correction)
+    assert 1e-11 < before < 1e-2  # the asymptotic range, above the reference's own error
+    assert after < 0.6 * before  # right direction and size, to first order
+
+
+@pytest.mark.parametrize(("name", "nt", "ns"), FLOQUET_CASES)
+def test_exponent_errors_estimate_every_exponent(exact_transition, name, nt, ns):
+    system, Phi = exact_transition[name]
+    r = rt.floquet(system, nt, ns)
+    est = rt.estimate.exponent_errors(r, rt.estimate.transition_correction(system, nt, ns))
+    eta = np.log(np.linalg.eigvals(Phi).astype(complex)) / system.period
+    # each exponent against the nearest exact one (modulo the branch of the log)
+    true = np.array([np.min(np.abs(np.exp((e - eta) * system.period) - 1)) / system.period for e in r.exponents])
+    assert est.shape == r.exponents.shape
+    big = true > 1e-11
+    assert big.any()
+    ratio = true[big] / est[big]
+    assert np.all((ratio > 0.3) & (ratio < 3.0)), ratio
+
+
+def test_transition_correction_arguments():
+    system = rt.models.flapping()
+    with pytest.raises(InputTypeError, match="LinearSystem"):
+        rt.estimate.transition_correction("system", 2, 5)
+    with pytest.raises(InputError, match="ns"):
+        rt.estimate.transition_correction(system, 2, 1)
+    with pytest.raises(InputError, match="extra"):
+        rt.estimate.transition_correction(system, 2, 5, extra=0)
+
+
+def test_roundoff_floor_follows_the_eigenvector_conditioning():
+    double = rt.floquet(rt.LinearSystem(np.eye(1), 2.0, 1.0), 1, 15)  # critical damping
+    simple = rt.floquet(rt.models.flapping(), 1, 15)
+    assert np.all(rt.estimate.exponent_roundoff(double) > 1e-8)
+    assert np.all(rt.estimate.exponent_roundoff(simple) < 1e-12)

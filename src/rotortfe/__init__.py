@@ -5,7 +5,7 @@ Kawiecki's rotor-blade paper): Legendre-node shape functions of any order, march
 and imposed-periodicity modes, Floquet stability, and the paper's blade models.
 """
 
-from . import errors, models, reference
+from . import errors, estimate, models, reference
 from .basis import nodes, shape_functions
 from .element import element_matrices
 from .floquet import FloquetResult, floquet, stability_boundary
@@ -29,6 +29,7 @@ __all__ = [
     "assemble",
     "element_matrices",
     "errors",
+    "estimate",
     "floquet",
     "march",
     "linearize",

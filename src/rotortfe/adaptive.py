@@ -31,56 +31,59 @@ coefficients of q_h.
 This replaced an estimate from the Legendre tail of q_h alone
 (0.1 * max(|a_(NS-1)|, |a_(NS-2)|) / max|q_h|), whose ratio to the true error
 spread over 1.1 decades (10 % to 90 %) for NT > 1 and needed a 100x safety
-margin in the prediction; the Floquet estimate below still uses the tail.
+margin in the prediction.
 
-The Floquet estimator (Legendre tail)
--------------------------------------
-Inside element e the discrete displacement is a polynomial of degree NS-1 in the
-reference coordinate; expand it in Legendre polynomials, q_h = sum_k a_(e,k) P_k.
-For smooth (analytic) coefficients the a_(e,k) decay geometrically once the
-element resolves the solution.  The *tail* t = max_e max(|a_(e,NS-1)|,
-|a_(e,NS-2)|) (max over elements and DOFs; the two last coefficients because
-odd and even ones decay in steps) is taken of the 2ND homogeneous solutions (the columns of
-the transition matrix, each relative to its own maximum over the period), t_F.
-The element-end states converge about twice as fast as the interior
-(superconvergence of the bilinear form), so the relative error of Phi_h is of
-order t_F^2.  With A = max_k kappa_k ||Phi_h||_2 / (|Lambda_k| T) (kappa_k the
-eigenvalue condition numbers from left/right eigenvectors) the exponent estimate is
-
-    max_k |eta_h - eta|_k  <~  0.1 * sqrt(A) * t_F^2       (NT >= 2),
-
-and 30 times that for NT = 1.  The full first-order bound A t_F^2 over-estimates
-by 10^2 to 10^4 when A is large; sqrt(A) is a fit, not a bound.  Measured ratio
-of true error to the estimate: 1e-4 to ~1 for NT >= 2; for NT = 1 the error is
-less regular in t_F (its ratio to t_F^2 varies by 10^4 between problems), hence
-the factor 30, chosen so that no development or hold-out problem is violated.
+The Floquet estimator (dual-weighted residual)
+----------------------------------------------
+The exponents depend on the element-end states only, which converge about
+twice as fast as the interior (superconvergence); their error is a product of
+the residual of the discrete solution and the error of the adjoint, not the
+local error itself.  :func:`rotortfe.estimate.transition_correction` forms it:
+for each element, the residual of the 2ND local homogeneous solutions on the
+two bubbles, and the bubble correction of the 2ND discrete adjoints, which
+solve the transposed interior system of the condensation with the trial's LU
+factors (two triangular solves per element, no new factorization, no new
+unknowns).  Their products estimate T_e - T_e,h; chained with the transfer
+matrices they estimate Phi - Phi_h, and first-order perturbation of the
+multipliers (:func:`rotortfe.estimate.exponent_errors`) gives |eta_h - eta| of
+every exponent.  The estimate is 2 times the largest of them.  Measured on the
+development, fresh and hold-out problems (NT = 1..3, errors between 1e-12 and
+1e-3): the true error of the worst exponent is 0.46 to 3.8 times the raw
+estimate in 98 % of the cases with NT = 1 (worst 10) and 0.72 to 1.6 with
+NT > 1 (worst 5.4).  The Legendre-tail estimate it replaced (0.1 sqrt(A) t_F^2,
+t_F the tail of the homogeneous solutions, A an eigenvalue-conditioning factor,
+x30 for NT = 1) spread over about 3 decades (10 % to 90 %).  The trial solves
+use the dense condensation (the banded one keeps no LU factors): for wide
+blade chains (ND = 20) ``floquet(tol=...)`` takes 25 ms where the banded route
+would take about 11.
 
 Prediction and search
 ---------------------
 The pilot is one element: (NT, NS) = (1, 7) for periodic; for floquet
-(1, round(3 + 1.5 omega T / 2 pi)), omega the largest |eigenvalue| of the state
+(1, round(4 + omega T / 2 pi)), omega the largest |eigenvalue| of the state
 matrix over the period (the homogeneous solutions oscillate that fast, and the
 cheapest Floquet mesh was measured to grow with omega; the forced response
 depends more on the forcing, and omega did not help there).  For an analytic
 solution the error on an element of length h scales like h^k and decays like
 exp(sigma k) in the degree k:
 
-    log E(NT', NS') = log E + sigma (NS' - NS) + 0.8 (NS' - 1) log(NT / NT')
+    log E(NT', NS') = log E + sigma (NS' - NS) + p (NS' - 1) log(NT / NT')
 
-(E the estimate, or the tail t for floquet; 0.8: the h^k gain is not fully
-realized on the first refinements).  From the pilot, sigma is its fitted decay
-clamped to a decay of 0.7 to 1.0 per degree; the prediction aims at tol * 0.1
-(periodic), and for floquet at tol * 0.3 if the pilot is resolved (t <= 0.3)
-and at tol * 0.01 otherwise (a missed second trial costs a whole third one, an
-overshoot only a few NS).  From the second trial on, sigma is the decay
-*observed* between the last two trials at the same NT (else the trial's own
-fit), clamped to 0.7 to 3 per degree, aimed at tol * 0.3.  The next trial is
-the cheapest candidate (NT' * NS' unknowns per DOF, NT' in 1..nt_max, NS' in
-4..24) costlier than the last trial and predicted to meet its target.  ``cost``
-counts the unknowns NS*ND*NT of every trial solve.  The search parameters
-(:data:`PERIODIC_SEARCH`, :data:`FLOQUET_SEARCH`) and the factors were tuned on
-the development, fresh and hold-out sets below (the periodic ones with an
-offline replay of the search over tabulated meshes).
+with E the estimate and p = 0.8 for periodic (the h^k gain is not fully
+realized on the first refinements) and 1.4 for floquet (whose error goes like
+the square of a local one).  From the pilot, sigma is the pilot's fitted decay
+clamped to 0.7 to 1.0 per degree (periodic) or a fixed 1.2 per degree
+(floquet: the pilot's own decay did not predict the later one, correlation
+0.4); the prediction aims at tol * 0.1.  From the second trial on, sigma is the
+decay *observed* between the last two trials at the same NT (else that of the
+pilot), clamped to 0.7 to 3 (periodic) or 1 to 6 per degree (floquet), aimed
+at tol * 0.3.  The next trial is the cheapest candidate (NT' * NS' unknowns
+per DOF, NT' in 1..nt_max, NS' in 4..24) costlier than the last trial and
+predicted to meet its target.  ``cost`` counts the unknowns NS*ND*NT of every
+trial solve.  The search parameters (:data:`PERIODIC_SEARCH`,
+:data:`FLOQUET_SEARCH`) and the factors 2 were tuned on the development, fresh
+and hold-out sets below, with an offline replay of the search over tabulated
+meshes.
 
 Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
 1..64, NS 2..24, whose true error meets tol; tol = 1e-4, 1e-5, ..., 1e-11):
@@ -89,37 +92,40 @@ Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
 problem set (problems x 8 tolerances)  periodic         floquet
                                        median / worst   median / worst
 =====================================  ==============  ==============
-development (9: 6 random, Eq. 49 x2,   1.64 / 2.05      1.73 / 2.33
-blade_chain nd=2)                      (1 of 72 > 2)    (6 of 72 > 2)
-fresh (11: 8 random, Eq. 49 x2,        1.46 / 2.06      1.69 / 2.44
-blade_chain nd=3)                      (2 of 88)        (7 of 88)
-hold-out (26: 20 random, Eq. 49 x4,    1.52 / 2.57      1.63 / 3.00
-blade_chain nd=4, 5)                   (6 of 208)       (18 of 208)
-final (34: 30 random, Eq. 49 x3,       1.52 / 2.61      1.59 / 2.33
-blade_chain nd=3)                      (12 of 272)      (9 of 272)
-new (36: 30 random, Eq. 49 x4,         1.52 / 2.57      1.65 / 2.92
-blade_chain nd=2, 4) [1]               (16 of 288)      (34 of 288)
+development (9: 6 random, Eq. 49 x2,   1.64 / 2.05      1.73 / 2.11
+blade_chain nd=2)                      (1 of 72 > 2)    (3 of 72 > 2)
+fresh (11: 8 random, Eq. 49 x2,        1.46 / 2.06      1.58 / 1.90
+blade_chain nd=3)                      (2 of 88)        (0 of 88)
+hold-out (26: 20 random, Eq. 49 x4,    1.52 / 2.57      1.56 / 2.19
+blade_chain nd=4, 5)                   (6 of 208)       (6 of 208)
+final (34: 30 random, Eq. 49 x3,       1.52 / 2.61      1.55 / 3.87
+blade_chain nd=3) [1]                  (12 of 272)      (12 of 272)
+new (36: 30 random, Eq. 49 x4,         1.52 / 2.57      1.58 / 3.96
+blade_chain nd=2, 4) [1]               (16 of 288)      (24 of 288)
 =====================================  ==============  ==============
 
-True error <= tol in every case of the table.  With the tail estimate the
-periodic column read 1.68 / 2.18 (7 > 2), 1.56 / 2.15 (4), 1.59 / 2.44 (22),
-1.60 / 2.61 (36) and 1.59 / 2.96 (35).  [1] never used for tuning; evaluated
-once, after the bubble estimate was chosen.
+True error <= tol in every case of the table.  With the Legendre-tail
+estimates the columns read: periodic 1.68 / 2.18 (7 > 2), 1.56 / 2.15 (4),
+1.59 / 2.44 (22), 1.60 / 2.61 (36), 1.59 / 2.96 (35); floquet 1.73 / 2.33 (6),
+1.69 / 2.44 (7), 1.63 / 3.00 (18), 1.59 / 2.33 (9), 1.65 / 2.92 (34).
+[1] not used for tuning: "final" was evaluated once for each estimator,
+"new" was made after both were chosen.
 
 The 2x target of issue 5 is met in the median but not in every case: the
 cheapest fixed mesh is a single element of 10-24 nodes (or two of 14-24), so
 the pilot alone is 0.2-0.7 of it.  With a perfect second trial (the cheapest
 mesh whose estimate meets tol, found by hindsight) no periodic case of the
-development, fresh and hold-out sets would exceed 1.73; what is left is the
-prediction from the pilot: a second trial that misses (slowly converging
-problems, decay below 0.7 per degree) costs a third one, and one that
-overshoots by a few NS, or picks NT = 2 where NT = 1 was cheaper, ends at
-2.05-2.6.  For floquet the estimate itself is the weak point (its ratio to the
-true error spreads over about 3 decades, 10 % to 90 %), which costs overshoot.
+development, fresh and hold-out sets would exceed 1.73: what is left is the
+prediction from the pilot.  A second trial that misses (slowly converging
+problems, an unresolved pilot) costs a third one; one that overshoots by a few
+NS, or picks NT = 2 where NT = 1 was cheaper, ends at 2.05-2.6.  For floquet
+the decay after the pilot varies most (1.0 to 1.9 per degree, 10 % to 90 %):
+fast-converging problems (Eq. 49 at mu = 0.05) overshoot to 2.1-2.3, slow ones
+with an unresolved pilot need three or four trials (up to 3.96).
 
 Limits (documented, measured on fresh random problems, not proven)
 -------------------------------------------------------------------
-* Both estimates are of the local truncation error.  Errors that are not
+* The periodic estimate is of the local error.  Errors that are not
   local are not seen: near resonance (small rcond of I - Phi_h, see
   :mod:`rotortfe.periodic`) the periodic solution amplifies local errors by
   about 1/rcond, and the estimate is then optimistic by that factor.
@@ -133,8 +139,16 @@ Limits (documented, measured on fresh random problems, not proven)
   decays down to 0.2 per degree from a coarse pilot, the kink 0.37).  For such
   coefficients give nt and ns, with the kinks at element ends.
 * The factors are calibrated on smooth test problems, not proven: on coarse
-  meshes (estimate > 1e-3) and for Floquet at NT = 1 the estimate can be
-  optimistic by a small factor.
+  meshes (estimate > 1e-3), and for floquet at NT = 1, the raw estimates were
+  optimistic by up to 5x and 10x.  The Floquet estimate is first order in the
+  error: for nearly defective multipliers (a double multiplier split by the
+  discretization) it can be far off; the distance to the exponents of
+  Phi_h + (Phi - Phi_h)_estimated is taken as well.  Ill-conditioned multipliers
+  are limited by roundoff, not by the mesh: the estimate includes the floor of
+  :func:`rotortfe.estimate.exponent_roundoff`, and a tol below twice that floor
+  raises :class:`~rotortfe.errors.ConvergenceError` at the first trial (the
+  critically damped q'' + 2 q' + q = 0, floor 2e-7, meets tol = 1e-4 and
+  refuses 1e-8).
 * Roundoff is not in the estimate: the true error has a floor of ~1e-13
   relative for the periodic response (~1e-12 for NT > 30 or NS > 20) and ~1e-12 for the
   exponents (more when the eigenvalues are ill conditioned), below which the
@@ -148,15 +162,13 @@ from dataclasses import dataclass, fields
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
 from .basis import nodes as _nodes
 from .errors import ConvergenceError, InputTypeError
-from .estimate import bubble_correction
+from .estimate import bubble_correction, exponent_errors, exponent_roundoff, transition_correction
 from .floquet import FloquetResult, floquet_decomposition
-from .marching import _transfer_chunked, product
 from .periodic import RCOND_MIN, PeriodicResult, periodic
 from .systems import LinearSystem
 
@@ -174,33 +186,31 @@ __all__ = [
 #: NS range of the comparison grid of the tests; candidates use NS in [_NS_MIN, NS_RANGE[1]].
 NS_RANGE = (2, 24)
 _NS_MIN = 4
-_MIN_DECAY = 0.7  # decay per degree (log units) of a prediction after the pilot: at least this ...
-_MAX_DECAY = 3.0  # ... and at most this
 _S_PERIODIC = 2.0  # periodic estimate = _S_PERIODIC * the bubble correction at the nodes (module docstring)
 _EXTRA = 2  # bubbles per element of the periodic estimate
-_C_FLOQUET = 0.1  # floquet estimate = _C_FLOQUET * A**_FLOQUET_AMP_POWER * t_F^2
-_FLOQUET_AMP_POWER = 0.5
-_FLOQUET_NT1 = 30.0  # a single element: the exponent error is far less regular in t_F (module docstring)
+_S_FLOQUET = 2.0  # floquet estimate = _S_FLOQUET * the dual-weighted estimate (module docstring)
 _MAX_TRIALS = 12
 
-#: Search parameters (module docstring), tuned on the development problems.
-#: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega)), omega the largest
-#: |eigenvalue| of the state matrix over the period (rad^-1);
-#: resolved: a pilot with tail t <= resolved is resolved;
-#: safety_pilot: (resolved, not resolved) a prediction from the pilot aims at tol * safety;
+#: Search parameters (module docstring), tuned on the development, fresh and hold-out sets.
+#: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega T / 2 pi)), omega the
+#: largest |eigenvalue| of the state matrix over the period (rad^-1);
+#: safety_pilot: a prediction from the pilot aims at tol * safety_pilot;
 #: safety: the same for a prediction from a later trial;
-#: decay_pilot: the pilot's fitted decay per degree is clamped to this range;
+#: decay_pilot: the decay per degree (log units) of the estimate assumed from the pilot: its
+#: own fitted decay clamped to this range;
+#: decay: the range of the decay observed between later trials;
 #: h_power: the fraction of the h^k gain of a finer mesh counted on in a prediction.
 PERIODIC_SEARCH = {
     "pilot": (7, 0.0, 0.0),
-    "resolved": 1.0,
-    "safety_pilot": (0.1, 0.1),
+    "safety_pilot": 0.1,
     "safety": 0.3,
     "decay_pilot": (0.7, 1.0),
+    "decay": (0.7, 3.0),
     "h_power": 0.8,
 }
-#: Floquet: a resolved pilot (t_F <= 0.3) is trusted more (its error converges like t_F^2).
-FLOQUET_SEARCH = {**PERIODIC_SEARCH, "pilot": (3, 0.0, 1.5), "resolved": 0.3, "safety_pilot": (0.3, 0.01)}
+#: Floquet: the exponent error converges about twice as fast as the nodal error (end-state
+#: superconvergence), hence the larger decays and h_power; the pilot decay is a fixed prior.
+FLOQUET_SEARCH = {**PERIODIC_SEARCH, "pilot": (4, 0.0, 1.0), "decay_pilot": (1.2, 1.2), "decay": (1.0, 6.0), "h_power": 1.4}
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,26 +262,6 @@ def _coefficients(element_nodes):
     return np.abs(a).reshape(a.shape[0], ns, -1)
 
 
-def _tail_model(c, scale):
-    """From coefficients c (NT, NS, m) and scales (m,): tail t and fitted decay per degree.
-
-    Returns (t, log t, sigma): t the largest relative tail over the m columns
-    and sigma <= -0.7 the decay of the pair maxima per degree (log units),
-    the slowest over the columns, so that log t(NS') ~ log t + sigma (NS' - NS).
-    """
-    c = c / np.where(scale > 0, scale, 1.0)
-    pair = np.maximum(c[:, 1:], c[:, :-1]).max(axis=0)  # (NS-1, m): pair[k-1] = max(|a_k|, |a_(k-1)|)
-    last = pair[-1]
-    tiny = 1e-300
-    if c.shape[1] >= 5:
-        sigma = 0.5 * (np.log(np.maximum(last, tiny)) - np.log(np.maximum(pair[-3], tiny)))
-    else:
-        sigma = np.full_like(last, -_MIN_DECAY)
-    sigma = float(min(np.max(sigma), -_MIN_DECAY))
-    t = float(last.max())
-    return t, (np.log(t) if t > 0 else -np.inf), sigma
-
-
 def periodic_estimate(system, result):
     """The error estimate of a :class:`PeriodicResult` by hierarchical bubbles (module docstring).
 
@@ -311,18 +301,29 @@ def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power):
     """The cheapest (NT', NS') not tried, costlier than the last trial, predicted to meet log_target.
 
     Candidates: NT' in 1..nt_max, NS' in _NS_MIN..NS_RANGE[1]; ties in cost go to the larger NS'.
+    The prediction falls with NT' at fixed NS', so each NS' needs only its smallest NT'
+    that meets the target (solved for, then checked with the same predicate).
     """
-    nt, ns = np.meshgrid(np.arange(1, nt_max + 1), np.arange(_NS_MIN, NS_RANGE[1] + 1), indexing="ij")
-    cost = nt * ns
-    ok = (cost > last_cost) & (_predict(model, nt, ns, h_power) <= log_target)
-    for i, j in tried:
-        if 1 <= i <= nt_max and _NS_MIN <= j <= NS_RANGE[1]:
-            ok[i - 1, j - _NS_MIN] = False
-    if not ok.any():
-        return None
-    key = np.where(ok, cost * (NS_RANGE[1] + 1) - ns, np.iinfo(np.int64).max)
-    i, j = np.unravel_index(np.argmin(key), key.shape)
-    return int(nt[i, j]), int(ns[i, j])
+    log_t, sigma, nt, ns = model
+    best = None
+    for ns_new in range(_NS_MIN, NS_RANGE[1] + 1):
+        slope = h_power * (ns_new - 1)  # d(prediction) / d(-log NT')
+        excess = _predict(model, nt, ns_new, h_power) - log_target  # at NT' = NT
+        with np.errstate(over="ignore"):
+            guess = nt * np.exp(excess / slope)
+        if not np.isfinite(guess) or guess > nt_max:
+            continue
+        k = max(1, int(np.ceil(guess)), last_cost // ns_new + 1)
+        while k > 1 and k - 1 > last_cost // ns_new and _predict(model, k - 1, ns_new, h_power) <= log_target:
+            k -= 1  # roundoff in the guess
+        while k <= nt_max and (_predict(model, k, ns_new, h_power) > log_target or (k, ns_new) in tried):
+            k += 1
+        if k > nt_max:
+            continue
+        key = (k * ns_new, -ns_new)
+        if best is None or key < best[0]:
+            best = (key, (k, ns_new))
+    return None if best is None else best[1]
 
 
 def _check(system, tol, nt_max):
@@ -342,18 +343,18 @@ def _decay(model, previous, params):
     From the pilot alone: its fitted decay clamped to ``decay_pilot``, and
     ``safety_pilot``.  Later: the decay observed between this trial and the
     last one at the same NT if any (else this trial's fit), clamped to
-    [_MIN_DECAY, _MAX_DECAY], and ``safety``.
+    ``decay``, and ``safety``.
     """
     log_t, sigma, nt, ns, _power = model
     if not previous:
         lo, hi = params["decay_pilot"]
-        resolved = log_t <= np.log(params["resolved"])
-        return (log_t, float(np.clip(sigma, -hi, -lo)), nt, ns), params["safety_pilot"][0 if resolved else 1]
+        return (log_t, float(np.clip(sigma, -hi, -lo)), nt, ns), params["safety_pilot"]
     same = [m for m in previous if m[2] == nt and m[3] < ns and np.isfinite(m[0])]
     if same and np.isfinite(log_t):
         m = max(same, key=lambda m: m[3])
         sigma = (log_t - m[0]) / (ns - m[3])
-    return (log_t, float(np.clip(sigma, -_MAX_DECAY, -_MIN_DECAY)), nt, ns), params["safety"]
+    lo, hi = params["decay"]
+    return (log_t, float(np.clip(sigma, -hi, -lo)), nt, ns), params["safety"]
 
 
 def _pilot(params, tol, system):
@@ -438,32 +439,6 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
 
-def _floquet_estimate(system, r, tr):
-    """(A^0.5 t_F^2, (log t_F, sigma, NT, NS), A^0.5) of a FloquetResult, x30 at NT = 1 (module docstring).
-
-    ``tr`` is the Transfer (with nodal values) that ``r`` was computed from.
-    """
-    nd = system.nd
-    n = 2 * nd
-    starts = np.empty((r.nt, n, n))
-    s = np.eye(n)
-    for e in range(r.nt):  # sequential: the start of element e is the end of e-1
-        starts[e] = s
-        s = tr.T[e] @ s
-    p = np.einsum("eij,ejk->eik", tr.Y[:, :, :n], starts).reshape(r.nt, r.ns - 1, nd, n)
-    element_nodes = np.concatenate([starts[:, None, :nd, :], p], axis=1)  # (NT, NS, ND, 2ND)
-    c = _coefficients(element_nodes).reshape(r.nt, r.ns, nd, n).max(axis=2)  # (NT, NS, 2ND)
-    scale = np.abs(element_nodes).max(axis=(0, 1, 2))
-    t, log_t, sigma = _tail_model(c, scale)
-    lam, vl, vr = sla.eig(r.transition_matrix, left=True, right=True)
-    kappa = 1.0 / np.maximum(np.abs(np.sum(np.conj(vl) * vr, axis=0)), 1e-16)
-    amp = float(np.max(kappa * np.linalg.norm(r.transition_matrix, 2) / np.maximum(np.abs(lam), 1e-300)))
-    amp = (amp / system.period) ** _FLOQUET_AMP_POWER
-    if r.nt == 1:
-        amp *= _FLOQUET_NT1
-    return amp * t * t, (log_t, sigma, r.nt, r.ns), amp
-
-
 def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
     """Floquet exponents to an absolute accuracy ``tol`` (NT, NS chosen; module docstring).
 
@@ -482,21 +457,32 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
     """
     tol, nt_max = _check(system, tol, nt_max)
 
-    maps = {}
+    corrections = {}
 
     def solve(nt, ns):
-        # one condensation per trial, with the nodal values the estimate needs (floquet()
-        # itself skips them): the same numbers as rotortfe.floquet(system, nt, ns)
-        tr = _transfer_chunked(system, nt, ns, nq, forcing=False)  # banded when it pays
-        Phi = product(tr.T)
-        lam, eta, vec = floquet_decomposition(Phi, system.period)
-        r = FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, ns if nq is None else nq)
-        maps[id(r)] = tr
+        # one condensation per trial: its LU factors also give the discrete adjoints of the
+        # estimate; the numbers are those of rotortfe.floquet(system, nt, ns) (dense route)
+        tc = transition_correction(system, nt, ns, nq)
+        lam, eta, vec = floquet_decomposition(tc.transition_matrix, system.period)
+        r = FloquetResult(tc.transition_matrix, lam, eta, vec, system.period, nt, ns, tc.nq)
+        corrections[id(r)] = tc
         return r
 
     def estimate(r):
-        est, model, amp = _floquet_estimate(system, r, maps[id(r)])
-        return _C_FLOQUET * est, model + (0.5,), 0.5 * np.log(tol / (_C_FLOQUET * amp))
+        floor = float(np.max(exponent_roundoff(r)))
+        if _S_FLOQUET * floor > tol:
+            raise ConvergenceError(
+                f"floquet(tol=...): the exponents are limited by roundoff to about {floor:.1e} "
+                f"(ill-conditioned multipliers, e.g. a double one: condition number of the eigenvectors "
+                f"{np.linalg.cond(r.eigenvectors):.1e}), above tol = {tol:.1e}; a finer mesh cannot help.",
+                residual=floor,
+            )
+        est = _S_FLOQUET * float(np.max(exponent_errors(r, corrections[id(r)])))
+        if est == 0.0:
+            return est, None, 0.0
+        # a non-finite estimate (defective multipliers) counts as an unresolved trial
+        log_e = np.log(est) if np.isfinite(est) else 0.0
+        return est, (log_e, -FLOQUET_SEARCH["decay_pilot"][0], r.nt, r.ns, 1.0), np.log(tol)
 
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}

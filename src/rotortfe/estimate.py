@@ -30,17 +30,21 @@ residual estimate it assumes the next degrees carry the error, which fails for
 coefficients with a kink inside an element (see :mod:`rotortfe.adaptive`).
 """
 
+import contextlib
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+import scipy.linalg as sla
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
 from .basis import gauss_points, shape_functions
 from .basis import nodes as basis_nodes
-from .element import system_period
+from .element import check_counts, element_matrices, system_period
+from .marching import _condense, product
 
-__all__ = ["bubble_correction"]
+__all__ = ["ROUNDOFF", "TransitionCorrection", "bubble_correction", "exponent_errors", "exponent_roundoff", "transition_correction"]
 
 
 @lru_cache(maxsize=64)
@@ -67,6 +71,54 @@ def _bubbles(ns, extra, nq):
     return out
 
 
+class _Bubbles:
+    """The bubble problem of every element: quadrature, C and K at its points, and the matrix A.
+
+    A[e, (n, a), (m, b)] = B(phi_m e_b, phi_n e_a) on element e (Eq. 13), shape (NT, k, k) with
+    k = extra * ND; ``residual`` and ``adjoint_residual`` give the right-hand sides.
+    """
+
+    def __init__(self, system, nt, ns, extra):
+        nd = system.nd
+        self.nq = nq = ns + extra + 1  # exact for the polynomial part of every integrand
+        tau, w, phi, dphi, self.phi_nodes, self.H, self.dH = _bubbles(ns, extra, nq)
+        h = system.period / nt
+        self.jac = jac = 0.5 * h  # dpsi = jac dtau
+        self.psi = (h * np.arange(nt)[:, None] + jac * (tau[None, :] + 1.0)).reshape(-1)
+        self.C = system.damping(self.psi).reshape(nt, nq, nd, nd)
+        self.K = system.stiffness(self.psi).reshape(nt, nq, nd, nd)
+        self.M = system.M
+        self.wphi = jac * w[:, None] * phi  # (nq, extra): weights of the integrals against phi_n
+        self.wdphi = w[:, None] * dphi  # (the 1/jac of d/dpsi cancels the jac of dpsi)
+        A = -np.einsum("gn,gm,egab->enamb", self.wphi, dphi / jac, self.C)
+        A -= np.einsum("gn,gm,egab->enamb", self.wphi, phi, self.K)
+        A += np.einsum("gn,gm,ab->namb", self.wdphi, dphi / jac, self.M)[None]
+        self.k = extra * nd
+        self.A = A.reshape(nt, self.k, self.k)
+        self.shape = (nt, extra, nd)
+
+    def _values(self, element_nodes):
+        """q and dq/dpsi at the Gauss points, (NT, nq, ND, ncol), from nodal values (NT, NS, ND, ncol)."""
+        return (np.einsum("gj,ejdc->egdc", self.H, element_nodes),
+                np.einsum("gj,ejdc->egdc", self.dH, element_nodes) / self.jac)
+
+    def residual(self, element_nodes, forcing=None):
+        """R(phi_n e_a) = -int phi_n F_a - B(q_h, phi_n e_a) per column: (NT, k, ncol)."""
+        q, dq = self._values(element_nodes)
+        load = np.einsum("egab,egbc->egac", self.C, dq) + np.einsum("egab,egbc->egac", self.K, q)
+        if forcing is not None:
+            load -= forcing[..., None]
+        R = np.einsum("gn,egac->enac", self.wphi, load) - np.einsum("gn,egbc,ab->enac", self.wdphi, dq, self.M)
+        return R.reshape(R.shape[0], self.k, -1)
+
+    def adjoint_residual(self, element_nodes):
+        """R*(phi_m e_b) = -B(phi_m e_b, z_h) of discrete adjoints z_h per column: (NT, k, ncol)."""
+        z, dz = self._values(element_nodes)
+        R = np.einsum("gm,egac,egab->embc", self.wdphi, z, self.C) + np.einsum("gm,egac,egab->embc", self.wphi, z, self.K)
+        R -= np.einsum("gm,egac,ab->embc", self.wdphi, dz, self.M)
+        return R.reshape(R.shape[0], self.k, -1)
+
+
 def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
     """Hierarchical-bubble estimate of the error of a discrete solution, element by element.
 
@@ -90,32 +142,191 @@ def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
         The correction at the element nodes (zero at both ends), in the units of q.
     """
     period = system_period(system)  # InputTypeError unless a LinearSystem
+    del period
     nd = system.nd
     element_nodes = _validate.array(element_nodes, "element_nodes", shape=(None, None, nd))
     nt, ns, _ = element_nodes.shape
     _validate.count(nt, "element_nodes.shape[0] (NT)", minimum=1)
     _validate.count(ns, "element_nodes.shape[1] (NS)", minimum=2)
     extra = _validate.count(extra, "extra", minimum=1, maximum=8)
-    nq = ns + extra + 1  # exact for the polynomial part of every integrand below
-    tau, w, phi, dphi, phi_nodes, H, dH = _bubbles(ns, extra, nq)
-    h = period / nt
-    jac = 0.5 * h  # dpsi = jac dtau
-    psi = (h * np.arange(nt)[:, None] + jac * (tau[None, :] + 1.0)).reshape(-1)
-    C = system.damping(psi).reshape(nt, nq, nd, nd)
-    K = system.stiffness(psi).reshape(nt, nq, nd, nd)
-    q = np.einsum("gj,ejd->egd", H, element_nodes)
-    dq = np.einsum("gj,ejd->egd", dH, element_nodes) / jac
-    dphi = dphi / jac
-    wphi = jac * w[:, None] * phi  # (nq, extra): weights of the integrals against phi_n
-    wdphi = jac * w[:, None] * dphi
-    # R(phi_n e_a) = -int phi_n F_a - int (phi_n' (M q')_a - phi_n (C q' + K q)_a)
-    load = np.einsum("egab,egb->ega", C, dq) + np.einsum("egab,egb->ega", K, q)
-    if forcing and system.has_forcing:
-        load -= system.forcing(psi).reshape(nt, nq, nd)
-    R = np.einsum("gn,ega->ena", wphi, load) - np.einsum("gn,egb,ab->ena", wdphi, dq, system.M)
-    # A[(n, a), (m, b)] = B(phi_m e_b, phi_n e_a)
-    A = -np.einsum("gn,gm,egab->enamb", wphi, dphi, C) - np.einsum("gn,gm,egab->enamb", wphi, phi, K)
-    A += np.einsum("gn,gm,ab->namb", wdphi, dphi, system.M)[None]
-    k = extra * nd
-    c = np.linalg.solve(A.reshape(nt, k, k), R.reshape(nt, k, 1)).reshape(nt, extra, nd)
-    return c, np.einsum("jm,emd->ejd", phi_nodes, c)
+    bub = _Bubbles(system, nt, ns, extra)
+    F = system.forcing(bub.psi).reshape(nt, bub.nq, nd) if forcing and system.has_forcing else None
+    R = bub.residual(element_nodes[..., None], F)
+    c = np.linalg.solve(bub.A, R).reshape(bub.shape)
+    return c, np.einsum("jm,emd->ejd", bub.phi_nodes, c)
+
+
+@dataclass(frozen=True)
+class TransitionCorrection:
+    """The transition matrix of :func:`rotortfe.floquet` with a dual-weighted estimate of its error.
+
+    Attributes
+    ----------
+    transition_matrix : ndarray, shape (2ND, 2ND)
+        Phi_h, the product of the element transfer matrices (identical to :func:`rotortfe.floquet`).
+    correction : ndarray, shape (2ND, 2ND)
+        Estimate of Phi - Phi_h (exact minus discrete), first order in the element errors.
+        An estimate, not a corrector: adding it removed 33 % to 95 % of ||Phi - Phi_h||
+        (Eq. 49 and blade_chain(2), errors 1e-11 to 5e-4).
+    transfer : ndarray, shape (NT, 2ND, 2ND)
+        The element transfer matrices T_e.
+    element_corrections : ndarray, shape (NT, 2ND, 2ND)
+        Estimates of T_e(exact) - T_e for an exact start state.
+    nt, ns, nq : int
+    """
+
+    transition_matrix: np.ndarray
+    correction: np.ndarray
+    transfer: np.ndarray
+    element_corrections: np.ndarray
+    nt: int
+    ns: int
+    nq: int
+
+
+#: Element size NS*ND up to which :func:`transition_correction` runs BLAS on one thread.
+SMALL_ELEMENT = 256
+
+
+@lru_cache(maxsize=1)
+def _threadpools():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def _one_blas_thread(size):
+    """One BLAS thread for small elements (else no change).
+
+    numpy and scipy ship separate OpenBLAS builds; alternating small calls into
+    the two (matmul, then scipy's batched lu_solve) with both pools at 2 threads
+    made transition_correction 13x slower on this 2-core machine (7.8 against
+    0.6 ms for blade_chain(5), (NT, NS) = (1, 24)).
+    """
+    if size > SMALL_ELEMENT:
+        return contextlib.nullcontext()
+    return _threadpools().limit(limits=1, user_api="blas")
+
+
+def transition_correction(system, nt, ns, nq=None, *, extra=2):
+    """Phi_h of (NT, NS) and a dual-weighted residual estimate of its error (no extra global solve).
+
+    The end-state error of one element, started from an exact state s, in the
+    direction w (a row vector on (q, q')) is the residual of the discrete solution
+    applied to the part of the local adjoint z that the element cannot represent:
+    w^T (T_e - T_e,h) s = R(z - z_h).  Both factors come from bubbles
+    (module docstring): the primal residual R(phi_n e_a) of the 2ND local solutions,
+    and the bubble correction zeta of the *discrete* adjoints z_h, which solve
+    S^T z = b with the interior matrix S of the condensation (Eq. 32) -- the LU
+    factors of the trial are reused, so the adjoint is two triangular solves per
+    element, not a second factorization.  Then
+
+        T_e - T_e,h ~ Z_e^T Rb_e,   Phi - Phi_h ~ sum_e (T_(NT-1) ... T_(e+1)) (T_e - T_e,h) (T_(e-1) ... T_0).
+
+    Parameters
+    ----------
+    system : LinearSystem
+    nt, ns : int
+        Elements and nodes per element (NS >= 2).
+    nq : int, optional
+        Gauss points of the element matrices (default NS).
+    extra : int
+        Bubbles per element (default 2).
+
+    Returns
+    -------
+    TransitionCorrection
+    """
+    system_period(system)
+    nt, ns, nq = check_counts(nt, ns, nq)
+    extra = _validate.count(extra, "extra", minimum=1, maximum=8)
+    with _one_blas_thread(ns * system.nd):
+        return _transition_correction(system, nt, ns, nq, extra)
+
+
+def _transition_correction(system, nt, ns, nq, extra):
+    nd = system.nd
+    n2 = 2 * nd
+    m = (ns - 1) * nd
+    M = system.M
+    minv = np.linalg.inv(M)
+    em = element_matrices(system, nt, ns, nq, forcing=False)
+    T, _, Y, lu = _condense(em.B, em.f, M, minv, factors=True)
+    B = em.B
+    # discrete adjoints for the unit weights w = e_j: z(end) = -beta, S^T z_(0..NS-2) = b
+    alpha = np.eye(n2)[:nd]  # w_q
+    beta = minv.T @ np.eye(n2)[nd:]  # M^-T w_v
+    bend = np.swapaxes(B[:, m:, nd:], 1, 2)  # (NT, m, ND): end-row block, transposed
+    b = -(bend @ -beta)
+    b[:, m - nd :] += alpha
+    Z = sla.lu_solve(lu, b, trans=1, check_finite=False)  # (NT, m, 2ND)
+    z_nodes = np.concatenate([Z.reshape(nt, ns - 1, nd, n2), np.broadcast_to(-beta, (nt, 1, nd, n2))], axis=1)
+    q_nodes = np.concatenate([np.broadcast_to(np.eye(n2)[:nd], (nt, 1, nd, n2)), Y[:, :, :n2].reshape(nt, ns - 1, nd, n2)], axis=1)
+    bub = _Bubbles(system, nt, ns, extra)
+    Rb = bub.residual(q_nodes)  # (NT, k, 2ND) per unit start state
+    zeta = np.linalg.solve(np.swapaxes(bub.A, 1, 2), bub.adjoint_residual(z_nodes))  # (NT, k, 2ND) per unit w
+    dT = np.swapaxes(zeta, 1, 2) @ Rb
+    # prefix products Phi(psi_e, 0) and suffix products Phi(T, psi_(e+1)): sequential by nature
+    prefix = np.empty((nt, n2, n2))
+    suffix = np.empty((nt, n2, n2))
+    p = np.eye(n2)
+    for e in range(nt):
+        prefix[e] = p
+        p = T[e] @ p
+    p = np.eye(n2)
+    for e in range(nt - 1, -1, -1):
+        suffix[e] = p
+        p = p @ T[e]
+    Phi = product(T)
+    dPhi = np.einsum("eij,ejk,ekl->il", suffix, dT, prefix)
+    return TransitionCorrection(Phi, dPhi, T, dT, nt, ns, nq)
+
+
+#: Relative roundoff of a multiplier assumed by :func:`exponent_roundoff` (about 500 eps).
+ROUNDOFF = 1e-13
+
+
+def exponent_roundoff(floquet_result):
+    """The roundoff floor of every exponent: kappa_k * ROUNDOFF / T, 1/rad.
+
+    kappa_k = ||y_k|| ||x_k|| / |y_k^H x_k| is the condition number of the
+    multiplier (right and left eigenvectors from V and V^-1).  The transfer
+    products keep each mode's relative accuracy (decaying modes included), so
+    the floor is relative to |Lambda_k|, not to ||Phi||.  For a double, defective
+    multiplier (critical damping) the computed V is nearly singular and
+    kappa ~ 1e7: q'' + 2 q' + q = 0 has floor 2e-7, and its exponents were
+    measured 1.3e-7 to 2.3e-7 off whatever the mesh; random stable systems have
+    kappa of 1 to 3 (floor ~5e-14).  Shape (2ND,), in the order of
+    ``floquet_result.exponents``.
+    """
+    V = floquet_result.eigenvectors
+    with np.errstate(all="ignore"):
+        W = np.linalg.inv(V)
+        kappa = np.linalg.norm(W, axis=1) * np.linalg.norm(V, axis=0)
+    kappa = np.nan_to_num(kappa, nan=np.inf, posinf=np.inf)
+    return kappa * ROUNDOFF / floquet_result.period
+
+
+def exponent_errors(floquet_result, correction):
+    """Estimated |eta_h - eta| of every exponent of a FloquetResult from a TransitionCorrection.
+
+    First-order perturbation of the multipliers, d Lambda_k = (V^-1 dPhi V)_kk, and
+    the distance to the nearest exponent of Phi_h + dPhi (which also covers
+    clustered multipliers); the larger of the two, and at least the roundoff
+    floor of :func:`exponent_roundoff`, in 1/rad.
+
+    Returns
+    -------
+    ndarray, shape (2ND,)
+        In the order of ``floquet_result.exponents``.
+    """
+    lam = floquet_result.multipliers.astype(complex)
+    V = floquet_result.eigenvectors
+    T = floquet_result.period
+    dPhi = correction.correction
+    with np.errstate(all="ignore"):
+        first = np.abs(np.diag(np.linalg.solve(V, dPhi @ V)) / lam) / T
+        shifted = np.linalg.eigvals(floquet_result.transition_matrix + dPhi).astype(complex)
+        dist = np.abs(np.log(shifted[None, :] / lam[:, None])).min(axis=1) / T
+    est = np.maximum(np.nan_to_num(first, nan=np.inf), dist)
+    return np.maximum(est, exponent_roundoff(floquet_result))
