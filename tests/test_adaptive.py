@@ -11,6 +11,7 @@ import pytest
 import rotortfe as rt
 from rotortfe.adaptive import NS_RANGE, AdaptiveFloquetResult, AdaptivePeriodicResult
 from rotortfe.errors import InputError, InputTypeError
+from rotortfe.models.synthetic import random_system
 from rotortfe.reference import fourier_periodic, transition_matrix_ivp
 
 # random systems (seeds) and the paper's models at parameters not used while developing
@@ -33,42 +34,12 @@ def case(seed, tol, kind):
     return pytest.param(seed, tol, marks=pytest.mark.xfail(strict=True, reason=f"cost ratio {ratio}"))
 
 
-def random_system(seed):
-    """A random 1-3 DOF system M q'' + C(psi) q' + K(psi) q = F(psi), damped and stiff enough to be stable."""
-    rng = np.random.default_rng(seed)
-    nd = int(rng.integers(1, 4))
-    a = rng.standard_normal((nd, nd))
-    M = np.eye(nd) + 0.2 * (a @ a.T)
-    b = rng.standard_normal((nd, nd))
-    K0 = b @ b.T + (1.0 + rng.random()) * nd * np.eye(nd)
-    c = rng.standard_normal((nd, nd))
-    C0 = 0.3 * (c @ c.T) + (0.2 + 0.3 * rng.random()) * np.eye(nd)
-    K1, K2, C1 = (0.3 * rng.standard_normal((nd, nd)) for _ in range(3))
-    F0, F1, F2 = (rng.standard_normal(nd) for _ in range(3))
-    phase = rng.random() * 2 * np.pi
-
-    def C(p):
-        return C0 + np.sin(p + phase)[:, None, None] * C1
-
-    def K(p):
-        return K0 + np.cos(p)[:, None, None] * K1 + np.sin(2 * p)[:, None, None] * K2
-
-    def F(p):
-        return F0 + np.cos(p)[:, None] * F1 + np.sin(2 * p + phase)[:, None] * F2
-
-    return rt.LinearSystem(M, C, K, F)
-
-
 def periodic_error(result, ref):
-    q = ref.q(result.psi_nodes)
-    eq = np.max(np.abs(result.q_nodes - q)) / np.max(np.abs(q))
-    v = ref.qdot(result.psi_ends)
-    ev = np.max(np.abs(result.qdot_ends - v)) / np.max(np.abs(v))
-    return max(eq, ev)
+    return rt.reference.periodic_error(result, ref)
 
 
 def exponent_error(result, eta):
-    return np.max(np.abs(np.sort_complex(result.exponents) - eta))
+    return rt.reference.exponent_error(result.exponents, eta)
 
 
 PROBLEMS = {}

@@ -42,3 +42,25 @@ def test_both_sides_reach_the_row_accuracy(quick, row):
     assert entry["ours"]["error"] <= ACCURACY[row], entry
     assert entry["baseline"]["error"] <= ACCURACY[row], entry
     assert entry["ours"]["seconds"] > 0 and entry["baseline"]["seconds"] > 0
+
+
+# the error-control study (benchmarks/error_control.py, about 10 s): every case must meet tol;
+# the cases above 2x the cheapest fixed mesh may not grow in number (a ratchet on the
+# counts measured when the bubble and dual-weighted estimates landed)
+OVER_2X_AT_MOST = {("development", "periodic"): 1, ("development", "floquet"): 3, ("fresh", "periodic"): 2,
+                   ("fresh", "floquet"): 0, ("hold-out", "periodic"): 6, ("hold-out", "floquet"): 6,
+                   ("final", "periodic"): 12, ("final", "floquet"): 12, ("new", "periodic"): 16, ("new", "floquet"): 24}
+
+
+def test_error_control_study_meets_tol_everywhere(tmp_path):
+    out = tmp_path / "cases.json"
+    run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "error_control.py"), "--json", str(out)],
+                         capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
+    cases = json.loads(out.read_text())
+    assert len(cases) == 2 * 8 * (9 + 11 + 26 + 34 + 36)
+    assert all(c["true_error"] <= c["tol"] for c in cases)
+    for (name, kind), limit in OVER_2X_AT_MOST.items():
+        ratios = [c["ratio"] for c in cases if c["set"] == name and c["kind"] == kind]
+        assert sum(r > 2.0 for r in ratios) <= limit, (name, kind)
+        assert sorted(ratios)[len(ratios) // 2] <= 1.75, (name, kind)  # median

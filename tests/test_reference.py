@@ -314,3 +314,15 @@ def test_fourier_bad_arguments(kwargs, error, name):
 def test_exact_hover_exponents_rejects_bad_gamma():
     with pytest.raises(InputError, match="`gamma`"):
         exact_hover_exponents(-1.0)
+
+
+def test_error_measures_are_zero_on_the_reference_and_see_a_perturbation(eq49):
+    import rotortfe as rt
+
+    system, _, ref = eq49
+    e = rt.reference.periodic_error(rt.periodic(system, 4, 10), ref)
+    assert 0.0 < e < 1e-6
+    assert rt.reference.periodic_error(rt.periodic(system, 4, 6), ref) > 10 * e  # a coarser mesh shows
+    eta = rt.floquet(system, 4, 10).exponents
+    assert rt.reference.exponent_error(eta, eta[::-1]) == 0.0  # order does not matter
+    assert rt.reference.exponent_error(eta + 1e-7, eta) == pytest.approx(1e-7, rel=1e-6)

@@ -111,3 +111,15 @@ def test_growing_solutions_stay_accurate():
     b = rt.periodic(system, 64, 6, method="sparse")
     assert np.max(np.abs(a.transition_matrix)) > 1e6
     np.testing.assert_allclose(a.q_nodes, b.q_nodes, rtol=1e-10, atol=1e-12 * np.abs(b.q_nodes).max())
+
+
+@pytest.mark.parametrize("seed", [3, 8101, 9401])
+def test_random_system_is_reproducible_and_stable(seed):
+    from rotortfe.models.synthetic import random_system
+
+    a, b = random_system(seed), random_system(seed)
+    psi = np.linspace(0.0, 2 * np.pi, 9)
+    assert 1 <= a.nd <= 3 and np.array_equal(a.M, b.M)
+    for name in ("damping", "stiffness", "forcing"):
+        assert np.array_equal(getattr(a, name)(psi), getattr(b, name)(psi))
+    assert rt.floquet(a, 4, 10).max_real < 0.0  # damped: the periodic response is unique

@@ -86,7 +86,9 @@ and hold-out sets below, with an offline replay of the search over tabulated
 meshes.
 
 Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
-1..64, NS 2..24, whose true error meets tol; tol = 1e-4, 1e-5, ..., 1e-11):
+1..64, NS 2..24, whose true error meets tol; tol = 1e-4, 1e-5, ..., 1e-11),
+reproduced by ``python benchmarks/error_control.py`` (about 10 s; the problem
+sets are defined there):
 
 =====================================  ==============  ==============
 problem set (problems x 8 tolerances)  periodic         floquet

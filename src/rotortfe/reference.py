@@ -40,7 +40,9 @@ __all__ = [
     "IVPFloquetResult",
     "IVPPeriodicResult",
     "exact_hover_exponents",
+    "exponent_error",
     "floquet_ivp",
+    "periodic_error",
     "fourier_periodic",
     "periodic_ivp",
     "transition_matrix_ivp",
@@ -556,3 +558,33 @@ def fourier_periodic(system, n_harmonics=None, tol=1e-14):
         rcond=rcond,
         period=system.period,
     )
+
+
+def periodic_error(result, reference):
+    """The error that ``periodic(system, tol=...)`` bounds, measured against a reference.
+
+    max over the nodes of |q_h - q| / max|q|, and max over the element ends of
+    |q'_h - q'| / max|q'| (q' from the end momenta, Eq. 41); the larger of the two.
+
+    Parameters
+    ----------
+    result : PeriodicResult
+    reference : FourierPeriodicResult or IVPPeriodicResult
+        Anything with ``q(psi)`` and ``qdot(psi)`` returning (n, ND).
+    """
+    q = reference.q(result.psi_nodes)
+    eq = np.max(np.abs(result.q_nodes - q)) / np.max(np.abs(q))
+    v = reference.qdot(result.psi_ends)
+    ev = np.max(np.abs(result.qdot_ends - v)) / np.max(np.abs(v))
+    return float(max(eq, ev))
+
+
+def exponent_error(exponents, reference_exponents):
+    """max_k |eta_h,k - eta_k| (1/rad), the exponents of both sides sorted by ``numpy.sort_complex``.
+
+    Both sets must come from principal logarithms (as :func:`rotortfe.floquet` and
+    ``np.log(eigvals) / T`` give them); the error that ``floquet(system, tol=...)`` bounds.
+    """
+    a = np.sort_complex(np.asarray(exponents, dtype=complex))
+    b = np.sort_complex(np.asarray(reference_exponents, dtype=complex))
+    return float(np.max(np.abs(a - b)))

@@ -1,4 +1,4 @@
-"""A synthetic ND-DOF periodic system for scale studies: a chain of coupled flapping blades.
+"""Synthetic periodic systems: a chain of coupled flapping blades (scale studies) and random ones.
 
 Blade k (k = 0..ND-1) obeys the flapping equation of Eq. (49) at its own azimuth
 psi + phi_k, phi_k = 2 pi k / ND (equally spaced blades), and is coupled to its
@@ -22,7 +22,7 @@ from .. import _validate
 from ..systems import LinearSystem
 from .flapping import flapping
 
-__all__ = ["blade_chain"]
+__all__ = ["blade_chain", "random_system"]
 
 
 def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_beta=1.15):
@@ -80,3 +80,46 @@ def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04
         return per_blade(blade.forcing, psi)
 
     return LinearSystem(M=np.eye(nd), C=damping, K=stiffness, F=forcing, period=2 * np.pi)
+
+
+def random_system(seed):
+    """A random stable 1-3 DOF system M q'' + C(psi) q' + K(psi) q = F(psi), period 2 pi.
+
+    The problems of the error-control studies (``benchmarks/error_control.py``,
+    ``tests/test_adaptive.py``): ND in {1, 2, 3}; M = I + 0.2 A A^T; constant parts
+    K0 = B B^T + (1 + U) ND I and C0 = 0.3 C C^T + (0.2 + 0.3 U') I (symmetric positive
+    definite: damped and stiff enough to be stable); periodic parts sin(psi + phase) C1,
+    cos(psi) K1 + sin(2 psi) K2 (entries 0.3 N(0, 1)); forcing F0 + cos(psi) F1 +
+    sin(2 psi + phase) F2.  A, B, C, F0..F2 standard normal, U, U' uniform on [0, 1).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of ``numpy.random.default_rng``; the same seed gives the same system.
+
+    Returns
+    -------
+    LinearSystem
+    """
+    rng = np.random.default_rng(seed)
+    nd = int(rng.integers(1, 4))
+    a = rng.standard_normal((nd, nd))
+    M = np.eye(nd) + 0.2 * (a @ a.T)
+    b = rng.standard_normal((nd, nd))
+    K0 = b @ b.T + (1.0 + rng.random()) * nd * np.eye(nd)
+    c = rng.standard_normal((nd, nd))
+    C0 = 0.3 * (c @ c.T) + (0.2 + 0.3 * rng.random()) * np.eye(nd)
+    K1, K2, C1 = (0.3 * rng.standard_normal((nd, nd)) for _ in range(3))
+    F0, F1, F2 = (rng.standard_normal(nd) for _ in range(3))
+    phase = rng.random() * 2 * np.pi
+
+    def C(p):
+        return C0 + np.sin(p + phase)[:, None, None] * C1
+
+    def K(p):
+        return K0 + np.cos(p)[:, None, None] * K1 + np.sin(2 * p)[:, None, None] * K2
+
+    def F(p):
+        return F0 + np.cos(p)[:, None] * F1 + np.sin(2 * p + phase)[:, None] * F2
+
+    return LinearSystem(M, C, K, F)
