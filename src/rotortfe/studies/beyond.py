@@ -18,9 +18,9 @@ from ..marching import march
 from ..models.flapping import flapping
 from ..models.synthetic import blade_chain
 from ..periodic import periodic
-from ..reference import fourier_periodic, periodic_ivp
+from ..reference import exponent_error, fourier_periodic, periodic_error, periodic_ivp, transition_matrix_ivp
 
-__all__ = ["growth_exponent", "scaling", "state_error", "timed", "work_precision"]
+__all__ = ["estimate_effectivity", "growth_exponent", "scaling", "state_error", "timed", "work_precision"]
 
 
 def timed(f, repeat=3):
@@ -106,3 +106,38 @@ def growth_exponent(x, t):
     x, t = np.asarray(x, float), np.asarray(t, float)
     ok = np.isfinite(t) & (t > 0)
     return float(np.polyfit(np.log(x[ok]), np.log(t[ok]), 1)[0])
+
+
+def estimate_effectivity(system, nts=(1, 2, 4), ns_range=(5, 20)):
+    """The error estimates of error control against the true errors, mesh by mesh.
+
+    For every (NT, NS), NT in ``nts`` and NS in ``ns_range`` (inclusive), the
+    estimate that ``periodic(system, tol=...)`` accepts a mesh on
+    (:func:`rotortfe.adaptive.periodic_estimate`) and that of
+    ``floquet(system, tol=...)`` (2 x :func:`rotortfe.estimate.exponent_errors`),
+    with the true errors against Fourier collocation and solve_ivp (rtol 1e-13).
+
+    Returns
+    -------
+    list of dict
+        Keys nt, ns, periodic_true, periodic_estimate, floquet_true, floquet_estimate.
+    """
+    from ..adaptive import _S_FLOQUET, periodic_estimate
+    from ..estimate import exponent_errors, transition_correction
+    from ..floquet import floquet
+
+    lo, hi = (_validate.count(n, "ns_range", minimum=2) for n in ns_range)
+    ref = fourier_periodic(system)
+    Phi = transition_matrix_ivp(system)
+    eta = np.log(np.linalg.eigvals(Phi).astype(complex)) / system.period
+    out = []
+    for nt in nts:
+        nt = _validate.count(nt, "nts", minimum=1)
+        for ns in range(lo, hi + 1):
+            r = periodic(system, nt, ns)
+            f = floquet(system, nt, ns)
+            f_est = _S_FLOQUET * float(np.max(exponent_errors(f, transition_correction(system, nt, ns))))
+            out.append({"nt": nt, "ns": ns, "periodic_true": periodic_error(r, ref),
+                        "periodic_estimate": periodic_estimate(system, r)[0],
+                        "floquet_true": exponent_error(f.exponents, eta), "floquet_estimate": f_est})
+    return out
