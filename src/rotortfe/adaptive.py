@@ -7,7 +7,7 @@ solve that, and repeat until the estimate of the last solve meets ``tol`` (a
 trial is accepted as soon as its own estimate does).
 
 The periodic estimator (one solve, local bubble problems)
---------------------------------------------------------
+---------------------------------------------------------
 :func:`rotortfe.estimate.bubble_correction` solves, element by element, the
 error equation B(e, v) = R(v) of the discrete solution restricted to the next
 two hierarchical bubbles (Legendre degrees NS and NS+1, zero at the element
@@ -126,7 +126,7 @@ fast-converging problems (Eq. 49 at mu = 0.05) overshoot to 2.1-2.3, slow ones
 with an unresolved pilot need three or four trials (up to 3.96).
 
 Limits (documented, measured on fresh random problems, not proven)
--------------------------------------------------------------------
+------------------------------------------------------------------
 * The periodic estimate is of the local error.  Errors that are not
   local are not seen: near resonance (small rcond of I - Phi_h, see
   :mod:`rotortfe.periodic`) the periodic solution amplifies local errors by

@@ -128,7 +128,7 @@ def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
         The system the discrete solution belongs to (period T, NT uniform elements).
     element_nodes : ndarray, shape (NT, NS, ND)
         Nodal displacements of the discrete solution per element (node 0 = element start),
-        e.g. :attr:`rotortfe.periodic.PeriodicResult.element_nodes`.
+        e.g. ``PeriodicResult.element_nodes``.
     extra : int
         Number of bubbles (degrees NS .. NS+extra-1) per element; 2 by default.
     forcing : bool
