@@ -91,7 +91,7 @@ class _Coefficient:
                     f"`{self.name}`(psi) must return shape {want} for psi of shape ({n},), got {out.shape}; "
                     "vectorize it over psi."
                 )
-        if not np.all(np.isfinite(out)):
+        if not np.isfinite(out).all():  # (the method, not np.all: ~1 us less on every coefficient call)
             bad = psi.reshape(-1)[~np.all(np.isfinite(out.reshape(n, -1)), axis=1)]
             raise InputError(f"`{self.name}`(psi) returned non-finite values, first at psi = {bad[0]!r}.")
         return out
