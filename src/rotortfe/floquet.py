@@ -130,21 +130,8 @@ def periodicity_rcond(Phi, inverse=None):
     Phi = np.asarray(Phi)
     if not np.isfinite(Phi).all():
         return 0.0
-    lam = _eigvals(Phi)
+    lam = np.linalg.eigvals(Phi)
     return float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
-
-
-def _eigvals(A):
-    """Eigenvalues; for 2x2 (one DOF: Eq. 49) in closed form, 1.3 against 7 us for LAPACK.
-
-    The closed form loses relative accuracy only in a small eigenvalue next to a large
-    one, where |1 - Lambda| ~ 1 is all that :func:`periodicity_rcond` needs.
-    """
-    if A.shape != (2, 2):
-        return np.linalg.eigvals(A)
-    half = 0.5 * (A[0, 0] + A[1, 1])
-    root = np.sqrt(complex(half * half - (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])))
-    return np.array([half + root, half - root])
 
 
 def floquet_decomposition(Phi, period):
