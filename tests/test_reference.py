@@ -326,3 +326,19 @@ def test_error_measures_are_zero_on_the_reference_and_see_a_perturbation(eq49):
     eta = rt.floquet(system, 4, 10).exponents
     assert rt.reference.exponent_error(eta, eta[::-1]) == 0.0  # order does not matter
     assert rt.reference.exponent_error(eta + 1e-7, eta) == pytest.approx(1e-7, rel=1e-6)
+
+
+def test_fourier_converges_for_a_constant_response():
+    # constant coefficients and forcing: q = K^-1 F, q' = 0 (roundoff); the q' change is measured
+    # against (2 pi / T) max|q| then, not against max|q'| ~ 1e-17 (which never converged)
+    K = np.array([[2.0, -0.5], [-0.5, 1.0]])
+    F = np.array([1.0, 0.0])
+    system = LinearSystem(np.eye(2), np.diag([0.1, 0.3]), K, F)
+    ref = fourier_periodic(system)
+    psi = np.linspace(0.0, 2 * np.pi, 7)
+    np.testing.assert_allclose(ref.q(psi), np.broadcast_to(np.linalg.solve(K, F), (7, 2)), atol=1e-14)
+
+    import rotortfe as rt
+
+    r = rt.periodic(system, tol=1e-10)
+    assert rt.reference.periodic_error(r, ref) <= 1e-10

@@ -222,7 +222,8 @@ class AdaptivePeriodicResult(PeriodicResult):
     Extra attributes
     ----------------
     tol : float
-        The requested bound on max_nodes |q_h - q| / max|q| (and q' at the ends).
+        The requested bound on max_nodes |q_h - q| / max|q| (and on q' at the element ends,
+        relative to max(max|q'|, 2 pi / T max|q|): :func:`rotortfe.reference.periodic_error`).
     error_estimate : float
         The a posteriori estimate of that error for this solution (module docstring).
     cost : int
@@ -413,7 +414,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     ----------
     system : LinearSystem
     tol : float in [1e-11, 0.1]
-        Bound on max over the nodes of |q_h - q| / max|q| and of |q'_h - q'| / max|q'|
+        Bound on max over the nodes of |q_h - q| / max|q| and of |q'_h - q'| / max(max|q'|, 2 pi / T max|q|)
         at the element ends.
     nq, method, rcond_min
         As for :func:`rotortfe.periodic`.

@@ -35,6 +35,7 @@ from .systems import LinearSystem
 
 __all__ = [
     "IVP_SINGULARITY_FACTOR",
+    "QDOT_FLOOR",
     "RCOND_THRESHOLD",
     "FourierPeriodicResult",
     "IVPFloquetResult",
@@ -457,15 +458,26 @@ class FourierPeriodicResult:
         return _evaluate(self.coefficients, self.period, psi, derivative=True)
 
 
+#: q' is measured relative to max(max|q'|, QDOT_FLOOR (2 pi / T) max|q|), the derivative scale of a
+#: response of size max|q| at one cycle per period: for a (nearly) constant
+#: response max|q'| is roundoff, and a change relative to it would be meaningless.
+QDOT_FLOOR = 1.0
+
+
+def _qdot_scale(qdot, q, period):
+    return max(float(np.max(np.abs(qdot))), QDOT_FLOOR * 2.0 * np.pi / period * float(np.max(np.abs(q))))
+
+
 def _relative_change(new, old, period):
-    """Max change of (q, q') on the grid of ``new``, relative to max |q|, max |q'|."""
+    """Max change of (q, q') on the grid of ``new``, relative to max |q| and to the q' scale (QDOT_FLOOR)."""
     n = 2 * (new.shape[0] - 1) + 1
     psi = period * np.arange(n) / n
+    q = _evaluate(new, period, psi, False)
     worst = 0.0
     for derivative in (False, True):
-        a = _evaluate(new, period, psi, derivative)
+        a = q if not derivative else _evaluate(new, period, psi, True)
         b = _evaluate(old, period, psi, derivative)
-        scale = np.max(np.abs(a))
+        scale = _qdot_scale(a, q, period) if derivative else np.max(np.abs(a))
         if scale > 0:
             worst = max(worst, float(np.max(np.abs(a - b)) / scale))
     return worst
@@ -564,7 +576,9 @@ def periodic_error(result, reference):
     """The error that ``periodic(system, tol=...)`` bounds, measured against a reference.
 
     max over the nodes of |q_h - q| / max|q|, and max over the element ends of
-    |q'_h - q'| / max|q'| (q' from the end momenta, Eq. 41); the larger of the two.
+    |q'_h - q'| / max|q'| (q' from the end momenta, Eq. 41; max|q'| floored at
+    QDOT_FLOOR (2 pi / T) max|q| for a nearly constant response); the larger of the two.
+    A zero reference response is measured absolutely.
 
     Parameters
     ----------
@@ -573,9 +587,11 @@ def periodic_error(result, reference):
         Anything with ``q(psi)`` and ``qdot(psi)`` returning (n, ND).
     """
     q = reference.q(result.psi_nodes)
-    eq = np.max(np.abs(result.q_nodes - q)) / np.max(np.abs(q))
+    qmax = np.max(np.abs(q))
+    eq = np.max(np.abs(result.q_nodes - q)) / qmax if qmax > 0 else np.max(np.abs(result.q_nodes))
     v = reference.qdot(result.psi_ends)
-    ev = np.max(np.abs(result.qdot_ends - v)) / np.max(np.abs(v))
+    scale = _qdot_scale(v, q, result.period) if qmax > 0 else np.max(np.abs(v))
+    ev = np.max(np.abs(result.qdot_ends - v)) / scale if scale > 0 else np.max(np.abs(result.qdot_ends))
     return float(max(eq, ev))
 
 
