@@ -37,6 +37,8 @@ sys.path.insert(0, str(HERE))
 import baselines
 
 import rotortfe as rt
+from rotortfe.floquet import floquet_decomposition
+from rotortfe.marching import product, transfer_chunked
 from rotortfe.models.synthetic import blade_chain
 from rotortfe.reference import fourier_periodic
 
@@ -230,16 +232,27 @@ def row_floquet_chain(quick):
             cands.append({"nt": nt, "ns": ns, "error": err,
                           "seconds": median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=3 if quick else 5)})
     ours = min(cands, key=lambda o: o["seconds"]) if cands else None
+
+    def ivp_floquet(rtol):
+        # the same answer as rt.floquet: Phi and its eigen-decomposition (multipliers, exponents, modes)
+        Phi = baselines.transition_ivp(system, rtol)
+        return Phi, floquet_decomposition(Phi, system.period)
+
     base = loosest_baseline(
-        (1e-9, 1e-10, 1e-11, 1e-12),
-        lambda rtol: baselines.transition_ivp(system, rtol),
-        lambda Phi: rel(Phi, ref),
-        target, repeat=3, min_seconds=0,
+        (1e-9, 1e-10, 1e-11, 1e-12), ivp_floquet, lambda out: rel(out[0], ref), target, repeat=3, min_seconds=0,
     )
+    phi_only = None
+    if ours and base:  # the transition matrix alone on both sides (no eigen-decomposition)
+        phi_only = {
+            "ours_seconds": median_time(lambda: product(transfer_chunked(system, ours["nt"], ours["ns"],
+                                                                         forcing=False, nodal=False).T), repeat=5),
+            "baseline_seconds": median_time(lambda: baselines.transition_ivp(system, base["rtol"]), repeat=3, min_seconds=0),
+        }
     return {"row": 4, "name": f"Floquet blade chain ND={nd} ({2 * nd}x{2 * nd}) <= 1e-10", "target_ratio": 5.0,
-            "ours": ours, "ours_candidates": cands, "baseline": base,
+            "ours": ours, "ours_candidates": cands, "baseline": base, "transition_matrix_only": phi_only,
             "ours_label": f"floquet(NT={ours['nt']}, NS={ours['ns']})" if ours else "-",
-            "baseline_label": f"solve_ivp DOP853, {2 * nd} columns, rtol={base['rtol']:.0e}" if base else "-",
+            "baseline_label": (f"solve_ivp DOP853, {2 * nd} columns, rtol={base['rtol']:.0e}, + the same eig of Phi"
+                               if base else "-"),
             "reference": f"floquet(16, 16); solve_ivp rtol 1e-13 agrees to {ref_check:.1e}"}
 
 
@@ -337,6 +350,10 @@ def print_table(results):
                      f"{r.get('target_ratio', '-')!s:>6}x {eo:>9} {eb:>9}")
         if "ours_label" in r:
             lines.append(f"{'':<6}ours: {r['ours_label']}; baseline: {r['baseline_label']}")
+        if r.get("transition_matrix_only"):
+            po = r["transition_matrix_only"]
+            lines.append(f"{'':<6}transition matrix alone (no eig on either side): {fmt_t(po['ours_seconds'])} against "
+                         f"{fmt_t(po['baseline_seconds'])}, {po['baseline_seconds'] / po['ours_seconds']:.1f}x")
         if "fig7_sweep_seconds" in r:
             lines.append(f"{'':<6}Fig. 7 sweep (2 rotors x 41 mu): {r['fig7_sweep_seconds']:.1f} s serial, "
                          f"{r['fig7_sweep_parallel_seconds']:.1f} s with rotortfe.sweep on {os.cpu_count()} "
