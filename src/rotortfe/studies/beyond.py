@@ -122,7 +122,7 @@ def estimate_effectivity(system, nts=(1, 2, 4), ns_range=(5, 20)):
     list of dict
         Keys nt, ns, periodic_true, periodic_estimate, floquet_true, floquet_estimate.
     """
-    from ..adaptive import _S_FLOQUET, periodic_estimate
+    from ..adaptive import _S_FLOQUET, _S_FLOQUET_NT1, periodic_estimate
     from ..estimate import exponent_errors, transition_correction
     from ..floquet import floquet
 
@@ -136,7 +136,8 @@ def estimate_effectivity(system, nts=(1, 2, 4), ns_range=(5, 20)):
         for ns in range(lo, hi + 1):
             r = periodic(system, nt, ns)
             f = floquet(system, nt, ns)
-            f_est = _S_FLOQUET * float(np.max(exponent_errors(f, transition_correction(system, nt, ns))))
+            factor = _S_FLOQUET_NT1 if nt == 1 else _S_FLOQUET
+            f_est = factor * float(np.max(exponent_errors(f, transition_correction(system, nt, ns))))
             out.append({"nt": nt, "ns": ns, "periodic_true": periodic_error(r, ref),
                         "periodic_estimate": periodic_estimate(system, r)[0],
                         "floquet_true": exponent_error(f.exponents, eta), "floquet_estimate": f_est})
