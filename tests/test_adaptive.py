@@ -127,3 +127,12 @@ def test_floquet_refuses_a_tol_below_the_roundoff_of_a_double_multiplier():
     assert np.max(np.abs(r.exponents + 1.0)) <= 1e-4
     with pytest.raises(rt.errors.ConvergenceError, match="roundoff"):
         rt.floquet(system, tol=1e-8)
+
+
+def test_floquet_does_not_refuse_on_a_coarse_pilots_conditioning():
+    # blade_chain(50): at the pilot (1, 5) the eigenvectors look ill-conditioned (roundoff floor
+    # 1.8e-11, x4 above tol); resolved they are not (floor 5.5e-14), and tol is met
+    system = rt.models.blade_chain(nd=50, mu=0.3)
+    r = rt.floquet(system, tol=5e-11)
+    eta = np.log(np.linalg.eigvals(transition_matrix_ivp(system)).astype(complex)) / system.period
+    assert rt.reference.exponent_error(r.exponents, eta) <= 5e-11

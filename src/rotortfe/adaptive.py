@@ -156,8 +156,9 @@ Limits (documented, measured on fresh random problems, not proven)
   discretization) it can be far off; the distance to the exponents of
   Phi_h + (Phi - Phi_h)_estimated is taken as well.  Ill-conditioned multipliers
   are limited by roundoff, not by the mesh: the estimate includes the floor of
-  :func:`rotortfe.estimate.exponent_roundoff`, and a tol below twice that floor
-  raises :class:`~rotortfe.errors.ConvergenceError` at the first trial (the
+  :func:`rotortfe.estimate.exponent_roundoff`, and once the discretization
+  estimate meets tol but twice the floor does not, a
+  :class:`~rotortfe.errors.ConvergenceError` is raised (the
   critically damped q'' + 2 q' + q = 0, floor 2e-7, meets tol = 1e-4 and
   refuses 1e-8).
 * Roundoff is not in the estimate: the true error has a floor of ~1e-13
@@ -497,16 +498,19 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
         return r
 
     def estimate(r):
-        floor = float(np.max(exponent_roundoff(r)))
-        if _S_FLOQUET * floor > tol:  # (the roundoff floor does not depend on the mesh)
+        factor = _S_FLOQUET_NT1 if r.nt == 1 else _S_FLOQUET
+        disc = factor * float(np.max(exponent_errors(r, corrections[id(r)], roundoff=False)))
+        floor = factor * float(np.max(exponent_roundoff(r)))
+        if disc <= tol < floor:
+            # resolved, but roundoff alone exceeds tol (on a coarse mesh the eigenvectors can look
+            # ill-conditioned without being so: refine until the discretization itself meets tol)
             raise ConvergenceError(
-                f"floquet(tol=...): the exponents are limited by roundoff to about {floor:.1e} "
+                f"floquet(tol=...): the exponents are limited by roundoff to about {floor / factor:.1e} "
                 f"(ill-conditioned multipliers, e.g. a double one: condition number of the eigenvectors "
                 f"{np.linalg.cond(r.eigenvectors):.1e}), above tol = {tol:.1e}; a finer mesh cannot help.",
-                residual=floor,
+                residual=floor / factor,
             )
-        factor = _S_FLOQUET_NT1 if r.nt == 1 else _S_FLOQUET
-        est = factor * float(np.max(exponent_errors(r, corrections[id(r)])))
+        est = max(disc, floor)
         if est == 0.0:
             return est, None, 0.0
         # a non-finite estimate (defective multipliers) counts as an unresolved trial

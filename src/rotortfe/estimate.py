@@ -307,13 +307,13 @@ def exponent_roundoff(floquet_result):
     return kappa * ROUNDOFF / floquet_result.period
 
 
-def exponent_errors(floquet_result, correction):
+def exponent_errors(floquet_result, correction, *, roundoff=True):
     """Estimated |eta_h - eta| of every exponent of a FloquetResult from a TransitionCorrection.
 
     First-order perturbation of the multipliers, d Lambda_k = (V^-1 dPhi V)_kk, and
     the distance to the nearest exponent of Phi_h + dPhi (which also covers
-    clustered multipliers); the larger of the two, and at least the roundoff
-    floor of :func:`exponent_roundoff`, in 1/rad.
+    clustered multipliers); the larger of the two, and (``roundoff=True``) at
+    least the roundoff floor of :func:`exponent_roundoff`, in 1/rad.
 
     Returns
     -------
@@ -329,4 +329,4 @@ def exponent_errors(floquet_result, correction):
         shifted = np.linalg.eigvals(floquet_result.transition_matrix + dPhi).astype(complex)
         dist = np.abs(np.log(shifted[None, :] / lam[:, None])).min(axis=1) / T
     est = np.maximum(np.nan_to_num(first, nan=np.inf), dist)
-    return np.maximum(est, exponent_roundoff(floquet_result))
+    return np.maximum(est, exponent_roundoff(floquet_result)) if roundoff else est
