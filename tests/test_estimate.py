@@ -131,3 +131,13 @@ def test_roundoff_floor_follows_the_eigenvector_conditioning():
     simple = rt.floquet(rt.models.flapping(), 1, 15)
     assert np.all(rt.estimate.exponent_roundoff(double) > 1e-8)
     assert np.all(rt.estimate.exponent_roundoff(simple) < 1e-12)
+
+
+def test_banded_and_dense_condensations_give_the_same_correction():
+    system = rt.models.blade_chain(nd=6, mu=0.3)
+    dense = rt.estimate.transition_correction(system, 3, 7, banded=False)
+    band = rt.estimate.transition_correction(system, 3, 7, banded=True)
+    np.testing.assert_allclose(band.transition_matrix, dense.transition_matrix, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(band.correction, dense.correction, rtol=0, atol=1e-10 * np.abs(dense.correction).max())
+    with pytest.raises(InputTypeError, match="banded"):
+        rt.estimate.transition_correction(system, 3, 7, banded="yes")

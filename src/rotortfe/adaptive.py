@@ -54,9 +54,11 @@ estimate in 98 % of the cases with NT = 1 (worst 10) and 0.72 to 1.6 with
 NT > 1 (worst 5.4).  The Legendre-tail estimate it replaced (0.1 sqrt(A) t_F^2,
 t_F the tail of the homogeneous solutions, A an eigenvalue-conditioning factor,
 x30 for NT = 1) spread over about 3 decades (10 % to 90 %).  The trial solves
-use the dense condensation (the banded one keeps no LU factors): for wide
-blade chains (ND = 20) ``floquet(tol=...)`` takes 25 ms where the banded route
-would take about 11.
+take the banded condensation when the DOF coupling is narrow, as
+:func:`rotortfe.floquet` does (its gbtrf factors serve the transposed solves).
+``floquet(tol=1e-8)`` takes 1.0 ms for Eq. 49, 8 ms for blade_chain(20) and
+0.38 s for blade_chain(100), 0.2 s of which is the omega of the pilot (16
+eigenvalue problems of the 200 x 200 state matrix).
 
 Prediction and search
 ---------------------
@@ -375,29 +377,36 @@ def _decay(model, previous, params):
 
 
 def _cycles(system):
-    """omega T / 2 pi: the largest |eigenvalue| of the state matrix over the period, in cycles per period."""
+    """omega T / 2 pi: the largest |eigenvalue| of the state matrix over the period, in cycles per period.
+
+    16 samples (fewer change the pilot of 22 of the 116 study problems); computed once per
+    search (ND = 100: 16 eigenvalue problems of 200 x 200, 0.2 s, against 31 ms for a Floquet solve).
+    """
     psi = np.linspace(0.0, system.period, 16, endpoint=False)
     return float(np.max(np.abs(np.linalg.eigvals(system.state_matrix(psi))))) * system.period / (2 * np.pi)
 
 
-def _pilot(params, tol, system):
-    """The first trial: one element, NS from the digits asked for and the fastest natural frequency."""
+def _pilot(params, tol, cycles):
+    """The first trial: one element, NS from the digits asked for and the fastest natural frequency.
+
+    ``cycles`` is a callable giving :func:`_cycles` of the system (called only if needed).
+    """
     base, slope, per_omega = params["pilot"]
     ns = base + slope * np.log10(1.0 / tol)
     if per_omega:
-        ns += per_omega * _cycles(system)
+        ns += per_omega * cycles()
     return 1, int(np.clip(round(ns), _NS_MIN, NS_RANGE[1]))
 
 
-def _floquet_prior(system):
+def _floquet_prior(cycles):
     """The decay per degree of the Floquet estimate assumed after the pilot: a - b omega T / 2 pi, clipped."""
     a, b, lo, hi = FLOQUET_SEARCH["decay_prior"]
-    return float(np.clip(a - b * _cycles(system), lo, hi))
+    return float(np.clip(a - b * cycles, lo, hi))
 
 
-def _search(solve, estimate, tol, nt_max, system, what, params):
-    """The trial loop shared by periodic and floquet."""
-    nt, ns = _pilot(params, tol, system)
+def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None):
+    """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`)."""
+    nt, ns = _pilot(params, tol, cycles or (lambda: _cycles(system)))
     tried = {}
     trials = []
     trials_models = []
@@ -486,11 +495,12 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
     tol, nt_max = _check(system, tol, nt_max)
 
     corrections = {}
-    prior = _floquet_prior(system)
+    cycles = _cycles(system)
+    prior = _floquet_prior(cycles)
 
     def solve(nt, ns):
         # one condensation per trial: its LU factors also give the discrete adjoints of the
-        # estimate; the numbers are those of rotortfe.floquet(system, nt, ns) (dense route)
+        # estimate; the numbers are those of rotortfe.floquet(system, nt, ns) (same route choice)
         tc = transition_correction(system, nt, ns, nq)
         lam, eta, vec = floquet_decomposition(tc.transition_matrix, system.period)
         r = FloquetResult(tc.transition_matrix, lam, eta, vec, system.period, nt, ns, tc.nq)
@@ -517,6 +527,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
         log_e = np.log(est) if np.isfinite(est) else 0.0
         return est, (log_e, -prior, r.nt, r.ns, 1.0), np.log(tol)
 
-    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH)
+    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH,
+                                   cycles=lambda: cycles)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}
     return AdaptiveFloquetResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)

@@ -41,8 +41,9 @@ from numpy.polynomial import legendre as npleg
 from . import _validate
 from .basis import gauss_points, shape_functions
 from .basis import nodes as basis_nodes
-from .element import check_counts, element_matrices, system_period
-from .marching import _condense, product
+from .basis import element_basis
+from .element import check_counts, coefficients_at, element_blocks, pattern_blocks, system_period
+from .marching import _banded_pattern, _condense, _condense_banded, product
 
 __all__ = ["ROUNDOFF", "TransitionCorrection", "bubble_correction", "exponent_errors", "exponent_roundoff", "transition_correction"]
 
@@ -90,9 +91,13 @@ class _Bubbles:
         self.M = system.M
         self.wphi = jac * w[:, None] * phi  # (nq, extra): weights of the integrals against phi_n
         self.wdphi = w[:, None] * dphi  # (the 1/jac of d/dpsi cancels the jac of dpsi)
-        A = -np.einsum("gn,gm,egab->enamb", self.wphi, dphi / jac, self.C)
-        A -= np.einsum("gn,gm,egab->enamb", self.wphi, phi, self.K)
-        A += np.einsum("gn,gm,ab->namb", self.wdphi, dphi / jac, self.M)[None]
+        # two-operand contractions and batched matmuls only: a three-operand einsum runs one naive
+        # loop over all indices (ND = 50: 56 ms for the product sum of Phi - Phi_h alone)
+        wpd = self.wphi[:, :, None] * (dphi / jac)[:, None, :]  # (nq, n, m)
+        wpp = self.wphi[:, :, None] * phi[:, None, :]
+        wdd = self.wdphi[:, :, None] * (dphi / jac)[:, None, :]
+        A = -np.einsum("gnm,egab->enamb", wpd, self.C) - np.einsum("gnm,egab->enamb", wpp, self.K)
+        A += np.einsum("nm,ab->namb", wdd.sum(axis=0), self.M)[None]
         self.k = extra * nd
         self.A = A.reshape(nt, self.k, self.k)
         self.shape = (nt, extra, nd)
@@ -105,17 +110,17 @@ class _Bubbles:
     def residual(self, element_nodes, forcing=None):
         """R(phi_n e_a) = -int phi_n F_a - B(q_h, phi_n e_a) per column: (NT, k, ncol)."""
         q, dq = self._values(element_nodes)
-        load = np.einsum("egab,egbc->egac", self.C, dq) + np.einsum("egab,egbc->egac", self.K, q)
+        load = self.C @ dq + self.K @ q  # (NT, nq, ND, ncol)
         if forcing is not None:
             load -= forcing[..., None]
-        R = np.einsum("gn,egac->enac", self.wphi, load) - np.einsum("gn,egbc,ab->enac", self.wdphi, dq, self.M)
+        R = np.einsum("gn,egac->enac", self.wphi, load) - np.einsum("gn,egac->enac", self.wdphi, self.M @ dq)
         return R.reshape(R.shape[0], self.k, -1)
 
     def adjoint_residual(self, element_nodes):
         """R*(phi_m e_b) = -B(phi_m e_b, z_h) of discrete adjoints z_h per column: (NT, k, ncol)."""
         z, dz = self._values(element_nodes)
-        R = np.einsum("gm,egac,egab->embc", self.wdphi, z, self.C) + np.einsum("gm,egac,egab->embc", self.wphi, z, self.K)
-        R -= np.einsum("gm,egac,ab->embc", self.wdphi, dz, self.M)
+        CT, KT = np.swapaxes(self.C, -1, -2), np.swapaxes(self.K, -1, -2)
+        R = np.einsum("gm,egbc->embc", self.wdphi, CT @ z - self.M.T @ dz) + np.einsum("gm,egbc->embc", self.wphi, KT @ z)
         return R.reshape(R.shape[0], self.k, -1)
 
 
@@ -208,7 +213,7 @@ def _one_blas_thread(size):
     return _threadpools().limit(limits=1, user_api="blas")
 
 
-def transition_correction(system, nt, ns, nq=None, *, extra=2):
+def transition_correction(system, nt, ns, nq=None, *, extra=2, banded=None):
     """Phi_h of (NT, NS) and a dual-weighted residual estimate of its error (no extra global solve).
 
     The end-state error of one element, started from an exact state s, in the
@@ -218,8 +223,9 @@ def transition_correction(system, nt, ns, nq=None, *, extra=2):
     (module docstring): the primal residual R(phi_n e_a) of the 2ND local solutions,
     and the bubble correction zeta of the *discrete* adjoints z_h, which solve
     S^T z = b with the interior matrix S of the condensation (Eq. 32) -- the LU
-    factors of the trial are reused, so the adjoint is two triangular solves per
-    element, not a second factorization.  Then
+    factors of the trial are reused (dense getrf, or banded gbtrf when the DOF
+    coupling is narrow, as in :func:`rotortfe.marching.transfer_chunked`), so the
+    adjoint is two triangular solves per element, not a second factorization.  Then
 
         T_e - T_e,h ~ Z_e^T Rb_e,   Phi - Phi_h ~ sum_e (T_(NT-1) ... T_(e+1)) (T_e - T_e,h) (T_(e-1) ... T_0).
 
@@ -232,6 +238,9 @@ def transition_correction(system, nt, ns, nq=None, *, extra=2):
         Gauss points of the element matrices (default NS).
     extra : int
         Bubbles per element (default 2).
+    banded : bool or None
+        Banded condensation: None when it pays (:func:`rotortfe.marching.banded_pays`),
+        True always, False never (the same numbers to roundoff).
 
     Returns
     -------
@@ -240,28 +249,55 @@ def transition_correction(system, nt, ns, nq=None, *, extra=2):
     system_period(system)
     nt, ns, nq = check_counts(nt, ns, nq)
     extra = _validate.count(extra, "extra", minimum=1, maximum=8)
+    if banded is not None and not isinstance(banded, (bool, np.bool_)):
+        raise _validate.InputTypeError(f"`banded` must be None, True or False, got {banded!r}.")
     with _one_blas_thread(ns * system.nd):
-        return _transition_correction(system, nt, ns, nq, extra)
+        return _transition_correction(system, nt, ns, nq, extra, banded)
 
 
-def _transition_correction(system, nt, ns, nq, extra):
+def _local_solutions(system, nt, ns, nq, banded):
+    """T (NT, 2ND, 2ND), the nodal displacements of the 2ND local homogeneous solutions
+    (NT, NS, ND, 2ND) and the discrete adjoints for unit weights w = e_j (NT, NS, ND, 2ND).
+
+    The adjoint of weight w = (w_q, w_v) has z(end) = -beta, beta = M^-T w_v, and its
+    other nodal values solve S^T z = alpha e_end - B_end^T z(end), alpha = w_q: with the
+    LU factors of the condensation itself.
+    """
     nd = system.nd
     n2 = 2 * nd
     m = (ns - 1) * nd
     M = system.M
     minv = np.linalg.inv(M)
-    em = element_matrices(system, nt, ns, nq, forcing=False)
-    T, _, Y, lu = _condense(em.B, em.f, M, minv, factors=True)
-    B = em.B
-    # discrete adjoints for the unit weights w = e_j: z(end) = -beta, S^T z_(0..NS-2) = b
     alpha = np.eye(n2)[:nd]  # w_q
     beta = minv.T @ np.eye(n2)[nd:]  # M^-T w_v
-    bend = np.swapaxes(B[:, m:, nd:], 1, 2)  # (NT, m, ND): end-row block, transposed
-    b = -(bend @ -beta)
-    b[:, m - nd :] += alpha
-    Z = sla.lu_solve(lu, b, trans=1, check_finite=False)  # (NT, m, 2ND)
-    z_nodes = np.concatenate([Z.reshape(nt, ns - 1, nd, n2), np.broadcast_to(-beta, (nt, 1, nd, n2))], axis=1)
-    q_nodes = np.concatenate([np.broadcast_to(np.eye(n2)[:nd], (nt, 1, nd, n2)), Y[:, :, :n2].reshape(nt, ns - 1, nd, n2)], axis=1)
+    eb = element_basis(ns, nq)
+    h = system.period / nt
+    C, K, f = coefficients_at(system, eb, h, np.arange(nt), forcing=False)
+    pattern = _banded_pattern(system, eb, C, K, banded)
+    unit = np.broadcast_to(np.eye(n2)[:nd], (nt, 1, nd, n2))
+    if pattern is not None:
+        V = pattern_blocks(eb, h, M, C, K, *pattern)
+        T, _, Y, band = _condense_banded(V, f, M, minv, *pattern, nodal=True, factors=True)
+        # A = [[S, 0], [B_end, -I]] (unknowns p_1..p_(NS-1), P_end): A^T (z, y) = (alpha e_end, beta)
+        # gives y = -beta = z(end) and S^T z = alpha e_end - B_end^T z(end)
+        c = np.zeros((nt, nd, ns, n2))
+        c[:, :, ns - 2, :] = alpha
+        c[:, :, ns - 1, :] = beta
+        z_nodes = band.solve_transposed(c).transpose(0, 2, 1, 3)  # (NT, NS, ND, 2ND)
+    else:
+        B = element_blocks(eb, h, M, C, K)
+        T, _, Y, lu = _condense(B, f, M, minv, factors=True)
+        b = np.swapaxes(B[:, m:, nd:], 1, 2) @ beta  # -B_end^T z(end), z(end) = -beta
+        b[:, m - nd :] += alpha
+        Z = sla.lu_solve(lu, b, trans=1, check_finite=False)  # (NT, m, 2ND)
+        z_nodes = np.concatenate([Z.reshape(nt, ns - 1, nd, n2), np.broadcast_to(-beta, (nt, 1, nd, n2))], axis=1)
+    q_nodes = np.concatenate([unit, Y[:, :, :n2].reshape(nt, ns - 1, nd, n2)], axis=1)
+    return T, q_nodes, z_nodes
+
+
+def _transition_correction(system, nt, ns, nq, extra, banded):
+    n2 = 2 * system.nd
+    T, q_nodes, z_nodes = _local_solutions(system, nt, ns, nq, banded)
     bub = _Bubbles(system, nt, ns, extra)
     Rb = bub.residual(q_nodes)  # (NT, k, 2ND) per unit start state
     zeta = np.linalg.solve(np.swapaxes(bub.A, 1, 2), bub.adjoint_residual(z_nodes))  # (NT, k, 2ND) per unit w
@@ -278,7 +314,7 @@ def _transition_correction(system, nt, ns, nq, extra):
         suffix[e] = p
         p = p @ T[e]
     Phi = product(T)
-    dPhi = np.einsum("eij,ejk,ekl->il", suffix, dT, prefix)
+    dPhi = np.sum(suffix @ dT @ prefix, axis=0)
     return TransitionCorrection(Phi, dPhi, T, dT, nt, ns, nq)
 
 

@@ -146,7 +146,7 @@ def banded_pays(ns, nd, kl_dof, ku_dof):
     return 4.0 * banded < dense
 
 
-def _condense_banded(V, f, M, minv, rows, cols, nodal=True):
+def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False):
     """T, g, Y (see Transfer) from the pattern entries V (NS, NS, n, npat) of B (:func:`pattern_blocks`).
 
     Unknowns are ordered DOF-major, (p_1 .. p_(NS-1), P_end) of DOF 0, then of
@@ -158,6 +158,10 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True):
     a single LAPACK gbsv (partial pivoting stays inside each element: the
     couplings between elements are zero), so there is no loop over elements.
     Cost O(n NS ND bw (bw + 2ND)) instead of O(n (NS ND)^3).
+
+    With ``factors=True`` the band is factored by gbtrf and solved by gbtrs (the
+    same LAPACK steps as gbsv) and (T, g, Y, BandFactors) is returned, for the
+    transposed solves of :func:`rotortfe.estimate.transition_correction`.
     """
     ns, _, n, npat = V.shape
     nd = M.shape[0]
@@ -183,10 +187,18 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True):
     rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -V[:, 0]  # q_a terms
     rT[nd:n2, :, :, 0] = -M.T[:, None, :]  # -G_0(0) P_start, P_start = M q'_a
     rT[n2] = -f.reshape(n, ns, nd).transpose(0, 2, 1)
-    (gbsv,) = get_lapack_funcs(("gbsv",), (abT,))
-    _, _, x, info = gbsv(kl, ku, abT.T, rT.reshape(nc, N).T, overwrite_ab=True, overwrite_b=True)
-    if info > 0:
-        raise _singular([(info - 1) // mp])
+    if factors:
+        gbtrf, gbtrs = get_lapack_funcs(("gbtrf", "gbtrs"), (abT,))
+        lu, piv, info = gbtrf(abT.T, kl, ku, overwrite_ab=True)
+        if info > 0:
+            raise _singular([(info - 1) // mp])
+        x, info = gbtrs(lu, kl, ku, rT.reshape(nc, N).T, piv, overwrite_b=True)
+        band = BandFactors(lu, piv, kl, ku, n, nd, ns)
+    else:
+        (gbsv,) = get_lapack_funcs(("gbsv",), (abT,))
+        _, _, x, info = gbsv(kl, ku, abT.T, rT.reshape(nc, N).T, overwrite_ab=True, overwrite_b=True)
+        if info > 0:
+            raise _singular([(info - 1) // mp])
     X = x.T.reshape(nc, n, nd, ns)
     TG = np.empty((n, n2, nc))
     TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
@@ -197,7 +209,36 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True):
     else:
         np.matmul(minv, P, out=TG[:, nd:])
     Y = X[:, :, :, :n1].transpose(1, 3, 2, 0).reshape(n, n1 * nd, nc) if nodal else None
+    if factors:
+        return TG[:, :, :n2], TG[:, :, n2], Y, band
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+@dataclass(frozen=True)
+class BandFactors:
+    """gbtrf factors of the block-diagonal band of :func:`_condense_banded` (n elements, DOF-major).
+
+    ``solve_transposed(c)`` solves A^T x = c for c of shape (n, ND, NS, k) indexed like the
+    unknowns (DOF, node 1..NS-1 then P_end); x comes back indexed like the equations
+    (DOF, test function G_0..G_(NS-1)).
+    """
+
+    lu: np.ndarray
+    piv: np.ndarray
+    kl: int
+    ku: int
+    n: int
+    nd: int
+    ns: int
+
+    def solve_transposed(self, c):
+        (gbtrs,) = get_lapack_funcs(("gbtrs",), (self.lu,))
+        k = c.shape[-1]
+        N = self.n * self.nd * self.ns
+        x, info = gbtrs(self.lu, self.kl, self.ku, np.asfortranarray(c.reshape(N, k)), self.piv, trans=1)
+        if info != 0:
+            raise NumericalError(f"gbtrs failed (info = {info}).")
+        return x.reshape(self.n, self.nd, self.ns, k)
 
 
 def _banded_pattern(system, eb, C, K, banded):
