@@ -136,3 +136,29 @@ def test_floquet_does_not_refuse_on_a_coarse_pilots_conditioning():
     r = rt.floquet(system, tol=5e-11)
     eta = np.log(np.linalg.eigvals(transition_matrix_ivp(system)).astype(complex)) / system.period
     assert rt.reference.exponent_error(r.exponents, eta) <= 5e-11
+
+
+def test_nt_multiple_puts_a_known_kink_on_an_element_end():
+    # K has a kink at psi = pi: inside a single element the estimate is fooled (documented);
+    # with nt_multiple=2 every mesh has an element end there and tol is met
+    system = rt.LinearSystem(np.eye(1), 0.2, lambda p: (1.5 + 0.5 * np.abs(np.sin(p)))[:, None, None],
+                             lambda p: np.cos(p)[:, None])
+    ref = rt.periodic(system, 64, 16)  # element ends at the kink: converged to ~1e-13
+    fooled = rt.periodic(system, tol=1e-4)
+    assert fooled.nt == 1 and rt.reference.periodic_error(fooled, ref) > 1e-4  # the documented limit
+    for tol in (1e-4, 1e-8):
+        r = rt.periodic(system, tol=tol, nt_multiple=2)
+        assert r.nt % 2 == 0 and all(t[0] % 2 == 0 for t in r.trials)
+        assert rt.reference.periodic_error(r, ref) <= tol
+        f = rt.floquet(system, tol=tol, nt_multiple=2)
+        assert f.nt % 2 == 0
+
+
+def test_nt_multiple_arguments():
+    system = random_system(7312)
+    with pytest.raises(InputError, match="nt_multiple"):
+        rt.periodic(system, tol=1e-6, nt_multiple=0)
+    with pytest.raises(InputError, match="nt_max"):
+        rt.floquet(system, tol=1e-6, nt_multiple=8, nt_max=4)
+    with pytest.raises(InputTypeError, match="only go with `tol`"):
+        rt.floquet(system, 4, 6, nt_multiple=2)

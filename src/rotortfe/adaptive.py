@@ -150,7 +150,16 @@ Limits (documented, measured on fresh random problems, not proven)
   8e-3 (from tol = 1e-6 on the search picks NT = 2, the kink lands on an element
   end and the estimate is right again).  The slow decay is not a usable signal (smooth problems showed observed
   decays down to 0.2 per degree from a coarse pilot, the kink 0.37).  For such
-  coefficients give nt and ns, with the kinks at element ends.
+  coefficients give nt and ns with the kinks at element ends, or, for kinks at
+  k T / m, ``nt_multiple=m`` (the kink above: ``nt_multiple=2`` ends at (2, 12),
+  estimate 1.8e-7, true error 8.7e-8).  A system linearized about a discrete
+  periodic solution on m elements (``rotortfe.studies.flaplag.linearized``) has
+  such kinks (q' of the solution jumps at its element ends): flap-lag at
+  mu = 0.1 to 0.4, tol = 1e-8, ended 1.5 to 90 times above tol with the default.
+  With ``nt_multiple=8`` it met tol, but the reverse-flow kinks of the blade
+  loads stay inside the elements and the estimate was 200 to 1e5 times
+  optimistic there (tol was met because the search overshot); for the flap-lag
+  blade use fixed meshes, as the book does.
 * The factors are calibrated on smooth test problems, not proven: on coarse
   meshes (estimate > 1e-3), and for floquet at NT = 1, the raw estimates were
   optimistic by up to 5x and 10x.  The Floquet estimate is first order in the
@@ -316,12 +325,12 @@ def _predict(model, nt_new, ns_new, h_power=1.0):
     return log_t + sigma * (ns_new - ns) + h_power * (ns_new - 1) * np.log(nt / nt_new)
 
 
-def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power):
+def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power, nt_step=1):
     """The cheapest (NT', NS') not tried, costlier than the last trial, predicted to meet log_target.
 
-    Candidates: NT' in 1..nt_max, NS' in _NS_MIN..NS_RANGE[1]; ties in cost go to the larger NS'.
-    The prediction falls with NT' at fixed NS', so each NS' needs only its smallest NT'
-    that meets the target (solved for, then checked with the same predicate).
+    Candidates: NT' in nt_step, 2 nt_step, ... <= nt_max, NS' in _NS_MIN..NS_RANGE[1]; ties in cost
+    go to the larger NS'.  The prediction falls with NT' at fixed NS', so each NS' needs only its
+    smallest NT' that meets the target (solved for, then checked with the same predicate).
     """
     log_t, sigma, nt, ns = model
     best = None
@@ -332,28 +341,30 @@ def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power):
             guess = nt * np.exp(excess / slope)
         if not np.isfinite(guess) or guess > nt_max:
             continue
-        k = max(1, int(np.ceil(guess)), last_cost // ns_new + 1)
-        while k > 1 and k - 1 > last_cost // ns_new and _predict(model, k - 1, ns_new, h_power) <= log_target:
+        # in units of nt_step: the smallest multiple above the guess and costlier than the last trial
+        k = max(1, int(np.ceil(guess / nt_step)), (last_cost // ns_new) // nt_step + 1)
+        while k > 1 and (k - 1) * nt_step > last_cost // ns_new and _predict(model, (k - 1) * nt_step, ns_new, h_power) <= log_target:
             k -= 1  # roundoff in the guess
-        while k <= nt_max and (_predict(model, k, ns_new, h_power) > log_target or (k, ns_new) in tried):
+        while k * nt_step <= nt_max and (_predict(model, k * nt_step, ns_new, h_power) > log_target or (k * nt_step, ns_new) in tried):
             k += 1
-        if k > nt_max:
+        if k * nt_step > nt_max:
             continue
-        key = (k * ns_new, -ns_new)
+        key = (k * nt_step * ns_new, -ns_new)
         if best is None or key < best[0]:
-            best = (key, (k, ns_new))
+            best = (key, (k * nt_step, ns_new))
     return None if best is None else best[1]
 
 
-def _check(system, tol, nt_max):
+def _check(system, tol, nt_max, nt_multiple):
     if not isinstance(system, LinearSystem):
         raise InputTypeError(
             f"error control (`tol`) supports a rotortfe.LinearSystem, got {type(system).__name__}; "
             "give nt and ns instead."
         )
     tol = _validate.real(tol, "tol", minimum=1e-11, maximum=0.1)
-    nt_max = _validate.count(nt_max, "nt_max", minimum=1)
-    return tol, nt_max
+    nt_multiple = _validate.count(nt_multiple, "nt_multiple", minimum=1)
+    nt_max = _validate.count(nt_max, "nt_max", minimum=nt_multiple)
+    return tol, nt_max, nt_multiple
 
 
 def _decay(model, previous, params):
@@ -404,9 +415,13 @@ def _floquet_prior(cycles):
     return float(np.clip(a - b * cycles, lo, hi))
 
 
-def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None):
-    """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`)."""
+def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1):
+    """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`).
+
+    Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).
+    """
     nt, ns = _pilot(params, tol, cycles or (lambda: _cycles(system)))
+    nt *= nt_multiple
     tried = {}
     trials = []
     trials_models = []
@@ -430,18 +445,20 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None):
             tried,
             nt * ns,
             params["h_power"],
+            nt_multiple,
         )
         if nxt is None:
             break
         nt, ns = nxt
     raise ConvergenceError(
-        f"{what}: no discretization with NS in {NS_RANGE} and NT <= {nt_max} met tol = {tol:.1e}; "
+        f"{what}: no discretization with NS in {NS_RANGE} and NT <= {nt_max} (multiples of {nt_multiple}) "
+        f"met tol = {tol:.1e}; "
         f"trials (NT, NS, estimate): {trials}.",
         residual=trials[-1][2],
     )
 
 
-def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MIN, nt_max=4096):
+def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MIN, nt_max=4096, nt_multiple=1):
     """Periodic response to a relative accuracy ``tol`` (NT, NS chosen; module docstring).
 
     Parameters
@@ -454,13 +471,18 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         As for :func:`rotortfe.periodic`.
     nt_max : int
         Largest NT tried.
+    nt_multiple : int
+        Try only NT that are multiples of this: for coefficients that are smooth only between
+        ``nt_multiple`` equal parts of the period (e.g. a system linearized about a discrete
+        solution on that many elements, whose q' jumps at their ends), so that the kinks fall
+        on element ends (see "Limits" in the module docstring).
 
     Returns
     -------
     AdaptivePeriodicResult
         A PeriodicResult with ``tol``, ``error_estimate``, ``cost``, ``trials``.
     """
-    tol, nt_max = _check(system, tol, nt_max)
+    tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
 
     def solve(nt, ns):
         return periodic(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min)
@@ -471,12 +493,13 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
             return est, None, 0.0
         return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
 
-    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH)
+    r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH,
+                                   nt_multiple=nt_multiple)
     values = {f.name: getattr(r, f.name) for f in fields(PeriodicResult)}
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
 
-def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
+def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
     """Floquet exponents to an absolute accuracy ``tol`` (NT, NS chosen; module docstring).
 
     Parameters
@@ -485,14 +508,15 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
     tol : float in [1e-11, 0.1]
         Bound on max_k |eta_h,k - eta_k| (1/rad).
     nq : int, optional
-    nt_max : int
+    nt_max, nt_multiple : int
+        As for :func:`periodic_adaptive`.
 
     Returns
     -------
     AdaptiveFloquetResult
         A FloquetResult with ``tol``, ``error_estimate``, ``cost``, ``trials``.
     """
-    tol, nt_max = _check(system, tol, nt_max)
+    tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
 
     corrections = {}
     cycles = _cycles(system)
@@ -528,6 +552,6 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096):
         return est, (log_e, -prior, r.nt, r.ns, 1.0), np.log(tol)
 
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH,
-                                   cycles=lambda: cycles)
+                                   cycles=lambda: cycles, nt_multiple=nt_multiple)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}
     return AdaptiveFloquetResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)

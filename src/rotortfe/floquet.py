@@ -154,7 +154,7 @@ def floquet_decomposition(Phi, period):
     return lam[order], eta[order], vec[:, order]
 
 
-def floquet(system, nt=None, ns=None, *, nq=None, tol=None):
+def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     """Transition matrix, multipliers and exponents of the homogeneous system (F ignored).
 
     Parameters
@@ -166,17 +166,22 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None):
         Gauss points per element (default NS).
     tol : float, optional
         Error control instead of fixed (nt, ns) (:mod:`rotortfe.adaptive`).
+    **adaptive
+        With ``tol`` only: ``nt_max``, ``nt_multiple`` of
+        :func:`rotortfe.adaptive.floquet_adaptive`.
 
     Returns
     -------
     FloquetResult
     """
+    if adaptive and tol is None:
+        raise _validate.InputTypeError(f"{sorted(adaptive)} only go with `tol` (error control).")
     if tol is not None:
         if nt is not None or ns is not None:
             raise _validate.InputError("give either `tol` (error control) or `nt` and `ns`, not both.")
         from .adaptive import floquet_adaptive
 
-        return floquet_adaptive(system, tol, nq=nq)
+        return floquet_adaptive(system, tol, nq=nq, **adaptive)
     if nt is None or ns is None:
         raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
     if not isinstance(system, LinearSystem):

@@ -37,6 +37,13 @@ def linearized(system, solution):
     C(psi) = dg/dq', K(psi) = dg/dq on ``solution.q(psi)``, ``solution.qdot(psi)``.
     Uses ``rotortfe.linearize`` when available (the finite-element solution), else
     evaluates the Jacobians directly on the given solution's interpolants.
+
+    The coefficients are smooth only inside the elements of a finite-element
+    ``solution`` (its q' jumps at their ends) and between the azimuths where the
+    reverse-flow region reaches the blade root: analyse them on fixed meshes
+    aligned with the solution's (as :func:`stability` does); error control
+    (``floquet(lin, tol=...)``) is not reliable here (see "Limits" in
+    :mod:`rotortfe.adaptive`).
     """
     try:
         from ..nonlinear import linearize
