@@ -66,3 +66,20 @@ def test_floquet_against_ivp_eq49():
     f = rt.floquet(s, 8, 12)
     ref = rt.reference.transition_matrix_ivp(s)
     np.testing.assert_allclose(f.transition_matrix, ref, atol=1e-11)
+
+
+def test_closed_form_rcond_of_one_dof_matches_lapack_and_sees_resonance():
+    from rotortfe.floquet import _rcond_2x2
+
+    def lapack(P):
+        lam = np.linalg.eigvals(P)
+        return float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
+
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        P = rng.standard_normal((2, 2)) * rng.choice([1e-3, 1.0, 1e3])
+        assert _rcond_2x2(P) == pytest.approx(lapack(P), rel=1e-9)
+    # resonance: a double multiplier 1 (undamped, Phi = I up to roundoff), a Jordan block, one multiplier 1
+    assert _rcond_2x2(np.eye(2) + 1e-15 * rng.standard_normal((2, 2))) < 1e-14
+    assert _rcond_2x2(np.array([[1.0, 1.0], [0.0, 1.0]])) == 0.0
+    assert _rcond_2x2(np.array([[1.0 + 1e-12, 0.0], [0.0, 0.5]])) == pytest.approx(1e-12, rel=1e-3)

@@ -130,8 +130,29 @@ def periodicity_rcond(Phi, inverse=None):
     Phi = np.asarray(Phi)
     if not np.isfinite(Phi).all():
         return 0.0
+    if Phi.shape == (2, 2):
+        return _rcond_2x2(Phi)
     lam = np.linalg.eigvals(Phi)
     return float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
+
+
+def _rcond_2x2(Phi):
+    """:func:`periodicity_rcond` of one DOF in closed form (1.5 against 7 us for LAPACK's eigvals).
+
+    Works on D = I - Phi, whose eigenvalues mu_k = 1 - Lambda_k are what is measured:
+    near resonance D is small and its trace and determinant carry the mu_k to the
+    accuracy of D itself.  The larger root comes from the quadratic formula without
+    cancellation, the smaller as det / larger (not from Phi's eigenvalues: those lose
+    sqrt(eps) at a double multiplier, which undamped resonance is).
+    """
+    (p00, p01), (p10, p11) = Phi.tolist()  # Python floats: numpy scalar arithmetic costs ~4 us here
+    a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
+    half = 0.5 * (a + d)
+    det = a * d - b * c
+    root = np.sqrt(complex(half * half - det))
+    big = half + root if abs(half + root) >= abs(half - root) else half - root
+    mu = (big, det / big) if big != 0 else (0.0, 0.0)
+    return float(min(abs(m) / max(1.0, abs(1.0 - m)) for m in mu))
 
 
 def floquet_decomposition(Phi, period):
