@@ -13,7 +13,9 @@ benchmarks/results.json).  Times are medians of repeated runs.  Rows:
 2. transition matrix of Eq. (49) to <= 1e-12 vs solve_ivp on the 2 columns;
 3. scale: the blade chain (rotortfe.models.synthetic) in imposed periodicity,
    N = NS ND NT from 10^3 to 10^6, vs splu of the assembled matrix, each case
-   in its own process (time, increase of peak RSS);
+   in its own process (time, increase of peak RSS); ours condenses element
+   chunks on worker threads (rotortfe.marching.condense_threads; splu has one
+   thread), and the largest case is also timed with ROTORTFE_THREADS=1;
 4. Floquet of the 100-blade chain (200 x 200 transition matrix) vs solve_ivp
    on 200 columns;
 5. flap-lag: trim + nonlinear periodic response + Floquet at one mu vs the
@@ -144,9 +146,9 @@ def row_floquet(quick, target=1e-12):
 # --------------------------------------------------------------------------- row 3
 
 
-def run_case(method, nd, ns, nt, timeout=600):
+def run_case(method, nd, ns, nt, timeout=600, **env_extra):
     cmd = [sys.executable, str(HERE / "scale_case.py"), method, str(nd), str(ns), str(nt)]
-    env = dict(os.environ)
+    env = dict(os.environ, **env_extra)
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, check=False)
     if out.returncode != 0:
         return {"method": method, "nd": nd, "ns": ns, "nt": nt, "failed": out.stderr[-2000:]}
@@ -189,6 +191,8 @@ def row_scale(quick, skip_big_splu):
         agree = rel(ours["q0"], base["q0"]) if base and "q0" in base and "q0" in ours else None
         case = {"nt": nt, "unknowns": n, "ours": ours, "baseline": base, "agreement": agree,
                 "dense_bytes": 8.0 * n * n}
+        if nt == nts[-1]:  # the largest case once more with one condensation thread (splu has one)
+            case["ours_one_thread"] = run_case("structured", nd, ns, nt, ROTORTFE_THREADS="1")
         if base is None or "seconds" not in base:  # splu could not (or was not asked to) factor it
             case["baseline_failed"] = base
             est = {k: extrapolate(along_nt, k, n) for k in ("seconds", "rss_increase_mb")}
@@ -334,6 +338,11 @@ def print_table(results):
                 lines.append(f"{label:<44} {fmt_t(ts):>11} {fmt_t(tb):>11} {ratio:>8} {'5x':>7} "
                              f"RSS+ {mem_o}/{mem_b} MB ({lean} leaner, target 4x); dense route "
                              f"{c['dense_bytes'] / 2**30:.3g} GiB")
+                one = c.get("ours_one_thread")
+                if one and "seconds" in one:
+                    versus = f", {tb / one['seconds']:.1f}x the baseline" if tb else ""
+                    lines.append(f"{'':<6}ours with one condensation thread (ROTORTFE_THREADS=1): "
+                                 f"{fmt_t(one['seconds'])}{versus}")
                 failed = c.get("baseline_failed") or (b if "failed" in b else None)
                 if failed:
                     lines.append(f"{'':<6}splu failed: {str(failed.get('failed', 'not run'))[-90:].strip()}")
@@ -393,7 +402,10 @@ def main(argv=None):
         results.append(res)
         print(f"[row {k} done in {res['wall_seconds']:.1f} s]", file=sys.stderr, flush=True)
     table = print_table(results)
-    meta = {"quick": args.quick, "blas_threads": args.threads, "python": sys.version.split()[0], "numpy": np.__version__,
+    from rotortfe.marching import condense_threads
+
+    meta = {"quick": args.quick, "blas_threads": args.threads, "condense_threads": condense_threads(),
+            "python": sys.version.split()[0], "numpy": np.__version__,
             "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     Path(args.json).write_text(json.dumps({"meta": meta, "rows": results, "table": table}, indent=1, default=float))
     print(f"results written to {args.json}")

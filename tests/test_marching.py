@@ -169,3 +169,76 @@ def test_chunks_sized_for_the_banded_route_fall_back_to_dense_where_the_coupling
         assert np.max(np.abs(tr.T - ref.T)) < 1e-12 * np.max(np.abs(ref.T))
         assert np.max(np.abs(tr.g - ref.g)) < 1e-12 * np.max(np.abs(ref.g))
         assert np.max(np.abs(tr.Y - ref.Y)) < 1e-12 * np.max(np.abs(ref.Y))
+
+
+def _recording_chain(nd, calls):
+    """blade_chain(nd) whose coefficient callables record the thread they run on."""
+    import threading
+
+    chain = rt.models.blade_chain(nd)
+
+    def recorded(f):
+        def g(psi):
+            calls.add(threading.get_ident())
+            return f(psi)
+
+        return g
+
+    return rt.LinearSystem(chain.M, recorded(chain.damping), recorded(chain.stiffness), F=recorded(chain.forcing))
+
+
+def test_threaded_condensation_is_bit_identical_and_runs_user_code_on_the_calling_thread(monkeypatch):
+    import threading
+
+    import rotortfe.marching as marching
+
+    monkeypatch.setattr(marching, "PARALLEL_FLOPS", 0.0)  # share even this small problem
+    calls = set()
+    s = _recording_chain(3, calls)
+    results = {}
+    for threads in ("1", "3"):
+        monkeypatch.setenv("ROTORTFE_THREADS", threads)
+        for chunk_bytes in (marching.CHUNK_BYTES, 1):  # two chunks (the split), one element per chunk
+            tr = marching.transfer_chunked(s, 7, 6, chunk_bytes=chunk_bytes)
+            results[threads, chunk_bytes] = (tr.T, tr.g, tr.Y)
+    ref = marching.element_transfer(s, 7, 6)
+    for key, (T, g, Y) in results.items():
+        for a, b in zip((T, g, Y), results["1", 1]):
+            assert np.array_equal(a, b), key
+        assert np.max(np.abs(T - ref.T)) < 1e-12 * np.max(np.abs(ref.T))
+    assert calls == {threading.get_ident()}
+    monkeypatch.setenv("ROTORTFE_THREADS", "2")
+    r2 = rt.periodic(s, 7, 6)
+    monkeypatch.setenv("ROTORTFE_THREADS", "1")
+    r1 = rt.periodic(s, 7, 6)
+    assert np.array_equal(r1.q_nodes, r2.q_nodes) and np.array_equal(r1.qdot_ends, r2.qdot_ends)
+
+
+def test_a_failing_chunk_on_a_worker_thread_raises_in_the_caller(monkeypatch):
+    import rotortfe.marching as marching
+    from rotortfe.errors import SingularMatrixError
+
+    original = marching._condense_coefficients
+
+    def failing(*args):
+        if args[-1] == 3:  # the chunk that starts at element 3
+            raise marching._singular([3])
+        return original(*args)
+
+    monkeypatch.setattr(marching, "_condense_coefficients", failing)
+    monkeypatch.setenv("ROTORTFE_THREADS", "2")
+    with pytest.raises(SingularMatrixError, match=r"element\(s\) \[3\]"):
+        marching.transfer_chunked(rt.models.blade_chain(2), 6, 4, chunk_bytes=1)
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two"])
+def test_rotortfe_threads_must_be_a_positive_integer(monkeypatch, value):
+    from rotortfe.marching import condense_threads
+
+    monkeypatch.setenv("ROTORTFE_THREADS", value)
+    with pytest.raises(InputError, match="ROTORTFE_THREADS"):
+        condense_threads()
+    monkeypatch.setenv("ROTORTFE_THREADS", " 3 ")
+    assert condense_threads() == 3
+    monkeypatch.delenv("ROTORTFE_THREADS")
+    assert 1 <= condense_threads() <= 8

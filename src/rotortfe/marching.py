@@ -20,7 +20,10 @@ of O(n^3) for n = NS ND unknowns per element; :func:`transfer_chunked` picks
 it when its flop model says it pays (:func:`banded_pays`).
 """
 
+import collections
+import os
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,13 +79,13 @@ class Transfer:
     matrices: ElementMatrices
 
 
-def _condense(B, f, M, minv, factors=False):
+def _condense(B, f, M, minv, factors=False, first=0):
     """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer).
 
     With ``factors=True`` also the batched LU factors (lu, piv) of the interior
     matrices S = B[:, :m, ND:] (m = (NS-1) ND), for further solves with S or
     S^T (the discrete adjoint of :func:`rotortfe.estimate.transition_correction`):
-    returns (T, g, Y, (lu, piv)).
+    returns (T, g, Y, (lu, piv)).  ``first``: index of the first element (for messages).
     """
     nt = B.shape[0]
     nd = M.shape[0]
@@ -100,13 +103,13 @@ def _condense(B, f, M, minv, factors=False):
             lu = sla.lu_factor(S, check_finite=False)
         singular = ~np.all(np.diagonal(lu[0], axis1=-2, axis2=-1) != 0, axis=-1)
         if np.any(singular):
-            raise _singular(np.flatnonzero(singular))
+            raise _singular(first + np.flatnonzero(singular))
         Y = sla.lu_solve(lu, rhs, check_finite=False)
     else:
         try:
             Y = np.linalg.solve(S, rhs)
         except np.linalg.LinAlgError:
-            raise _singular(e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
+            raise _singular(first + e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
     # (P_end | const) = Bend[:, :, nd:] (Y_state | Y_const) + (Bend[:, :, :nd] q_a | f_end)
     P = Bend[:, :, nd:] @ Y
@@ -146,7 +149,7 @@ def banded_pays(ns, nd, kl_dof, ku_dof):
     return 4.0 * banded < dense
 
 
-def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False):
+def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first=0):
     """T, g, Y (see Transfer) from the pattern entries V (NS, NS, n, npat) of B (:func:`pattern_blocks`).
 
     Unknowns are ordered DOF-major, (p_1 .. p_(NS-1), P_end) of DOF 0, then of
@@ -191,14 +194,14 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False):
         gbtrf, gbtrs = get_lapack_funcs(("gbtrf", "gbtrs"), (abT,))
         lu, piv, info = gbtrf(abT.T, kl, ku, overwrite_ab=True)
         if info > 0:
-            raise _singular([(info - 1) // mp])
+            raise _singular([first + (info - 1) // mp])
         x, info = gbtrs(lu, kl, ku, rT.reshape(nc, N).T, piv, overwrite_b=True)
         band = BandFactors(lu, piv, kl, ku, n, nd, ns)
     else:
         (gbsv,) = get_lapack_funcs(("gbsv",), (abT,))
         _, _, x, info = gbsv(kl, ku, abT.T, rT.reshape(nc, N).T, overwrite_ab=True, overwrite_b=True)
         if info > 0:
-            raise _singular([(info - 1) // mp])
+            raise _singular([first + (info - 1) // mp])
     X = x.T.reshape(nc, n, nd, ns)
     TG = np.empty((n, n2, nc))
     TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
@@ -264,22 +267,30 @@ def _bytes_per_element(ns, nq, nd, pattern):
 
 
 def _condense_elements(system, eb, h, elements, forcing, minv, banded, nodal, dense_chunk):
-    """T, g, Y of the elements ``elements``: banded condensation when it pays, dense otherwise.
+    """T, g, Y of the elements ``elements``: banded condensation when it pays, dense otherwise."""
+    return _condense_coefficients(system, eb, h, *coefficients_at(system, eb, h, elements, forcing), minv, banded, nodal,
+                                  dense_chunk, elements[0])
+
+
+def _condense_coefficients(system, eb, h, C, K, f, minv, banded, nodal, dense_chunk, first=0):
+    """T, g, Y from C, K (n, NQ, ND, ND) and f (n, NS*ND) of n consecutive elements from ``first``.
 
     Dense condensation runs in sub-chunks of at most ``dense_chunk`` elements
     (a chunk sized for the banded route may meet a wider coupling pattern).
+    Calls no user code, so chunks may run on worker threads.
     """
     M = system.M
-    C, K, f = coefficients_at(system, eb, h, elements, forcing)
     pattern = _banded_pattern(system, eb, C, K, banded)
     if pattern is not None:
-        return _condense_banded(pattern_blocks(eb, h, M, C, K, *pattern), f, M, minv, *pattern, nodal)
-    if len(elements) <= dense_chunk:
-        T, g, Y = _condense(element_blocks(eb, h, M, C, K), f, M, minv)
+        return _condense_banded(pattern_blocks(eb, h, M, C, K, *pattern), f, M, minv, *pattern, nodal, first=first)
+    n = C.shape[0]
+    if n <= dense_chunk:
+        T, g, Y = _condense(element_blocks(eb, h, M, C, K), f, M, minv, first=first)
         return T, g, (Y if nodal else None)
     parts = [
-        _condense(element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk]), f[a : a + dense_chunk], M, minv)
-        for a in range(0, len(elements), dense_chunk)  # memory bound only; each part one vectorized pass
+        _condense(element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk]), f[a : a + dense_chunk], M, minv,
+                  first=first + a)
+        for a in range(0, n, dense_chunk)  # memory bound only; each part one vectorized pass
     ]
     T, g, Y = (np.concatenate(x) for x in zip(*parts))
     return T, g, (Y if nodal else None)
@@ -300,13 +311,57 @@ def element_transfer(system, nt, ns, nq=None, forcing=True):
 #: Largest element-matrix stack (bytes) built at once by :func:`transfer_chunked`.
 CHUNK_BYTES = 64 * 2**20
 
+#: Dense-condensation work (flops, NT (2/3 m^3 + 2 m^2 (2ND+1)), m = (NS-1) ND) above which
+#: :func:`transfer_chunked` splits the elements into at least two chunks condensed on
+#: worker threads.  Measured on 2 cores: 5e7 flops is ~20 ms of condensation, against
+#: ~0.3 ms of thread start and hand-over.
+PARALLEL_FLOPS = 5e7
+
+#: Upper bound of the condensation threads (the environment variable ROTORTFE_THREADS overrides).
+MAX_THREADS = 8
+
+
+def condense_threads():
+    """Threads that condense element chunks: ROTORTFE_THREADS, else the CPUs this process may use (<= MAX_THREADS)."""
+    value = os.environ.get("ROTORTFE_THREADS", "").strip()
+    if value:
+        try:
+            n = int(value)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise _validate.InputError(f"ROTORTFE_THREADS must be a positive integer, got {value!r}.")
+        return n
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(MAX_THREADS, cpus))
+
+
+def _condense_flops(ns, nd):
+    m = (ns - 1) * nd
+    return 2.0 * m**3 / 3.0 + 2.0 * m * m * (2 * nd + 1)
+
+
+def _blas_threads(n):
+    """BLAS pools limited to ``n`` threads while worker threads share the cores (no oversubscription)."""
+    from .estimate import _threadpools
+
+    return _threadpools().limit(limits=n, user_api="blas")
+
 
 def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BYTES, *, banded=None, nodal=True):
     """:func:`element_transfer` built in chunks of elements, never holding all element matrices.
 
     Same T, g, Y (to roundoff); ``matrices`` of the result is None.  Peak memory
     is that of T, g, Y (NT (NS ND) (2ND+1) floats) plus one chunk of element
-    matrices (``chunk_bytes``), instead of NT (NS ND)^2 floats for all of B.
+    matrices (``chunk_bytes``) per condensation thread, instead of NT (NS ND)^2
+    floats for all of B.  Above ``PARALLEL_FLOPS`` of work the elements form at
+    least two chunks, condensed on :func:`condense_threads` worker threads (BLAS
+    limited to one thread meanwhile): 1.5x on 2 cores at 10^6 unknowns (blade
+    chain ND = 10, NS = 10, NT = 10^4: 7.6 -> 5.1 s on a slow machine).  The
+    result does not depend on the thread count (bit-identical).
 
     Parameters
     ----------
@@ -340,20 +395,55 @@ def _transfer_chunked(system, nt, ns, nq, forcing=True, chunk_bytes=CHUNK_BYTES,
         C0, K0, _ = coefficients_at(system, eb, h, np.arange(1), False)
         pattern = _banded_pattern(system, eb, C0, K0, banded)
         chunk = max(1, min(nt, int(chunk_bytes // _bytes_per_element(ns, nq, nd, pattern))))
+    if nt > 1 and nt * _condense_flops(ns, nd) > PARALLEL_FLOPS:
+        # enough work to share: at least two chunks (a function of the problem alone, so the
+        # result does not depend on how many threads run them)
+        chunk = min(chunk, -(-nt // 2))
     args = (forcing, minv, banded, nodal, dense_chunk)
     if chunk == nt:  # one pass: no copies into preallocated arrays
         return Transfer(*_condense_elements(system, eb, h, np.arange(nt), *args), None)
     T = np.empty((nt, n2, n2))
     g = np.empty((nt, n2))
     Y = np.empty((nt, m, n2 + 1)) if nodal else None
-    for e0 in range(0, nt, chunk):  # chunks only bound the memory; each is one vectorized pass
-        e1 = min(nt, e0 + chunk)
-        Tc, gc, Yc = _condense_elements(system, eb, h, np.arange(e0, e1), *args)
-        T[e0:e1], g[e0:e1] = Tc, gc
+
+    def store(e0, e1, parts):
+        T[e0:e1], g[e0:e1] = parts[0], parts[1]
         if nodal:
-            Y[e0:e1] = Yc
-        del Tc, gc, Yc
+            Y[e0:e1] = parts[2]
+
+    starts = range(0, nt, chunk)
+    threads = min(condense_threads(), len(starts))
+    if threads == 1:
+        for e0 in starts:  # chunks only bound the memory; each is one vectorized pass
+            e1 = min(nt, e0 + chunk)
+            store(e0, e1, _condense_elements(system, eb, h, np.arange(e0, e1), *args))
+        return Transfer(T, g, Y, None)
+    # The chunks are independent (each element couples to the others only through its end
+    # state), and numpy's batched LAPACK and matmul release the GIL: condense them on worker
+    # threads.  The system's coefficients are evaluated here, in the calling thread, so user
+    # callables never run concurrently; at most `threads` chunks are in flight (memory).
+    pending = collections.deque()
+    with ThreadPoolExecutor(threads) as pool, _blas_threads(1):
+        for e0 in starts:
+            e1 = min(nt, e0 + chunk)
+            coefficients = coefficients_at(system, eb, h, np.arange(e0, e1), forcing)
+            if len(pending) >= threads:
+                store(*pending.popleft())
+            future = pool.submit(_condense_coefficients, system, eb, h, *coefficients, minv, banded, nodal, dense_chunk, e0)
+            pending.append((e0, e1, _Result(future)))
+        while pending:
+            store(*pending.popleft())
     return Transfer(T, g, Y, None)
+
+
+class _Result:
+    """The parts (T, g, Y) of a chunk's future, fetched (and its exception raised) when indexed."""
+
+    def __init__(self, future):
+        self._future = future
+
+    def __getitem__(self, i):
+        return self._future.result()[i]
 
 
 def product(T):
