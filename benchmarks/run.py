@@ -7,7 +7,9 @@
 Prints one table (our time, the baseline's time in the same run at the same
 accuracy, the ratio, the accuracy each reached against the spectral/tight
 reference) and writes every measurement to a JSON file (default
-benchmarks/results.json).  Times are medians of repeated runs.  Rows:
+benchmarks/results.json).  Times are medians of repeated runs; in rows 1, 2
+and 4 the final timings of ours and the baseline are interleaved
+(:func:`paired_times`), so that drifts of a shared machine's speed hit both.  Rows:
 
 1. periodic response of Eq. (49) to <= 1e-10 vs solve_ivp shooting (Eq. 50);
 2. transition matrix of Eq. (49) to <= 1e-12 vs solve_ivp on the 2 columns;
@@ -60,6 +62,37 @@ def median_time(f, repeat=7, min_seconds=0.05):
     return float(np.median(times))
 
 
+def paired_times(f_ours, f_base, repeat=7, min_seconds=0.05):
+    """Median time per call of ``f_ours`` and of ``f_base``, their batches interleaved.
+
+    On a shared machine the speed drifts within a run (seen here: the same
+    row 1 gave 39x and 25x in two runs a minute apart). Alternating the two
+    batches exposes both sides to the same conditions, so the ratio is steady
+    even when the absolute times are not.
+    """
+    numbers = []
+    for f in (f_ours, f_base):
+        t0 = time.perf_counter()
+        f()
+        numbers.append(max(1, int(min_seconds / repeat / max(time.perf_counter() - t0, 1e-7))))
+    times = ([], [])
+    for _ in range(repeat):
+        for f, number, out in zip((f_ours, f_base), numbers, times):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                f()
+            out.append((time.perf_counter() - t0) / number)
+    return float(np.median(times[0])), float(np.median(times[1]))
+
+
+def paired(best, base, f_ours, f_base, **timing):
+    """Re-time the chosen ``best`` and ``base`` interleaved (:func:`paired_times`); keep the first timings too."""
+    if not best or not base:
+        return
+    best["seconds_unpaired"], base["seconds_unpaired"] = best["seconds"], base["seconds"]
+    best["seconds"], base["seconds"] = paired_times(f_ours, f_base, **timing)
+
+
 def rel(a, b):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(b)))
 
@@ -107,6 +140,8 @@ def row_periodic(quick, target=1e-10):
         lambda x: np.max(np.abs(x - x_ref) / scale),
         target, repeat=3 if quick else 7,
     )
+    paired(best, base, lambda: rt.periodic(system, best["nt"], best["ns"]),
+           lambda: baselines.eq49_shooting(base["rtol"], rhs), repeat=3 if quick else 9)
     return {
         "row": 1, "name": "periodic Eq. 49 <= 1e-10", "target_ratio": 30.0,
         "ours": best, "ours_candidates": ours, "baseline": base,
@@ -134,6 +169,8 @@ def row_floquet(quick, target=1e-12):
         lambda Phi: rel(Phi, Phi_ref),
         target, repeat=3 if quick else 7,
     )
+    paired(best, base, lambda: rt.floquet(system, best["nt"], best["ns"]),
+           lambda: baselines.eq49_transition(base["rtol"], rhs), repeat=3 if quick else 9)
     return {
         "row": 2, "name": "transition matrix Eq. 49 <= 1e-12", "target_ratio": 20.0,
         "ours": best, "ours_candidates": ours, "baseline": base,
@@ -245,6 +282,8 @@ def row_floquet_chain(quick):
     base = loosest_baseline(
         (1e-9, 1e-10, 1e-11, 1e-12), ivp_floquet, lambda out: rel(out[0], ref), target, repeat=3, min_seconds=0,
     )
+    paired(ours, base, lambda: rt.floquet(system, ours["nt"], ours["ns"]), lambda: ivp_floquet(base["rtol"]),
+           repeat=3 if quick else 5, min_seconds=0)
     phi_only = None
     if ours and base:  # the transition matrix alone on both sides (no eigen-decomposition)
         phi_only = {

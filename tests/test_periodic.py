@@ -124,3 +124,32 @@ def test_periodicity_rcond_measures_the_distance_of_multipliers_from_one():
     assert periodicity_rcond(np.diag([1e20, 1e-20])) == pytest.approx(1.0)
     lam = np.diag([1e20, 0.5])
     np.testing.assert_allclose(periodicity_rcond(lam, inverse=np.linalg.inv(np.eye(2) - lam)), 0.5, rtol=1e-12)
+
+
+def test_one_dof_closed_forms_match_lapack():
+    from rotortfe.periodic import _det_I_minus, _solve_I_minus_2x2
+
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        Phi = rng.standard_normal((2, 2)) * 10.0 ** rng.uniform(-3, 3)
+        x = rng.standard_normal(2)
+        D = np.eye(2) - Phi
+        ref = np.linalg.solve(D, x)
+        cond = np.linalg.cond(D)
+        s = _solve_I_minus_2x2(Phi, x)
+        # forward error of the same order as partial pivoting's (both ~ cond * eps)
+        assert np.max(np.abs(s - ref)) <= 50 * cond * np.finfo(float).eps * np.max(np.abs(ref))
+        assert abs(_det_I_minus(Phi) - np.linalg.det(D)) <= 1e-13 * max(1.0, np.abs(D).max()) ** 2
+    assert _solve_I_minus_2x2(np.eye(2), np.ones(2)) is None  # det(I - Phi) = 0 exactly
+    Phi4 = rng.standard_normal((4, 4))
+    assert np.isclose(_det_I_minus(Phi4), np.linalg.det(np.eye(4) - Phi4), rtol=1e-12)
+
+
+def test_node_fractions_are_the_element_nodes_in_0_1():
+    from rotortfe.basis import node_fractions, nodes
+
+    for ns in (2, 3, 8, 17):
+        f = node_fractions(ns)
+        np.testing.assert_allclose(f, 0.5 * (nodes(ns)[:-1] + 1.0), rtol=0, atol=0)
+        assert f[0] == 0.0 and np.all(np.diff(f) > 0) and f[-1] < 1.0
+        assert not f.flags.writeable

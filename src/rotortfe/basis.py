@@ -35,6 +35,18 @@ def _nodes_cached(ns):
     return np.concatenate(([-1.0], roots, [1.0]))
 
 
+@lru_cache(maxsize=None)
+def node_fractions(ns):
+    """Where the nodes 0 .. NS-2 of an element lie, as fractions of its length in [0, 1).  Shape (NS-1,), read-only.
+
+    The last node is the next element's first, so it is left out.  The periodic
+    solvers place NT copies of these in the period on every call.
+    """
+    out = 0.5 * (_nodes_cached(ns)[:-1] + 1.0)
+    out.setflags(write=False)
+    return out
+
+
 def legendre_matrix(ns):
     """E_L of Eq. (46): E_L[i, k] = P_k(tau_i), shape (NS, NS)."""
     return npleg.legvander(nodes(ns), ns - 1)

@@ -46,7 +46,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import _validate
-from .basis import nodes as _nodes
+from .basis import node_fractions
 from .basis import shape_functions
 from .element import check_counts, element_matrices
 from .errors import NoUniquePeriodicSolution
@@ -355,6 +355,31 @@ class _ShootingFailed(Exception):
     """Single shooting cannot decide the structured route; periodic() re-solves it assembled."""
 
 
+def _solve_I_minus_2x2(Phi, x):
+    """(I - Phi)^-1 x for one DOF by Cramer's rule (None when det(I - Phi) is 0).
+
+    Cramer's rule is forward stable for 2 x 2 systems (Higham, Accuracy and
+    Stability of Numerical Algorithms, 2nd ed., sec. 1.10.1), and on Python
+    floats it costs ~2 us against ~30 us for numpy's eye, subtraction and
+    LAPACK solve on this machine.
+    """
+    (p00, p01), (p10, p11) = Phi.tolist()
+    a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
+    det = a * d - b * c
+    if det == 0.0:
+        return None
+    x0, x1 = x.tolist()
+    return np.array([(d * x0 - b * x1) / det, (a * x1 - c * x0) / det])
+
+
+def _det_I_minus(Phi):
+    """det(I - Phi) (closed form for one DOF)."""
+    if Phi.shape == (2, 2):
+        (p00, p01), (p10, p11) = Phi.tolist()
+        return (1.0 - p00) * (1.0 - p11) - p01 * p10
+    return float(np.linalg.det(np.eye(Phi.shape[0]) - Phi))
+
+
 def solve_transfer(tr, rcond_min):
     """The structured route: the cyclic chain of the 2ND end states from the element maps.
 
@@ -384,13 +409,17 @@ def solve_transfer(tr, rcond_min):
     whole = product(aug)
     Phi = whole[:n, :n]
     x = whole[:n, n]
-    I_minus_Phi = np.eye(n) - Phi
-    try:
-        s = np.linalg.solve(I_minus_Phi, x)
-    except np.linalg.LinAlgError:
+    if n == 2:
+        s = _solve_I_minus_2x2(Phi, x)
+    else:
+        try:
+            s = np.linalg.solve(np.eye(n) - Phi, x)
+        except np.linalg.LinAlgError:
+            s = None
+    if s is None:
         # I - Phi_h exactly singular in floating point: a true resonance, or modes growing so
         # much that Phi_h's product lost its small multipliers; the assembled route decides
-        raise _ShootingFailed from None
+        raise _ShootingFailed
     rcond = _uniqueness(Phi, rcond_min)
     starts = _affine_march(T, g, s)
     scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
@@ -459,8 +488,7 @@ def package(system, nt, ns, nq, p, u, Phi, rcond, route, cls=PeriodicResult, **e
     first = np.concatenate([pend[-1:], pend[:-1]])  # p^e_0 = end of element e-1
     element_nodes = np.concatenate([first[:, None], p], axis=1)  # (NT, NS, ND)
     h = system.period / nt
-    tau = _nodes(ns)[:-1]
-    psi_nodes = (h * np.arange(nt)[:, None] + 0.5 * h * (tau[None, :] + 1.0)).reshape(-1)
+    psi_nodes = (h * (np.arange(nt)[:, None] + node_fractions(ns)[None, :])).reshape(-1)
     return cls(
         q0=pend[-1].copy(),
         qdot0=u[-1].copy(),
@@ -470,7 +498,7 @@ def package(system, nt, ns, nq, p, u, Phi, rcond, route, cls=PeriodicResult, **e
         qdot_ends=np.array(u),
         transition_matrix=Phi,
         rcond=float(rcond),
-        det_I_minus_Phi=float(np.linalg.det(np.eye(2 * nd) - Phi)),
+        det_I_minus_Phi=_det_I_minus(Phi),
         nt=nt,
         ns=ns,
         nq=nq,
