@@ -141,7 +141,8 @@ def row_periodic(quick, target=1e-10):
         target, repeat=3 if quick else 7,
     )
     paired(best, base, lambda: rt.periodic(system, best["nt"], best["ns"]),
-           lambda: baselines.eq49_shooting(base["rtol"], rhs), repeat=3 if quick else 9)
+           lambda: baselines.eq49_shooting(base["rtol"], rhs), repeat=3 if quick else 9,
+           min_seconds=0.05 if quick else 0.4)
     return {
         "row": 1, "name": "periodic Eq. 49 <= 1e-10", "target_ratio": 30.0,
         "ours": best, "ours_candidates": ours, "baseline": base,
@@ -170,7 +171,8 @@ def row_floquet(quick, target=1e-12):
         target, repeat=3 if quick else 7,
     )
     paired(best, base, lambda: rt.floquet(system, best["nt"], best["ns"]),
-           lambda: baselines.eq49_transition(base["rtol"], rhs), repeat=3 if quick else 9)
+           lambda: baselines.eq49_transition(base["rtol"], rhs), repeat=3 if quick else 9,
+           min_seconds=0.05 if quick else 0.4)
     return {
         "row": 2, "name": "transition matrix Eq. 49 <= 1e-12", "target_ratio": 20.0,
         "ours": best, "ours_candidates": ours, "baseline": base,
