@@ -78,3 +78,23 @@ def test_bad_nq_and_tau():
         basis.element_basis(4, nq=0)
     with pytest.raises(InputError, match="`tau` must be finite"):
         basis.shape_functions([0.0, np.nan], 4)
+
+
+def test_tabulated_is_bit_identical_cached_and_read_only():
+    from rotortfe.basis import TABLE_POINTS, _tabulated, shape_functions, tabulated
+
+    rng = np.random.default_rng(3)
+    tau = rng.uniform(-1, 1, 50)
+    H, dH = tabulated(tau, 7)
+    H0, dH0 = shape_functions(tau, 7)
+    assert np.array_equal(H, H0) and np.array_equal(dH, dH0)
+    assert not H.flags.writeable and not dH.flags.writeable
+    hits = _tabulated.cache_info().hits
+    again = tabulated(tau.copy(), 7)  # equal points, another array: served from the table
+    assert again[0] is H and _tabulated.cache_info().hits == hits + 1
+    assert tabulated(tau, 8)[0].shape == (50, 8)  # NS is part of the key
+    big = rng.uniform(-1, 1, TABLE_POINTS + 1)  # too many points to keep: computed, writeable
+    Hb, _ = tabulated(big, 5)
+    assert Hb.flags.writeable and np.array_equal(Hb, shape_functions(big, 5)[0])
+    H0[0, 0] = 99.0  # the public function returns fresh arrays
+    assert shape_functions(tau, 7)[0][0, 0] != 99.0

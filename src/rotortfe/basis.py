@@ -71,6 +71,36 @@ def shape_functions(tau, ns):
     tau = _validate.array(np.atleast_1d(tau), "tau")
     if tau.ndim != 1:
         raise _validate.InputError(f"`tau` must be 1-dimensional, got shape {tau.shape}.")
+    return _shape_functions(tau, ns)
+
+
+#: Point sets up to this size have their tabulated shape functions kept by :func:`tabulated`.
+TABLE_POINTS = 2048
+
+
+def tabulated(tau, ns):
+    """:func:`shape_functions` for validated ``tau`` (float64, shape (n,)), cached for small point sets.
+
+    The trim and the nonlinear solvers evaluate solutions at the same points on
+    every iteration (a fixed azimuth grid, the nodes of an unchanged mesh).
+    Those tables are computed once and returned read-only.  The result is
+    bit-identical to :func:`shape_functions`.  At most 16 tables of at most
+    TABLE_POINTS points are kept (< 21 MB at NS = 40).
+    """
+    if tau.size > TABLE_POINTS:
+        return _shape_functions(tau, ns)
+    return _tabulated(ns, np.ascontiguousarray(tau, dtype=float).tobytes())
+
+
+@lru_cache(maxsize=16)
+def _tabulated(ns, key):
+    H, dH = _shape_functions(np.frombuffer(key, dtype=float), ns)
+    for a in (H, dH):
+        a.setflags(write=False)
+    return H, dH
+
+
+def _shape_functions(tau, ns):
     EL = legendre_matrix(ns)
     L = npleg.legvander(tau, ns - 1)  # (n, NS): P_k(tau_m)
     # dP_k/dtau: differentiate each unit coefficient vector once

@@ -46,8 +46,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import _validate
-from .basis import node_fractions
-from .basis import shape_functions
+from .basis import node_fractions, tabulated
 from .element import check_counts, element_matrices
 from .errors import NoUniquePeriodicSolution
 from .floquet import periodicity_rcond
@@ -182,7 +181,7 @@ class PeriodicResult:
     def q(self, psi):
         """Displacement at ``psi`` (any real values; periodic), shape (n, ND)."""
         psi, e, tau, h = self._locate(psi)
-        H, _ = shape_functions(tau, self.ns)
+        H, _ = tabulated(tau, self.ns)
         return np.einsum("nj,njd->nd", H, self.element_nodes[e])
 
     def qdot(self, psi, end_tol=1e-12):
@@ -193,7 +192,7 @@ class PeriodicResult:
         which is far more accurate there.
         """
         psi, e, tau, h = self._locate(psi)
-        _, dH = shape_functions(tau, self.ns)
+        _, dH = tabulated(tau, self.ns)
         out = np.einsum("nj,njd->nd", dH, self.element_nodes[e]) * (2.0 / h)
         at_start = tau <= -1.0 + end_tol
         at_end = tau >= 1.0 - end_tol
