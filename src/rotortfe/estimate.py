@@ -39,6 +39,7 @@ import scipy.linalg as sla
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
+from ._blas import limit_blas
 from .basis import gauss_points, shape_functions
 from .basis import nodes as basis_nodes
 from .basis import element_basis
@@ -193,13 +194,6 @@ class TransitionCorrection:
 SMALL_ELEMENT = 256
 
 
-@lru_cache(maxsize=1)
-def _threadpools():
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
-
-
 def _one_blas_thread(size):
     """One BLAS thread for small elements (else no change).
 
@@ -210,7 +204,7 @@ def _one_blas_thread(size):
     """
     if size > SMALL_ELEMENT:
         return contextlib.nullcontext()
-    return _threadpools().limit(limits=1, user_api="blas")
+    return limit_blas(1)
 
 
 def transition_correction(system, nt, ns, nq=None, *, extra=2, banded=None):

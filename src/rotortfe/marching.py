@@ -31,6 +31,7 @@ import scipy.linalg as sla
 from scipy.linalg import get_lapack_funcs
 
 from . import _validate
+from ._blas import limit_blas
 from .basis import element_basis
 from .basis import nodes as _nodes
 from .element import (
@@ -314,7 +315,7 @@ CHUNK_BYTES = 64 * 2**20
 #: Dense-condensation work (flops, NT (2/3 m^3 + 2 m^2 (2ND+1)), m = (NS-1) ND) above which
 #: :func:`transfer_chunked` splits the elements into at least two chunks condensed on
 #: worker threads.  Measured on 2 cores: 5e7 flops is ~20 ms of condensation, against
-#: ~0.3 ms of thread start and hand-over.
+#: 0.45 ms for a pool of 2 threads, the BLAS limit and two hand-overs.
 PARALLEL_FLOPS = 5e7
 
 #: Upper bound of the condensation threads (the environment variable ROTORTFE_THREADS overrides).
@@ -342,13 +343,6 @@ def condense_threads():
 def _condense_flops(ns, nd):
     m = (ns - 1) * nd
     return 2.0 * m**3 / 3.0 + 2.0 * m * m * (2 * nd + 1)
-
-
-def _blas_threads(n):
-    """BLAS pools limited to ``n`` threads while worker threads share the cores (no oversubscription)."""
-    from .estimate import _threadpools
-
-    return _threadpools().limit(limits=n, user_api="blas")
 
 
 def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BYTES, *, banded=None, nodal=True):
@@ -423,27 +417,22 @@ def _transfer_chunked(system, nt, ns, nq, forcing=True, chunk_bytes=CHUNK_BYTES,
     # threads.  The system's coefficients are evaluated here, in the calling thread, so user
     # callables never run concurrently; at most `threads` chunks are in flight (memory).
     pending = collections.deque()
-    with ThreadPoolExecutor(threads) as pool, _blas_threads(1):
+
+    def drain():  # the oldest chunk's result (or its exception, raised here)
+        e0, e1, future = pending.popleft()
+        store(e0, e1, future.result())
+
+    with ThreadPoolExecutor(threads) as pool, limit_blas(1):  # no oversubscription
         for e0 in starts:
             e1 = min(nt, e0 + chunk)
             coefficients = coefficients_at(system, eb, h, np.arange(e0, e1), forcing)
             if len(pending) >= threads:
-                store(*pending.popleft())
+                drain()
             future = pool.submit(_condense_coefficients, system, eb, h, *coefficients, minv, banded, nodal, dense_chunk, e0)
-            pending.append((e0, e1, _Result(future)))
+            pending.append((e0, e1, future))
         while pending:
-            store(*pending.popleft())
+            drain()
     return Transfer(T, g, Y, None)
-
-
-class _Result:
-    """The parts (T, g, Y) of a chunk's future, fetched (and its exception raised) when indexed."""
-
-    def __init__(self, future):
-        self._future = future
-
-    def __getitem__(self, i):
-        return self._future.result()[i]
 
 
 def product(T):

@@ -354,17 +354,24 @@ class _ShootingFailed(Exception):
     """Single shooting cannot decide the structured route; periodic() re-solves it assembled."""
 
 
+def _I_minus_2x2(Phi):
+    """Entries a, b, c, d of D = I - Phi for one DOF, and det D, as Python floats.
+
+    On Python floats the closed forms below cost ~2 us against ~30 us for
+    numpy's eye, subtraction and LAPACK call on this machine.
+    """
+    (p00, p01), (p10, p11) = Phi.tolist()
+    a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
+    return a, b, c, d, a * d - b * c
+
+
 def _solve_I_minus_2x2(Phi, x):
     """(I - Phi)^-1 x for one DOF by Cramer's rule (None when det(I - Phi) is 0).
 
     Cramer's rule is forward stable for 2 x 2 systems (Higham, Accuracy and
-    Stability of Numerical Algorithms, 2nd ed., sec. 1.10.1), and on Python
-    floats it costs ~2 us against ~30 us for numpy's eye, subtraction and
-    LAPACK solve on this machine.
+    Stability of Numerical Algorithms, 2nd ed., sec. 1.10.1).
     """
-    (p00, p01), (p10, p11) = Phi.tolist()
-    a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
-    det = a * d - b * c
+    a, b, c, d, det = _I_minus_2x2(Phi)
     if det == 0.0:
         return None
     x0, x1 = x.tolist()
@@ -374,8 +381,7 @@ def _solve_I_minus_2x2(Phi, x):
 def _det_I_minus(Phi):
     """det(I - Phi) (closed form for one DOF)."""
     if Phi.shape == (2, 2):
-        (p00, p01), (p10, p11) = Phi.tolist()
-        return (1.0 - p00) * (1.0 - p11) - p01 * p10
+        return _I_minus_2x2(Phi)[4]
     return float(np.linalg.det(np.eye(Phi.shape[0]) - Phi))
 
 
