@@ -146,6 +146,14 @@ def moment_trim_inflow(mu, ct, f_over_a):
     return lam, float(np.arctan(tan_a))
 
 
+class _Trimmed(Exception):
+    """Raised inside the root finder's residual once it meets the trim tolerance."""
+
+    def __init__(self, x, residual):
+        super().__init__()
+        self.x, self.residual = x, residual
+
+
 @dataclass(frozen=True, eq=False)
 class Trim:
     """A trimmed flap-lag rotor.
@@ -366,12 +374,23 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
                      max_iter=max_iter, **blade_kw)
         x0 = np.array([start.theta0, start.theta1c, start.theta1s, lam_m, alpha_m, 0.0])
 
+    def stopping_residual(x):
+        r = residual(x)
+        if np.max(np.abs(r)) <= tol:
+            raise _Trimmed(np.array(x, dtype=float), r)
+        return r
+
     try:
-        sol = root(residual, x0, method="hybr", options={"xtol": 1e-13, "maxfev": max_iter})
+        sol = root(stopping_residual, x0, method="hybr", options={"xtol": 1e-13, "maxfev": max_iter})
         x = sol.x
+        res = residual(x)  # re-evaluate at x so that the stored solution is the trimmed one
+    except _Trimmed as done:
+        # hybr's own test is on the step (xtol); once the residual is below tol the
+        # periodic solves' Newton noise (~1e-13) only makes it wander: at mu = 0.3 it
+        # used to take 30 more solves after meeting tol, 54 in all at mu = 0.
+        x, res, sol = done.x, done.residual, None
     except ConvergenceError as exc:  # the periodic solver failed inside the trim loop
         raise ConvergenceError(f"trim at mu = {mu:g} failed: {exc}", residual=exc.residual) from exc
-    res = residual(x)  # re-evaluate at x so that the stored solution is the trimmed one
     norm = float(np.max(np.abs(res)))
     if not np.isfinite(norm) or norm > tol:
         raise ConvergenceError(
