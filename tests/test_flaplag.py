@@ -297,3 +297,14 @@ def test_soft_vs_stiff_compares_the_largest_exponents():
     out = soft_vs_stiff(sweep)["moment"]
     assert out["margin"] == pytest.approx([0.004, -0.001])
     assert out["soft_more_stable"] is False
+
+
+@pytest.mark.parametrize("inertia", ["truncated", "full"])
+def test_fused_g_and_jacobian_equal_the_separate_ones(inertia):
+    system = flap_lag(0.4, 0.04, 0.2, theta1s=-0.1, d1=0.1, d2=0.5, zeta_beta=0.02, inertia=inertia)
+    assert system.g_and_jacobian is not None
+    g, jq, jv = system.residual_and_jacobians(Q, QD, PSI)
+    np.testing.assert_allclose(g, system.g(Q, QD, PSI), rtol=0, atol=1e-15)
+    for got, want in zip((jq, jv), system.jacobians(Q, QD, PSI)):
+        np.testing.assert_array_equal(got, want)
+    assert flap_lag(0.4, 0.04, 0.2, jacobian="complex-step").g_and_jacobian is None

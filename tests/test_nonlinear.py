@@ -99,3 +99,41 @@ def test_bad_input():
         rt.linearize(rt.models.flapping(), None)
     with pytest.raises(InputTypeError, match="q\\(psi\\)"):
         rt.linearize(duffing(), object())
+
+
+def test_nearby_periodic_is_the_first_order_update():
+    """Error O(d^2) against full Newton solves; (x_j - x) / d is the sensitivity free of the Newton tolerance."""
+    from rotortfe.models import flap_lag
+    from rotortfe.nonlinear import nearby_periodic, periodic_nonlinear
+
+    base = flap_lag(0.3, 0.03, 0.2, 0.01, -0.05)
+    sol = rt.periodic(base, 8, 8)
+    steps = [1e-6, 1e-4, 1e-2]
+    near = nearby_periodic(base, sol, [flap_lag(0.3, 0.03, 0.2 + d, 0.01, -0.05) for d in steps])
+    errors = []
+    for d, n in zip(steps, near):
+        full = periodic_nonlinear(flap_lag(0.3, 0.03, 0.2 + d, 0.01, -0.05), 8, 8, x0=sol, tol=1e-15)
+        errors.append(max(np.abs(n.q_nodes - full.q_nodes).max(), np.abs(n.qdot_ends - full.qdot_ends).max()))
+        assert n.nt == 8 and n.ns == 8 and np.all(np.abs(n.q_nodes - sol.q_nodes) > 0)
+    orders = np.diff(np.log10(errors)) / np.diff(np.log10(steps))
+    assert np.all(orders > 1.9), f"errors {errors}"
+    assert errors[0] < 1e-11
+    # the update from the (Newton-tolerance) solution of an unchanged system is that solution
+    same, = nearby_periodic(base, sol, [base])
+    np.testing.assert_array_equal(same.q_nodes, sol.q_nodes)
+
+
+def test_nearby_periodic_rejects_what_it_cannot_update():
+    from rotortfe.nonlinear import nearby_periodic
+
+    base = duffing()
+    sol = rt.periodic(base, 4, 6)
+    with pytest.raises(InputTypeError, match="`solution` must be a periodic result"):
+        nearby_periodic(base, periodic_shooting(base), [base])
+    with pytest.raises(InputTypeError, match=r"`systems\[1\]` must be a rotortfe.NonlinearSystem"):
+        nearby_periodic(base, sol, [base, "duffing"])
+    other_mass = rt.NonlinearSystem([[2.0]], base.g)
+    with pytest.raises(InputError, match=r"`systems\[0\]` must have the M"):
+        nearby_periodic(base, sol, [other_mass])
+    with pytest.raises(InputError, match="nodes of shape"):
+        nearby_periodic(pendulums(), sol, [pendulums()])

@@ -75,3 +75,28 @@ def test_nonlinear_system_jacobian_methods():
     np.testing.assert_allclose(jq[0, 0, 0], 12.0, rtol=1e-8)
     with pytest.raises(InputTypeError, match="`g` must be a callable"):
         rt.NonlinearSystem([[1.0]], 3.0)
+
+
+def test_fused_residual_and_jacobian_is_checked_and_used():
+    g = lambda q, v, p: q**3 + 0.1 * v  # noqa: E731
+    jac = lambda q, v, p: (3 * q[:, :, None] ** 2, np.full((q.shape[0], 1, 1), 0.1))  # noqa: E731
+    both = lambda q, v, p: (g(q, v, p), *jac(q, v, p))  # noqa: E731
+    s = rt.NonlinearSystem([[1.0]], g, jac, g_and_jacobian=both)
+    q, v, p = np.array([[2.0], [1.0]]), np.array([[0.0], [1.0]]), np.array([0.0, 1.0])
+    got = s.residual_and_jacobians(q, v, p)
+    want = (s.residual(q, v, p), *s.jacobians(q, v, p))
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
+    plain = rt.NonlinearSystem([[1.0]], g, jac)  # no fused callable: residual, then jacobians
+    for a, b in zip(plain.residual_and_jacobians(q, v, p), want):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(InputTypeError, match="`g_and_jacobian` must be None or a callable"):
+        rt.NonlinearSystem([[1.0]], g, jac, g_and_jacobian=1.0)
+    with pytest.raises(InputError, match="`g_and_jacobian` needs `jacobian`"):
+        rt.NonlinearSystem([[1.0]], g, g_and_jacobian=both)
+    bad = rt.NonlinearSystem([[1.0]], g, jac, g_and_jacobian=lambda q, v, p: (np.zeros(3), *jac(q, v, p)))
+    with pytest.raises(InputError, match=r"`g_and_jacobian` must return g of shape \(2, 1\)"):
+        bad.residual_and_jacobians(q, v, p)
+    nan = rt.NonlinearSystem([[1.0]], g, jac, g_and_jacobian=lambda q, v, p: (np.full((2, 1), np.nan), *jac(q, v, p)))
+    with pytest.raises(InputError, match="non-finite"):
+        nan.residual_and_jacobians(q, v, p)

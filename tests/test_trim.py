@@ -94,3 +94,21 @@ def test_bad_input_raises_naming_the_argument(kwargs, name):
     args.update(kwargs)
     with pytest.raises(InputError, match=f"`{name}`"):
         trim(**args)
+
+
+def test_trim_stops_at_the_first_residual_below_tol():
+    """hybr's own test is on the step; solving on in the Newton noise once tol is met only costs solves."""
+    tr = trim(0.3, 1.4, "propulsive", backend="tfe")
+    assert tr.residual <= 1e-10
+    # the moment trim's start and the propulsive trim: 8 periodic solves here (54 before the stop)
+    assert tr.iterations <= 12, tr.iterations
+    loose = trim(0.3, 1.4, "propulsive", backend="tfe", tol=1e-6)
+    assert 1e-10 < loose.residual <= 1e-6 and loose.iterations < tr.iterations
+
+
+def test_finite_element_trim_converges_tightly_with_its_first_order_jacobian():
+    """The derivative columns are first-order solutions (nearby_periodic): free of Newton noise, tol 1e-12 is met."""
+    tight = trim(0.2, 0.7, "moment", backend="tfe", tol=1e-12)
+    assert tight.residual <= 1e-12 and tight.iterations <= 8, (tight.residual, tight.iterations)
+    fourier = trim(0.2, 0.7, "moment", backend="fourier", n_fourier=127, tol=1e-12)
+    assert np.max(np.abs(np.subtract(tight.controls, fourier.controls))) < 1e-6

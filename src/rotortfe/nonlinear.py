@@ -24,7 +24,7 @@ from scipy.optimize import least_squares
 from . import _validate
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, element_blocks, element_grid
-from .errors import ConvergenceError, InputTypeError
+from .errors import ConvergenceError, InputError, InputTypeError
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem
@@ -33,6 +33,7 @@ __all__ = [
     "periodic_nonlinear",
     "march_nonlinear",
     "linearize",
+    "nearby_periodic",
     "NonlinearPeriodicResult",
     "NonlinearMarchResult",
 ]
@@ -107,17 +108,21 @@ class _Discrete:
     def element_residual(self, nodes):
         """r_i = int G_i' M q' - G_i g dpsi, shape (..., NT, NS, ND)."""
         q, qd = self.at_gauss(nodes)
+        return self._weighted(qd, self.g(q, qd))
+
+    def _weighted(self, qd, g):
+        """The element residual from q' and g at the Gauss points (..., NT, NQ, ND)."""
         Mqd = qd @ self.system.M.T
-        return np.einsum("q,qi,...eqd->...eid", self.w, self.dG, Mqd) - np.einsum(
-            "q,qi,...eqd->...eid", self.w, self.G, self.g(q, qd)
-        )
+        return np.einsum("q,qi,...eqd->...eid", self.w, self.dG, Mqd) - np.einsum("q,qi,...eqd->...eid", self.w, self.G, g)
+
+    def _blocks_from(self, jq, jv):
+        shape = (self.nt, self.nq, self.nd, self.nd)
+        return element_blocks(self.eb, self.h, self.system.M, jv.reshape(shape), jq.reshape(shape))
 
     def blocks(self, nodes):
         """Element Jacobians dr/dp (NT, NS*ND, NS*ND) at the nodes (NT, NS, ND)."""
         q, qd = self.at_gauss(nodes)
-        jq, jv = self.system.jacobians(q.reshape(-1, self.nd), qd.reshape(-1, self.nd), self.psi.reshape(-1))
-        shape = (self.nt, self.nq, self.nd, self.nd)
-        return element_blocks(self.eb, self.h, self.system.M, jv.reshape(shape), jq.reshape(shape))
+        return self._blocks_from(*self.system.jacobians(q.reshape(-1, self.nd), qd.reshape(-1, self.nd), self.psi.reshape(-1)))
 
     # --- imposed periodicity: unknowns x = (p^e_1..p^e_(NS-1), u^e) per element, shape (NT, NS, ND)
     def nodes_of(self, x):
@@ -127,7 +132,21 @@ class _Discrete:
 
     def periodic_residual(self, x):
         """Global residual R (..., NT, NS, ND) of the unknowns x (..., NT, NS, ND)."""
-        r = self.element_residual(self.nodes_of(x))
+        return self._with_momenta(self.element_residual(self.nodes_of(x)), x)
+
+    def periodic_residual_and_blocks(self, x):
+        """R of :meth:`periodic_residual` and the element Jacobians of :meth:`blocks`, both at x (NT, NS, ND).
+
+        One evaluation of g and its Jacobian at the Gauss points
+        (``NonlinearSystem.residual_and_jacobians``), for Newton's iteration.
+        """
+        q, qd = self.at_gauss(self.nodes_of(x))
+        lead = q.shape[:-1]
+        g, jq, jv = self.system.residual_and_jacobians(q.reshape(-1, self.nd), qd.reshape(-1, self.nd), self.psi.reshape(-1))
+        return self._with_momenta(self._weighted(qd, g.reshape(lead + (self.nd,))), x), self._blocks_from(jq, jv)
+
+    def _with_momenta(self, r, x):
+        """r (..., NT, NS, ND) plus the end momenta of the unknowns x, in place."""
         u = x[..., self.ns - 1, :]
         Mu = u @ self.system.M.T
         r[..., 0, :] += np.roll(Mu, 1, axis=-2)  # + P_start = M u^(e-1)
@@ -229,8 +248,8 @@ def periodic_nonlinear(
     route = "structured" if method == "auto" else _validate.choice(method, "method", ("dense", "sparse", "structured"))
 
     def newton_step(x):
-        R = d.periodic_residual(x)
-        em = ElementMatrices(d.blocks(d.nodes_of(x)), R.reshape(nt, ns * nd), d.psi[:, 0], d.h, nt, ns, nq, nd)
+        R, blocks = d.periodic_residual_and_blocks(x)
+        em = ElementMatrices(blocks, R.reshape(nt, ns * nd), d.psi[:, 0], d.h, nt, ns, nq, nd)
         p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
         dx = np.concatenate([p, u[1:, None, :]], axis=1)
         return R, dx, Phi, rcond
@@ -275,6 +294,78 @@ def periodic_nonlinear(
         system, nt, ns, nq, x[:, : ns - 1], u, Phi, rcond, route if solver == "newton" else "lm",
         cls=NonlinearPeriodicResult, solver=solver, iterations=iterations, residual_history=np.array(history),
     )
+
+
+def nearby_periodic(system, solution, systems, *, rcond_min=RCOND_MIN):
+    """First-order periodic solutions of systems near ``system``, one linear solve each.
+
+    With x the unknowns of ``solution`` (a converged solution of ``system``), R its
+    discrete residual and J = dR/dx at x, each system S_j of ``systems`` (the same
+    model at slightly changed parameters, on the same mesh) gets
+
+        x_j = x - J^(-1) (R_j(x) - R(x)),
+
+    its periodic solution to first order in the parameter change: the error is
+    O(|x_j - x|^2).  Subtracting R(x) removes the Newton residual left in
+    ``solution``, so finite differences (x_j - x) / h are the parameter
+    sensitivities of the solution to roundoff rather than to the Newton
+    tolerance.  This is how the trim takes the derivatives of its equations
+    (:func:`rotortfe.models.trim.trim`): one residual and one solve per column
+    instead of a Newton solve.
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    solution : NonlinearPeriodicResult
+        A converged imposed-periodicity solution of ``system`` (its mesh NT, NS, NQ
+        is used for every S_j).
+    systems : sequence of NonlinearSystem
+        The nearby systems, with ``system``'s ND and period.
+    rcond_min : float
+        As in :func:`periodic_nonlinear`.
+
+    Returns
+    -------
+    list of PeriodicResult
+        One per system; ``transition_matrix`` and ``rcond`` are those of J (at
+        ``solution``), ``method`` the linear-solve route.
+
+    Raises
+    ------
+    InputTypeError
+        ``solution`` is not a finite-element periodic solution, or a system is
+        not a NonlinearSystem.
+    InputError
+        A system differs from ``system`` in M or period.
+    """
+    if not isinstance(solution, PeriodicResult) or not hasattr(solution, "element_nodes"):
+        raise InputTypeError(f"`solution` must be a periodic result of rotortfe.periodic, got {type(solution).__name__}.")
+    nt, ns, nq = _check(system, solution.nt, solution.ns, solution.nq, "newton")
+    nd = system.nd
+    systems = list(systems)
+    for k, other in enumerate(systems):
+        if not isinstance(other, NonlinearSystem):
+            raise InputTypeError(f"`systems[{k}]` must be a rotortfe.NonlinearSystem, got {type(other).__name__}.")
+        if other.nd != nd or other.period != system.period or not np.array_equal(other.M, system.M):
+            raise InputError(f"`systems[{k}]` must have the M (ND = {nd}) and the period ({system.period:g}) of "
+                             f"`system`, got ND = {other.nd}, period {other.period:g}.")
+    if solution.element_nodes.shape != (nt, ns, nd):
+        raise InputError(f"`solution` has nodes of shape {solution.element_nodes.shape}; `system` needs ({nt}, {ns}, {nd}).")
+    x = np.empty((nt, ns, nd))
+    x[:, : ns - 1] = solution.element_nodes[:, 1:]
+    x[:, ns - 1] = solution.qdot_ends[1:]
+    d = _Discrete(system, nt, ns, nq)
+    R, blocks = d.periodic_residual_and_blocks(x)
+    out = []
+    for other in systems:
+        d.system = other  # same mesh and quadrature; only g differs
+        dR = d.periodic_residual(x) - R
+        em = ElementMatrices(blocks, dR.reshape(nt, ns * nd), d.psi[:, 0], d.h, nt, ns, nq, nd)
+        p, u, Phi, rcond = solve_matrices(em, system.M, "structured", rcond_min)
+        xj = x + np.concatenate([p, u[1:, None, :]], axis=1)
+        uj = np.concatenate([xj[-1:, ns - 1], xj[:, ns - 1]])
+        out.append(package(other, nt, ns, nq, xj[:, : ns - 1], uj, Phi, rcond, "structured"))
+    return out
 
 
 def _guess_from(sol, d):

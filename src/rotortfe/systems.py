@@ -203,12 +203,19 @@ class NonlinearSystem:
         input (exact to roundoff), else by central finite differences.
     period : float
         Period T in psi (default 2*pi).
+    g_and_jacobian : callable or None
+        Optional ``g_and_jacobian(q, qdot, psi) -> (g, dg_dq, dg_dqdot)``, shapes
+        (n, ND), (n, ND, ND), (n, ND, ND): both at once, for models whose residual
+        and Jacobian share most of their work (the flap-lag blade's span
+        integrals).  Newton's iteration calls it where it needs both at one point.
+        It must agree with ``g`` and ``jacobian``; needs ``jacobian``.
     """
 
     M: Any
     g: Callable
     jacobian: Callable | None = None
     period: float = 2 * np.pi
+    g_and_jacobian: Callable | None = None
     jacobian_method: str = field(init=False)
 
     def __post_init__(self):
@@ -219,6 +226,10 @@ class NonlinearSystem:
             raise InputTypeError("`g` must be a callable g(q, qdot, psi) returning shape (n, ND).")
         if self.jacobian is not None and not callable(self.jacobian):
             raise InputTypeError("`jacobian` must be None or a callable returning (dg_dq, dg_dqdot).")
+        if self.g_and_jacobian is not None and not callable(self.g_and_jacobian):
+            raise InputTypeError("`g_and_jacobian` must be None or a callable returning (g, dg_dq, dg_dqdot).")
+        if self.g_and_jacobian is not None and self.jacobian is None:
+            raise InputError("`g_and_jacobian` needs `jacobian` too: the two must be the same analytic Jacobian.")
         if self.jacobian is not None:
             method = "analytic"
         elif _complex_step_ok(self.g, M.shape[0]):
@@ -233,13 +244,29 @@ class NonlinearSystem:
 
     def residual(self, q, qdot, psi):
         """g(q, qdot, psi), shape (n, ND), checked for shape and finiteness."""
-        n = np.size(psi)
-        out = np.asarray(self.g(q, qdot, np.asarray(psi, dtype=float).reshape(-1)))
+        return self._checked(self.g(q, qdot, np.asarray(psi, dtype=float).reshape(-1)), np.size(psi), "g", "")
+
+    def _checked(self, out, n, name, what):
+        out = np.asarray(out)
         if out.shape != (n, self.nd):
-            raise InputError(f"`g` must return shape ({n}, {self.nd}), got {out.shape}.")
+            raise InputError(f"`{name}` must return {what}shape ({n}, {self.nd}), got {out.shape}.")
         if not np.all(np.isfinite(out)):
-            raise InputError("`g` returned non-finite values (NaN or inf).")
+            raise InputError(f"`{name}` returned non-finite values (NaN or inf).")
         return out
+
+    def residual_and_jacobians(self, q, qdot, psi):
+        """(g, dg/dq, dg/dqdot) at the same points: shapes (n, ND), (n, ND, ND), (n, ND, ND).
+
+        One call of ``g_and_jacobian`` when the system has it, else :meth:`residual`
+        and :meth:`jacobians`.
+        """
+        if self.g_and_jacobian is None:
+            return (self.residual(q, qdot, psi), *self.jacobians(q, qdot, psi))
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        g, jq, jv = self.g_and_jacobian(q, qdot, psi)
+        return self._checked(g, psi.size, "g_and_jacobian", "g of "), np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)
 
     def jacobians(self, q, qdot, psi):
         """(dg/dq, dg/dqdot), each of shape (n, ND, ND)."""

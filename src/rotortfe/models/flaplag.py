@@ -93,9 +93,12 @@ class FlapLag:
         q = np.asarray(q)
         qdot = np.asarray(qdot)
         psi = np.asarray(psi, dtype=float).reshape(-1)
+        return self._g(q, qdot, self.moments(q, qdot, psi))
+
+    def _g(self, q, qdot, m):
+        """g from the states and the aerodynamic moments m (n, 2) of :meth:`moments`."""
         b, z = q[:, 0], q[:, 1]
         bd, zd = qdot[:, 0], qdot[:, 1]
-        m = self.moments(q, qdot, psi)
         damp_b = 2.0 * self.zeta_beta * self.nu_beta * bd
         damp_z = 2.0 * self.zeta_zeta * self.nu_zeta * zd
         if self.inertia == "truncated":
@@ -121,6 +124,14 @@ class FlapLag:
         included (:func:`rotortfe.models.aero.moment_integrals_jacobian`); equal to
         the complex-step Jacobian of :meth:`g` to roundoff.
         """
+        return self.g_and_jacobian(q, qdot, psi)[1:]
+
+    def g_and_jacobian(self, q, qdot, psi):
+        """(g, dg/dq, dg/dq') at once, shapes (n, 2), (n, 2, 2), (n, 2, 2); real states.
+
+        The span integrals of the moments are computed once for both: g costs almost
+        nothing beside the Jacobian (Newton needs both at every iterate).
+        """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         psi = np.asarray(psi, dtype=float).reshape(-1)
@@ -130,6 +141,7 @@ class FlapLag:
         i_n, d_n, d_z = moments[:, 0], dmom[:, 0].T, dmom[:, 1].T  # (n,), (4, n), (4, n)
         scale = self.gamma / (2.0 * self.a)
         cz, sz = np.cos(z), np.sin(z)
+        g = self._g(q, qdot, np.stack([scale * cz * i_n, scale * moments[:, 1]], axis=1))
         cdb = 2.0 * self.zeta_beta * self.nu_beta
         cdz = 2.0 * self.zeta_zeta * self.nu_zeta
         zero = np.zeros_like(b)
@@ -158,7 +170,7 @@ class FlapLag:
         jb = np.stack(row_b) - m_b  # (4, n)
         jz = np.stack(row_z) - scale * d_z
         jac = np.stack([jb, jz], axis=1)  # (4, 2, n): [k, i]
-        return np.transpose(jac[:2], (2, 1, 0)), np.transpose(jac[2:], (2, 1, 0))
+        return g, np.transpose(jac[:2], (2, 1, 0)), np.transpose(jac[2:], (2, 1, 0))
 
 
 def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta=1.4, gamma=5.0,
@@ -227,4 +239,6 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
     model = FlapLag(blade=blade, theta0=theta0, theta1c=theta1c, theta1s=theta1s, nu_beta=nu_beta,
                     nu_zeta=nu_zeta, gamma=gamma, a=a, zeta_beta=zeta_beta, zeta_zeta=zeta_zeta,
                     inertia=inertia)
-    return NonlinearSystem(np.eye(2), model.g, model.jacobian if jacobian == "analytic" else None)
+    if jacobian == "analytic":
+        return NonlinearSystem(np.eye(2), model.g, model.jacobian, g_and_jacobian=model.g_and_jacobian)
+    return NonlinearSystem(np.eye(2), model.g)

@@ -184,7 +184,10 @@ class Trim:
         Periodic solver used: 'tfe' (rotortfe.periodic), 'fourier' or 'shooting'.
     iterations : int
         Periodic solves of the trim (a residual evaluation at the controls and inflow
-        just evaluated reuses that solve).
+        just evaluated reuses that solve).  With the 'tfe' backend the derivative
+        columns are first-order updates of the current solution
+        (:func:`rotortfe.nonlinear.nearby_periodic`), not counted here; the other
+        backends difference full solves, which are.
     residual : float
         Max-norm of the trim equations at the solution.
     """
@@ -284,7 +287,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     n_fourier : int
         Collocation points of the 'fourier' backend.
     tol : float
-        Required max-norm of the trim equations (per solidity; rad for the flapping).
+        Required max-norm of the trim equations (per solidity; rad for the flapping);
+        the iteration stops at the first evaluation that meets it.
     max_iter : int
         Residual evaluations allowed to scipy.optimize.root.
 
@@ -329,33 +333,42 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     th1s = -(8.0 / 3.0 * mu * th0 - 2 * mu * lam_m) / (1 + 1.5 * mu**2)
     state = {"count": 0, "last": None, "key": None}
 
-    def evaluate(theta0, theta1c, theta1s, lam):
-        key = (float(theta0), float(theta1c), float(theta1s), float(lam))
+    def loads_of(system, sol):
+        q = _sampled(sol.q)  # rotor_loads and harmonics sample q on the same grid
+        return (rotor_loads(system.g.__self__, q, sol.qdot), *harmonics(q))
+
+    def evaluate(controls):
+        key = tuple(float(c) for c in controls)
         # root() asks twice at its start and once more at the end (below) for the values
         # it has just evaluated; a new solve would start from that very solution and take
         # no Newton step, so it is reused.  Earlier solves are not: they converged from
         # other starts and differ within the Newton tolerance.
         if key != state["key"]:
-            system = flap_lag(mu, lam, theta0, theta1c, theta1s, **blade_kw)
+            system = flap_lag(mu, key[3], *key[:3], **blade_kw)
             sol = solve(system)
-            q = _sampled(sol.q)  # rotor_loads and harmonics sample q on the same grid
-            loads = rotor_loads(system.g.__self__, q, sol.qdot)
-            state["last"], state["key"] = (system, sol, loads, *harmonics(q)), key
+            state["last"], state["key"] = (system, sol, *loads_of(system, sol)), key
             state["count"] += 1
         return state["last"][2:]
 
     if method == "moment":
-        def residual(x):
-            loads, _, hc, hs = evaluate(x[0], x[1], x[2], lam_m)
+        n_solve = 3  # unknowns that change the periodic solution: theta0, theta1c, theta1s
+
+        def controls_of(x):
+            return (x[0], x[1], x[2], lam_m)
+
+        def equations(x, loads, h0, hc, hs):
             return np.array([loads["CT"] - ct_sigma, hc[0], hs[0]])
 
         x0 = np.array([th0, 0.0, th1s])
     else:
         cw = ct
+        n_solve = 4  # theta0, theta1c, theta1s, lambda; alpha and phi_s enter the equations only
 
-        def residual(x):
+        def controls_of(x):
+            return tuple(x[:4])
+
+        def equations(x, loads, h0, hc, hs):
             theta0, theta1c, theta1s, lam, alpha, phi = x
-            loads, _, _, _ = evaluate(theta0, theta1c, theta1s, lam)
             c_t, c_h, c_y = (solidity * loads[k] for k in ("CT", "CH", "CY"))
             c_mx, c_my = solidity * loads["CMx"], solidity * loads["CMy"]
             drag = 0.5 * f_over_a * mu**2 / np.cos(alpha) ** 2
@@ -374,6 +387,37 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
                      max_iter=max_iter, **blade_kw)
         x0 = np.array([start.theta0, start.theta1c, start.theta1s, lam_m, alpha_m, 0.0])
 
+    def residual(x):
+        return equations(x, *evaluate(controls_of(x)))
+
+    jacobians = {}
+
+    def jacobian(x):
+        """Forward differences of the trim equations along the periodic solution.
+
+        The solutions at the perturbed controls are first-order updates of the one
+        at x (:func:`rotortfe.nonlinear.nearby_periodic`: one residual and one
+        linear solve each, instead of a Newton solve), so the columns are free of
+        the Newton tolerance's noise.
+        """
+        from ..nonlinear import nearby_periodic
+
+        x = np.asarray(x, dtype=float)
+        key = tuple(x)
+        if key in jacobians:  # root() checks the shape with a call of its own at x0 first
+            return jacobians[key].copy()
+        f0 = residual(x)
+        system, sol, *base = state["last"]
+        steps = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+        shifted = [x + step * e for step, e in zip(steps, np.eye(x.size))]
+        systems = [flap_lag(mu, c[3], *c[:3], **blade_kw) for c in map(controls_of, shifted[:n_solve])]
+        loads = [loads_of(s, near) for s, near in zip(systems, nearby_periodic(system, sol, systems))]
+        loads += [base] * (x.size - n_solve)
+        jac = np.stack([(equations(xj, *lj) - f0) / step for xj, lj, step in zip(shifted, loads, steps)], axis=1)
+        jacobians.clear()
+        jacobians[key] = jac
+        return jac.copy()
+
     def stopping_residual(x):
         r = residual(x)
         if np.max(np.abs(r)) <= tol:
@@ -381,7 +425,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         return r
 
     try:
-        sol = root(stopping_residual, x0, method="hybr", options={"xtol": 1e-13, "maxfev": max_iter})
+        sol = root(stopping_residual, x0, method="hybr", jac=jacobian if backend == "tfe" else None,
+                   options={"xtol": 1e-13, "maxfev": max_iter})
         x = sol.x
         res = residual(x)  # re-evaluate at x so that the stored solution is the trimmed one
     except _Trimmed as done:
