@@ -308,3 +308,17 @@ def test_fused_g_and_jacobian_equal_the_separate_ones(inertia):
     for got, want in zip((jq, jv), system.jacobians(Q, QD, PSI)):
         np.testing.assert_array_equal(got, want)
     assert flap_lag(0.4, 0.04, 0.2, jacobian="complex-step").g_and_jacobian is None
+
+
+def test_stability_sweep_continues_along_mu_and_agrees_with_independent_points():
+    from rotortfe.studies import flaplag as study
+
+    mus = [0.1, 0.15, 0.2]
+    sweep = study.stability_sweep(mus, (1.4,), ("propulsive",))
+    for mu, point in zip(mus, sweep["propulsive"]["1.4"]["points"]):
+        alone = study.stability(mu, 1.4, "propulsive", resolve_frequency=False)
+        assert point["max_real"] == pytest.approx(alone["max_real"], abs=1e-8)
+        for name, value in alone["controls"].items():
+            assert point["controls"][name] == pytest.approx(value, abs=1e-8), name
+    with pytest.raises(TypeError, match="`start` is chosen by stability_sweep"):
+        study.stability_sweep(mus, (1.4,), ("propulsive",), start=None)

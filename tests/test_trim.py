@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from rotortfe import reference_nonlinear as rn
-from rotortfe.errors import ConvergenceError, InputError
+from rotortfe.errors import ConvergenceError, InputError, InputTypeError
 from rotortfe.models import trim
 from rotortfe.models.trim import harmonics, moment_trim_inflow, rotor_loads
 
@@ -100,8 +100,8 @@ def test_trim_stops_at_the_first_residual_below_tol():
     """hybr's own test is on the step; solving on in the Newton noise once tol is met only costs solves."""
     tr = trim(0.3, 1.4, "propulsive", backend="tfe")
     assert tr.residual <= 1e-10
-    # the moment trim's start and the propulsive trim: 8 periodic solves here (54 before the stop)
-    assert tr.iterations <= 12, tr.iterations
+    # after the moment trim's start: 3 periodic solves of its own here (30 before the stop)
+    assert tr.iterations <= 6, tr.iterations
     loose = trim(0.3, 1.4, "propulsive", backend="tfe", tol=1e-6)
     assert 1e-10 < loose.residual <= 1e-6 and loose.iterations < tr.iterations
 
@@ -112,3 +112,25 @@ def test_finite_element_trim_converges_tightly_with_its_first_order_jacobian():
     assert tight.residual <= 1e-12 and tight.iterations <= 8, (tight.residual, tight.iterations)
     fourier = trim(0.2, 0.7, "moment", backend="fourier", n_fourier=127, tol=1e-12)
     assert np.max(np.abs(np.subtract(tight.controls, fourier.controls))) < 1e-6
+
+
+@pytest.mark.parametrize("method", ["propulsive", "moment"])
+def test_a_nearby_trim_starts_the_next_one(method):
+    previous = trim(0.25, 0.7, method, backend="tfe")
+    alone = trim(0.3, 0.7, method, backend="tfe")
+    continued = trim(0.3, 0.7, method, backend="tfe", start=previous)
+    assert continued.residual <= 1e-10
+    assert np.max(np.abs(np.subtract(continued.controls, alone.controls))) < 1e-8
+    assert continued.inflow == pytest.approx(alone.inflow, abs=1e-10)
+    assert continued.alpha == pytest.approx(alone.alpha, abs=1e-8)
+    if method == "propulsive":  # no moment trim first
+        moment = trim(0.3, 0.7, "moment", backend="tfe", tol=1e-8)
+        assert continued.iterations < alone.iterations + moment.iterations
+    # a start from another backend gives its controls only
+    other = trim(0.3, 0.7, method, backend="fourier", start=previous)
+    assert np.max(np.abs(np.subtract(other.controls, alone.controls))) < 1e-6
+
+
+def test_start_must_be_a_trim():
+    with pytest.raises(InputTypeError, match="`start` must be a Trim"):
+        trim(0.2, start={"theta0": 0.1})

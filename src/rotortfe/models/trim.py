@@ -52,7 +52,7 @@ import numpy as np
 from scipy.optimize import brentq, root
 
 from .. import _validate
-from ..errors import ConvergenceError, InputError
+from ..errors import ConvergenceError, InputError, InputTypeError
 from .aero import reverse_flow_radius, section_loads, section_velocities, span_rule
 from .flaplag import flap_lag
 
@@ -256,7 +256,7 @@ class _Periodic:
 def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
          d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0, solidity=0.05, ct_sigma=0.1, f_over_a=0.01,
          hub_height=0.2, x_cg=0.0, y_cg=0.0, n_span=24, inertia="truncated", backend="auto", nt=8, ns=8,
-         n_fourier=63, tol=1e-10, max_iter=60):
+         n_fourier=63, tol=1e-10, max_iter=60, start=None):
     """Trim the flap-lag rotor at advance ratio ``mu`` (module docstring for the equations).
 
     Parameters
@@ -291,6 +291,11 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         the iteration stops at the first evaluation that meets it.
     max_iter : int
         Residual evaluations allowed to scipy.optimize.root.
+    start : Trim, optional
+        A trim at nearby parameters (the previous point of a sweep): its controls,
+        inflow, tilt and roll start the iteration, and its periodic solution the
+        first Newton solve (when it has the same backend).  Without it the moment
+        trim starts from linear theory and the propulsive trim from the moment trim.
 
     Returns
     -------
@@ -323,8 +328,12 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         raise InputError("`backend`='tfe' needs rotortfe.nonlinear (the nonlinear finite-element solver).")
     blade_kw = dict(nu_beta=nu_beta, nu_zeta=nu_zeta, gamma=gamma, a=a, c0=c0, c1=c1, d0=d0, d1=d1, d2=d2,
                     zeta_beta=zeta_beta, zeta_zeta=zeta_zeta, n_span=n_span, inertia=inertia)
+    if start is not None and not isinstance(start, Trim):
+        raise InputTypeError(f"`start` must be a Trim (the result of trim()) or None, got {type(start).__name__}.")
     ct = solidity * ct_sigma
     solve = _Periodic(backend, nt, ns, n_fourier)
+    if start is not None and start.backend == backend:
+        solve.last = start.solution
     lam_m, alpha_m = moment_trim_inflow(mu, ct, f_over_a)
     flap_lag(mu, lam_m, 0.0, **blade_kw)  # validate the blade data once, before iterating
 
@@ -359,7 +368,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         def equations(x, loads, h0, hc, hs):
             return np.array([loads["CT"] - ct_sigma, hc[0], hs[0]])
 
-        x0 = np.array([th0, 0.0, th1s])
+        x0 = np.array([th0, 0.0, th1s] if start is None else start.controls)
     else:
         cw = ct
         n_solve = 4  # theta0, theta1c, theta1s, lambda; alpha and phi_s enter the equations only
@@ -381,11 +390,19 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
                 lam - mu * np.tan(alpha) - c_t / (2 * np.sqrt(mu**2 + lam**2)),
             ]) / solidity
 
+    if method == "propulsive" and start is not None:
+        x0 = np.array([*start.controls, start.inflow, start.alpha, start.phi_s])
+    elif method == "propulsive":
         # start from the moment trim's controls and inflow
         start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
                      backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, 1e-8),
                      max_iter=max_iter, **blade_kw)
         x0 = np.array([start.theta0, start.theta1c, start.theta1s, lam_m, alpha_m, 0.0])
+        # x0's controls and inflow are the moment trim's last solve: reuse it, and start
+        # the Newton iterations of the next solves from it
+        state["last"] = (start.system, start.solution, *loads_of(start.system, start.solution))
+        state["key"] = tuple(float(c) for c in controls_of(x0))
+        solve.last = start.solution
 
     def residual(x):
         return equations(x, *evaluate(controls_of(x)))

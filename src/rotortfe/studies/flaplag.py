@@ -12,6 +12,7 @@
 import numpy as np
 
 from .. import _validate
+from ..errors import InputTypeError
 from ..floquet import floquet
 from ..models.trim import harmonics
 from ..models.trim import trim as _trim
@@ -156,6 +157,11 @@ def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto",
         among the modes of that dof (nan if none), ``max_real``, ``harmonics``,
         ``controls``.
     """
+    return _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **trim_kw)[0]
+
+
+def _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **trim_kw):
+    """:func:`stability`'s dict and the Trim it linearized about."""
     _validate.choice(trim_method, "trim_method", _TRIMS)
     tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
     lin = linearized(tr.system, tr.solution)
@@ -172,12 +178,17 @@ def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto",
             "flap": best["flap"], "lag": best["lag"], "max_real": float(fl.exponents.real[0]),
             "harmonics": periodic_harmonics(tr.solution),
             "controls": {"theta0": tr.theta0, "theta1c": tr.theta1c, "theta1s": tr.theta1s,
-                         "inflow": tr.inflow, "alpha": tr.alpha, "phi_s": tr.phi_s}}
+                         "inflow": tr.inflow, "alpha": tr.alpha, "phi_s": tr.phi_s}}, tr
 
 
 def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propulsive", "moment"), nt=8, ns=8,
                     backend="auto", resolve_frequency=False, **trim_kw):
     """Re eta of the flap and lag modes vs mu (Fig. 7) for every rotor and trim.
+
+    Each trim after the first of a rotor starts from the previous advance ratio's
+    (continuation, ``trim(..., start=)``): half the periodic solves of independent
+    points.  The results agree with independent :func:`stability` calls to within the
+    trim tolerance.
 
     Returns
     -------
@@ -187,13 +198,18 @@ def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propuls
         :func:`stability`).
     """
     mus = _validate.array(np.atleast_1d(mu_values), "mu_values", shape=(None,))
+    if "start" in trim_kw:
+        raise InputTypeError("`start` is chosen by stability_sweep itself (the previous advance ratio's trim).")
     out = {"mu": [float(m) for m in mus]}
     for method in trim_methods:
         _validate.choice(method, "trim_methods", _TRIMS)
         per = {}
         for nz in nu_zeta_values:
-            pts = [stability(mu, nz, method, nt=nt, ns=ns, backend=backend, resolve_frequency=resolve_frequency,
-                             **trim_kw) for mu in mus]
+            pts, previous = [], None
+            for mu in mus:
+                point, previous = _stability(mu, nz, method, nt, ns, backend, resolve_frequency, start=previous,
+                                             **trim_kw)
+                pts.append(point)
             per[str(float(nz))] = {"flap": [p["flap"] for p in pts], "lag": [p["lag"] for p in pts],
                                    "max_real": [p["max_real"] for p in pts], "points": pts}
         out[method] = per
