@@ -63,8 +63,9 @@ def test_propulsive_trim_solves_the_force_and_moment_balance():
     assert a > 0  # the shaft tilts forward to propel the helicopter
 
 
-def test_propulsive_trim_in_hover_is_axisymmetric():
-    tr = trim(0.0, 0.7, "propulsive", backend="fourier", n_fourier=15)
+@pytest.mark.parametrize("backend", ["fourier", "tfe"])
+def test_propulsive_trim_in_hover_is_axisymmetric(backend):
+    tr = trim(0.0, 0.7, "propulsive", backend=backend, n_fourier=15)
     assert abs(tr.alpha) < 1e-12 and abs(tr.phi_s) < 1e-12
     assert abs(tr.theta1c) < 1e-12 and abs(tr.theta1s) < 1e-12
     assert tr.inflow == pytest.approx(np.sqrt(0.005 / 2), rel=1e-10)

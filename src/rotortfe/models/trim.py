@@ -393,9 +393,15 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     if method == "propulsive" and start is not None:
         x0 = np.array([*start.controls, start.inflow, start.alpha, start.phi_s])
     elif method == "propulsive":
-        # start from the moment trim's controls and inflow
+        # start from the moment trim's controls and inflow.  It is only a start: with the
+        # finite elements' first-order derivative columns, solving it to 1e-4 (below the gap
+        # between the two trims, 1e-3 at mu = 0.3) saves 18 % of the Newton steps of 28
+        # propulsive trims (mu 0-0.5, 4 rotors) against 1e-8.  The other backends difference
+        # full solves, whose Newton noise (1e-12) enters every further iteration: there a
+        # close start keeps, e.g., the hover trim axisymmetric to 1e-12.
+        start_tol = 1e-4 if backend == "tfe" else 1e-8
         start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
-                     backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, 1e-8),
+                     backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, start_tol),
                      max_iter=max_iter, **blade_kw)
         x0 = np.array([start.theta0, start.theta1c, start.theta1s, lam_m, alpha_m, 0.0])
         # x0's controls and inflow are the moment trim's last solve: reuse it, and start
