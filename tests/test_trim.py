@@ -135,3 +135,29 @@ def test_a_nearby_trim_starts_the_next_one(method):
 def test_start_must_be_a_trim():
     with pytest.raises(InputTypeError, match="`start` must be a Trim"):
         trim(0.2, start={"theta0": 0.1})
+
+
+def test_the_trim_predicts_each_newton_start_from_the_solution_sensitivities():
+    """The first-order prediction from the derivative columns starts Newton closer than the last solution."""
+    from rotortfe import periodic
+    from rotortfe.models import flap_lag
+    from rotortfe.models.trim import _Periodic
+    from rotortfe.nonlinear import nearby_periodic
+
+    solve = _Periodic("tfe", 8, 8, 63)
+    c0 = (0.2, 0.01, -0.05, 0.03)  # theta0, theta1c, theta1s, inflow
+    s0 = flap_lag(0.3, c0[3], *c0[:3])
+    sol0 = solve(s0, c0)
+    steps = [1.5e-8] * 4
+    systems = [flap_lag(0.3, c[3], *c[:3]) for c in (np.add(c0, h * e) for h, e in zip(steps, np.eye(4)))]
+    solve.set_sensitivities(sol0, nearby_periodic(s0, sol0, systems), range(4), steps)
+    c1 = (0.21, 0.015, -0.055, 0.031)
+    s1 = flap_lag(0.3, c1[3], *c1[:3])
+    exact = periodic(s1, 8, 8)
+    predicted = solve._predicted(s1, c1)
+    err_predicted = np.abs(predicted.element_nodes - exact.element_nodes).max()
+    err_last = np.abs(sol0.element_nodes - exact.element_nodes).max()
+    assert err_predicted < 0.05 * err_last, (err_predicted, err_last)
+    sol1 = solve(s1, c1)
+    assert np.abs(sol1.element_nodes - exact.element_nodes).max() < 1e-11
+    assert sol1.iterations < periodic(s1, 8, 8, x0=sol0).iterations

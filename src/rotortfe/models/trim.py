@@ -230,19 +230,48 @@ def _has_tfe():
 
 
 class _Periodic:
-    """Periodic solver in the trim loop, warm-started from the previous solution."""
+    """Periodic solver in the trim loop, warm-started from the previous solution.
+
+    With the 'tfe' backend and the solution's sensitivities to the controls (from
+    the trim's derivative columns, :meth:`set_sensitivities`), the Newton start is
+    the first-order prediction last + sum_j (dx/dc_j) (c_j - c_j,last) instead of
+    the last solution itself.
+    """
 
     def __init__(self, backend, nt, ns, n_fourier):
         self.backend, self.nt, self.ns, self.n_fourier = backend, nt, ns, n_fourier
         self.last = None
+        self.last_controls = None
+        self.sensitivities = None  # (columns, d element_nodes / dc, d qdot_ends / dc)
 
-    def __call__(self, system):
+    def set_sensitivities(self, base, nearby, columns, steps):
+        """Store d(solution)/d(controls[columns]) from first-order solutions ``nearby`` of ``base``."""
+        nodes = np.stack([(n.element_nodes - base.element_nodes) / h for n, h in zip(nearby, steps)])
+        ends = np.stack([(n.qdot_ends - base.qdot_ends) / h for n, h in zip(nearby, steps)])
+        self.sensitivities = (list(columns), nodes, ends)
+
+    def _predicted(self, system, controls):
+        from ..periodic import package
+
+        last = self.last
+        if self.sensitivities is None or self.last_controls is None or last.nt != self.nt or last.ns != self.ns:
+            return last
+        columns, nodes, ends = self.sensitivities
+        dc = np.array([controls[j] - self.last_controls[j] for j in columns])
+        element_nodes = last.element_nodes + np.tensordot(dc, nodes, axes=1)
+        qdot_ends = last.qdot_ends + np.tensordot(dc, ends, axes=1)
+        return package(system, last.nt, last.ns, last.nq, element_nodes[:, 1:], qdot_ends,
+                       last.transition_matrix, last.rcond, last.method)
+
+    def __call__(self, system, controls=None):
         from .. import reference_nonlinear as rn
 
         if self.backend == "tfe":
             from .. import periodic
 
-            sol = periodic(system, self.nt, self.ns, x0=self.last)
+            guess = self.last if self.last is None or controls is None else self._predicted(system, controls)
+            sol = periodic(system, self.nt, self.ns, x0=guess)
+            self.last_controls = controls
         elif self.backend == "fourier":
             guess = None if self.last is None else self.last.q_nodes
             sol = rn.periodic_fourier(system, self.n_fourier, guess=guess)
@@ -354,7 +383,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         # other starts and differ within the Newton tolerance.
         if key != state["key"]:
             system = flap_lag(mu, key[3], *key[:3], **blade_kw)
-            sol = solve(system)
+            sol = solve(system, key)
             state["last"], state["key"] = (system, sol, *loads_of(system, sol)), key
             state["count"] += 1
         return state["last"][2:]
@@ -408,7 +437,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         # the Newton iterations of the next solves from it
         state["last"] = (start.system, start.solution, *loads_of(start.system, start.solution))
         state["key"] = tuple(float(c) for c in controls_of(x0))
-        solve.last = start.solution
+        solve.last, solve.last_controls = start.solution, state["key"]
 
     def residual(x):
         return equations(x, *evaluate(controls_of(x)))
@@ -434,7 +463,9 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         steps = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
         shifted = [x + step * e for step, e in zip(steps, np.eye(x.size))]
         systems = [flap_lag(mu, c[3], *c[:3], **blade_kw) for c in map(controls_of, shifted[:n_solve])]
-        loads = [loads_of(s, near) for s, near in zip(systems, nearby_periodic(system, sol, systems))]
+        nearby = nearby_periodic(system, sol, systems)
+        solve.set_sensitivities(sol, nearby, range(n_solve), steps[:n_solve])
+        loads = [loads_of(s, near) for s, near in zip(systems, nearby)]
         loads += [base] * (x.size - n_solve)
         jac = np.stack([(equations(xj, *lj) - f0) / step for xj, lj, step in zip(shifted, loads, steps)], axis=1)
         jacobians.clear()
