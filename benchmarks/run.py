@@ -327,19 +327,22 @@ def row_sweep(quick):
     n = 4 if quick else 8
     grid = {"mu": list(np.linspace(0.0, 2.0, n)), "gamma": list(np.linspace(2.0, 14.0, n)),
             "nt": [2000 if quick else 6000], "ns": [12]}
-    times = {}
+    runs = {1: [], 2: []}
     values = {}
-    for workers in (1, 2):
-        with cf.ProcessPoolExecutor(workers) as pool:
+    with cf.ProcessPoolExecutor(1) as one, cf.ProcessPoolExecutor(2) as two:
+        pools = {1: one, 2: two}
+        for workers, pool in pools.items():
             # warm up every worker (process start, BLAS pinning) outside the timing
             rt.sweep(flapping_max_real, {"mu": [0.1] * (2 * workers), "gamma": [5.0]}, executor=pool, progress=False)
-            runs = []
-            for _ in range(1 if quick else 3):
+        # the two pools' runs interleaved (as paired_times): a drift of the machine's speed
+        # hits both (seen here: 1.5x and 2.0x from one-after-the-other runs an hour apart)
+        for _ in range(1 if quick else 3):
+            for workers, pool in pools.items():
                 t0 = time.perf_counter()
                 records = rt.sweep(flapping_max_real, grid, executor=pool, progress=False)
-                runs.append(time.perf_counter() - t0)
-            times[workers] = float(np.median(runs))
-            values[workers] = [r.value for r in records]
+                runs[workers].append(time.perf_counter() - t0)
+                values[workers] = [r.value for r in records]
+    times = {workers: float(np.median(r)) for workers, r in runs.items()}
     assert values[1] == values[2]
     return {"row": 6, "name": f"sweep (mu, gamma) {len(grid_points(grid))} points", "target_ratio": 1.7,
             "ours": {"seconds": times[2], "workers": 2}, "baseline": {"seconds": times[1], "workers": 1},
