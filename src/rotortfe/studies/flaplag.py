@@ -186,9 +186,12 @@ def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propuls
     """Re eta of the flap and lag modes vs mu (Fig. 7) for every rotor and trim.
 
     Each trim after the first of a rotor starts from the previous advance ratio's
-    (continuation, ``trim(..., start=)``): half the periodic solves of independent
-    points.  The results agree with independent :func:`stability` calls to within the
-    trim tolerance.
+    (continuation, ``trim(..., start=)``), which follows one branch of trim solutions.
+    On fine steps it is also cheaper than independent points (41 points over
+    mu = 0-0.4, stiff rotor: 180 instead of 217 periodic solves, and no moment-trim
+    derivatives); on coarse ones (11 points) it costs about the same (59 against 57).
+    The results agree with independent :func:`stability` calls to within the trim
+    tolerance.
 
     Returns
     -------
