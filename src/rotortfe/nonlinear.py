@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from . import _validate
+from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, element_blocks, element_grid
 from .errors import ConvergenceError, InputError, InputTypeError
@@ -145,6 +146,18 @@ class _Discrete:
         g, jq, jv = self.system.residual_and_jacobians(q.reshape(-1, self.nd), qd.reshape(-1, self.nd), self.psi.reshape(-1))
         return self._with_momenta(self._weighted(qd, g.reshape(lead + (self.nd,))), x), self._blocks_from(jq, jv)
 
+    def step(self, blocks, R, route, rcond_min):
+        """The correction dx (NT, NS, ND) with J dx = -R for element Jacobians ``blocks``; also Phi_h, rcond."""
+        em = ElementMatrices(blocks, R.reshape(self.nt, self.ns * self.nd), self.psi[:, 0], self.h,
+                             self.nt, self.ns, self.nq, self.nd)
+        p, u, Phi, rcond = solve_matrices(em, self.system.M, route, rcond_min)
+        return np.concatenate([p, u[1:, None, :]], axis=1), Phi, rcond
+
+    def package(self, x, Phi, rcond, route, **kw):
+        """The PeriodicResult (``cls=`` in ``kw``) of the unknowns x (NT, NS, ND); inverse of :func:`_unknowns`."""
+        u = np.concatenate([x[-1:, self.ns - 1], x[:, self.ns - 1]])
+        return package(self.system, self.nt, self.ns, self.nq, x[:, : self.ns - 1], u, Phi, rcond, route, **kw)
+
     def _with_momenta(self, r, x):
         """r (..., NT, NS, ND) plus the end momenta of the unknowns x, in place."""
         u = x[..., self.ns - 1, :]
@@ -249,10 +262,7 @@ def periodic_nonlinear(
 
     def newton_step(x):
         R, blocks = d.periodic_residual_and_blocks(x)
-        em = ElementMatrices(blocks, R.reshape(nt, ns * nd), d.psi[:, 0], d.h, nt, ns, nq, nd)
-        p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
-        dx = np.concatenate([p, u[1:, None, :]], axis=1)
-        return R, dx, Phi, rcond
+        return (R, *d.step(blocks, R, route, rcond_min))
 
     if x0 is None:
         x = np.zeros((nt, ns, nd))
@@ -289,11 +299,8 @@ def periodic_nonlinear(
                 f"Levenberg-Marquardt did not converge ({sol.message}): residual max-norm {res:.3e}.", residual=res
             )
         iterations = sol.nfev
-    u = np.concatenate([x[-1:, ns - 1], x[:, ns - 1]])
-    return package(
-        system, nt, ns, nq, x[:, : ns - 1], u, Phi, rcond, route if solver == "newton" else "lm",
-        cls=NonlinearPeriodicResult, solver=solver, iterations=iterations, residual_history=np.array(history),
-    )
+    return d.package(x, Phi, rcond, route if solver == "newton" else "lm", cls=NonlinearPeriodicResult,
+                     solver=solver, iterations=iterations, residual_history=np.array(history))
 
 
 def nearby_periodic(system, solution, systems, *, rcond_min=RCOND_MIN):
@@ -351,21 +358,24 @@ def nearby_periodic(system, solution, systems, *, rcond_min=RCOND_MIN):
                              f"`system`, got ND = {other.nd}, period {other.period:g}.")
     if solution.element_nodes.shape != (nt, ns, nd):
         raise InputError(f"`solution` has nodes of shape {solution.element_nodes.shape}; `system` needs ({nt}, {ns}, {nd}).")
-    x = np.empty((nt, ns, nd))
-    x[:, : ns - 1] = solution.element_nodes[:, 1:]
-    x[:, ns - 1] = solution.qdot_ends[1:]
+    x = _unknowns(solution)
     d = _Discrete(system, nt, ns, nq)
     R, blocks = d.periodic_residual_and_blocks(x)
     out = []
     for other in systems:
         d.system = other  # same mesh and quadrature; only g differs
-        dR = d.periodic_residual(x) - R
-        em = ElementMatrices(blocks, dR.reshape(nt, ns * nd), d.psi[:, 0], d.h, nt, ns, nq, nd)
-        p, u, Phi, rcond = solve_matrices(em, system.M, "structured", rcond_min)
-        xj = x + np.concatenate([p, u[1:, None, :]], axis=1)
-        uj = np.concatenate([xj[-1:, ns - 1], xj[:, ns - 1]])
-        out.append(package(other, nt, ns, nq, xj[:, : ns - 1], uj, Phi, rcond, "structured"))
+        dx, Phi, rcond = d.step(blocks, d.periodic_residual(x) - R, "structured", rcond_min)
+        out.append(d.package(x + dx, Phi, rcond, "structured"))
     return out
+
+
+def _unknowns(solution):
+    """The unknowns x (NT, NS, ND) of a periodic result: nodes 1..NS-1 and the end velocity of every element."""
+    ns = solution.ns
+    x = np.empty(solution.element_nodes.shape)
+    x[:, : ns - 1] = solution.element_nodes[:, 1:]
+    x[:, ns - 1] = solution.qdot_ends[1:]
+    return x
 
 
 def _guess_from(sol, d):
@@ -479,6 +489,7 @@ def linearize(system, solution):
     if not (callable(getattr(solution, "q", None)) and callable(getattr(solution, "qdot", None))):
         raise InputTypeError("`solution` must have callables q(psi) and qdot(psi) (e.g. a PeriodicResult).")
 
+    @last_psi  # C and K are evaluated at the same points, from one Jacobian evaluation
     def jac(psi):
         psi = np.asarray(psi, dtype=float).reshape(-1)
         return system.jacobians(solution.q(psi), solution.qdot(psi, end_tol=0.0) if _takes_end_tol(solution) else solution.qdot(psi), psi)

@@ -124,7 +124,7 @@ class FlapLag:
         included (:func:`rotortfe.models.aero.moment_integrals_jacobian`); equal to
         the complex-step Jacobian of :meth:`g` to roundoff.
         """
-        return self.g_and_jacobian(q, qdot, psi)[1:]
+        return self._moments_and_jacobian(q, qdot, psi)[1:]
 
     def g_and_jacobian(self, q, qdot, psi):
         """(g, dg/dq, dg/dq') at once, shapes (n, 2), (n, 2, 2), (n, 2, 2); real states.
@@ -134,6 +134,13 @@ class FlapLag:
         """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
+        m, jq, jv = self._moments_and_jacobian(q, qdot, psi)
+        return self._g(q, qdot, m), jq, jv
+
+    def _moments_and_jacobian(self, q, qdot, psi):
+        """The aerodynamic moments (M_beta, M_zeta) (n, 2) and (dg/dq, dg/dq') from one span integration."""
+        q = np.asarray(q, dtype=float)
+        qdot = np.asarray(qdot, dtype=float)
         psi = np.asarray(psi, dtype=float).reshape(-1)
         b, z = q[:, 0], q[:, 1]
         bd, zd = qdot[:, 0], qdot[:, 1]
@@ -141,7 +148,7 @@ class FlapLag:
         i_n, d_n, d_z = moments[:, 0], dmom[:, 0].T, dmom[:, 1].T  # (n,), (4, n), (4, n)
         scale = self.gamma / (2.0 * self.a)
         cz, sz = np.cos(z), np.sin(z)
-        g = self._g(q, qdot, np.stack([scale * cz * i_n, scale * moments[:, 1]], axis=1))
+        m = np.stack([scale * cz * i_n, scale * moments[:, 1]], axis=1)
         cdb = 2.0 * self.zeta_beta * self.nu_beta
         cdz = 2.0 * self.zeta_zeta * self.nu_zeta
         zero = np.zeros_like(b)
@@ -170,7 +177,7 @@ class FlapLag:
         jb = np.stack(row_b) - m_b  # (4, n)
         jz = np.stack(row_z) - scale * d_z
         jac = np.stack([jb, jz], axis=1)  # (4, 2, n): [k, i]
-        return g, np.transpose(jac[:2], (2, 1, 0)), np.transpose(jac[2:], (2, 1, 0))
+        return m, np.transpose(jac[:2], (2, 1, 0)), np.transpose(jac[2:], (2, 1, 0))
 
 
 def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta=1.4, gamma=5.0,

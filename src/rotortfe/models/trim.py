@@ -52,6 +52,7 @@ import numpy as np
 from scipy.optimize import brentq, root
 
 from .. import _validate
+from .._memo import last_psi
 from ..errors import ConvergenceError, InputError, InputTypeError
 from .aero import reverse_flow_radius, section_loads, section_velocities, span_rule
 from .flaplag import flap_lag
@@ -123,19 +124,6 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
     k = model.a / model.gamma
     return {"CT": 0.5 * fzh.mean(), "CH": 0.5 * fx.mean(), "CY": 0.5 * fy.mean(),
             "CMx": k * mx.mean(), "CMy": k * my.mean()}
-
-
-def _sampled(q_func):
-    """q_func keeping its last result: the same psi is not evaluated twice."""
-    last = {}
-
-    def q(psi):
-        psi = np.asarray(psi)
-        if "psi" not in last or not np.array_equal(last["psi"], psi):
-            last["psi"], last["q"] = psi.copy(), q_func(psi)
-        return last["q"]
-
-    return q
 
 
 def moment_trim_inflow(mu, ct, f_over_a):
@@ -372,7 +360,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     state = {"count": 0, "last": None, "key": None}
 
     def loads_of(system, sol):
-        q = _sampled(sol.q)  # rotor_loads and harmonics sample q on the same grid
+        q = last_psi(sol.q)  # rotor_loads and harmonics sample q on the same grid
         return (rotor_loads(system.g.__self__, q, sol.qdot), *harmonics(q))
 
     def evaluate(controls):

@@ -14,9 +14,9 @@ import numpy as np
 from .. import _validate
 from ..errors import InputTypeError
 from ..floquet import floquet
+from ..nonlinear import linearize
 from ..models.trim import harmonics
 from ..models.trim import trim as _trim
-from ..systems import LinearSystem
 
 __all__ = [
     "classify_modes",
@@ -36,8 +36,8 @@ def linearized(system, solution):
     """The LinearSystem of the perturbation equations about a periodic solution.
 
     C(psi) = dg/dq', K(psi) = dg/dq on ``solution.q(psi)``, ``solution.qdot(psi)``.
-    Uses ``rotortfe.linearize`` when available (the finite-element solution), else
-    evaluates the Jacobians directly on the given solution's interpolants.
+    :func:`rotortfe.linearize` on any solution with ``q`` and ``qdot`` (finite-element,
+    Fourier or shooting).
 
     The coefficients are smooth only inside the elements of a finite-element
     ``solution`` (its q' jumps at their ends) and between the azimuths where the
@@ -46,17 +46,7 @@ def linearized(system, solution):
     (``floquet(lin, tol=...)``) is not reliable here (see "Limits" in
     :mod:`rotortfe.adaptive`).
     """
-    try:
-        from ..nonlinear import linearize
-    except ImportError:
-        linearize = None
-    if linearize is not None and hasattr(solution, "element_nodes"):
-        return linearize(system, solution)
-
-    def jac(psi):
-        return system.jacobians(solution.q(psi), solution.qdot(psi), psi)
-
-    return LinearSystem(system.M, lambda psi: jac(psi)[1], lambda psi: jac(psi)[0], None, system.period)
+    return linearize(system, solution)
 
 
 def periodic_harmonics(solution, period=2 * np.pi):
