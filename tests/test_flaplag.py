@@ -322,3 +322,25 @@ def test_stability_sweep_continues_along_mu_and_agrees_with_independent_points()
             assert point["controls"][name] == pytest.approx(value, abs=1e-8), name
     with pytest.raises(TypeError, match="`start` is chosen by stability_sweep"):
         study.stability_sweep(mus, (1.4,), ("propulsive",), start=None)
+
+
+def test_continuation_costs_fewer_periodic_solves_than_independent_points_on_fine_steps(monkeypatch):
+    """Backs stability_sweep's docstring: on fine mu steps each trim starts closer than its moment start."""
+    import rotortfe.nonlinear as nonlinear
+    from rotortfe.studies import flaplag as study
+
+    solves = []
+    plain = nonlinear.periodic_nonlinear
+
+    def counted(*args, **kwargs):
+        solves.append(1)
+        return plain(*args, **kwargs)
+
+    monkeypatch.setattr(nonlinear, "periodic_nonlinear", counted)
+    mus = [0.30, 0.31, 0.32, 0.33, 0.34]
+    study.stability_sweep(mus, (1.4,), ("propulsive",))
+    continued = len(solves)
+    solves.clear()
+    for mu in mus:
+        study.stability(mu, 1.4, "propulsive", resolve_frequency=False)
+    assert continued < len(solves), (continued, len(solves))
