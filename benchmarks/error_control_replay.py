@@ -1,0 +1,183 @@
+"""Offline replay of the error-control search over tabulated meshes (tuning aid for ``rotortfe.adaptive``).
+
+The search of :mod:`rotortfe.adaptive` sees a trial only through its estimate
+(and, for periodic, the fitted decay sigma), and accepts a trial on the
+estimate alone.  Tabulating, per problem, the estimate and the true error of
+every mesh the search can ask for therefore lets a changed search -- other
+parameters, another candidate rule -- be replayed in milliseconds instead of
+re-solving.  The replay calls the module's own ``_search`` with a fake solve,
+so it runs the code that ships, not a copy of it.
+
+    python benchmarks/error_control_replay.py                 # replay the shipped parameters, all sets
+    python benchmarks/error_control_replay.py --sets new -v   # one set, every case printed
+
+The tables are cached in ``.benchmarks/error_control_tables.pkl`` (gitignored);
+``--rebuild`` discards them.  The replay's summary must equal that of
+``benchmarks/error_control.py`` for the shipped parameters (a check, printed).
+"""
+
+import argparse
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import rotortfe as rt
+from rotortfe import adaptive
+from rotortfe.estimate import exponent_errors, exponent_roundoff, transition_correction
+from rotortfe.floquet import FloquetResult, floquet_decomposition
+from rotortfe.reference import exponent_error, fourier_periodic, periodic_error, transition_matrix_ivp
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import error_control  # noqa: E402  (the problem sets and the cost grid)
+
+CACHE = HERE.parent / ".benchmarks" / "error_control_tables.pkl"
+
+
+class Table:
+    """Lazily filled estimate and true error of every (kind, NT, NS) of one problem."""
+
+    def __init__(self, label, system):
+        self.label, self.system, self.nd = label, system, system.nd
+        self.entries = {}  # (kind, nt, ns) -> dict(est=..., sigma=..., floor=..., true=...)
+        self.cycles = adaptive._cycles(system)
+        self._ref = None
+
+    def references(self):
+        if self._ref is None:
+            Phi = transition_matrix_ivp(self.system)
+            self._ref = (fourier_periodic(self.system), np.log(np.linalg.eigvals(Phi).astype(complex)) / self.system.period)
+        return self._ref
+
+    def entry(self, kind, nt, ns):
+        key = (kind, nt, ns)
+        if key not in self.entries:
+            ref, eta = self.references()
+            try:
+                if kind == "periodic":
+                    r = rt.periodic(self.system, nt, ns)
+                    est, sigma = adaptive.periodic_estimate(self.system, r)
+                    self.entries[key] = {"est": est, "sigma": sigma, "true": periodic_error(r, ref)}
+                else:
+                    tc = transition_correction(self.system, nt, ns, None)
+                    lam, ex, vec = floquet_decomposition(tc.transition_matrix, self.system.period)
+                    r = FloquetResult(tc.transition_matrix, lam, ex, vec, self.system.period, nt, ns, tc.nq)
+                    self.entries[key] = {"disc": float(np.max(exponent_errors(r, tc, roundoff=False))),
+                                         "floor": float(np.max(exponent_roundoff(r))),
+                                         "true": exponent_error(r.exponents, eta)}
+            except rt.errors.RotorTFEError:
+                self.entries[key] = None
+        return self.entries[key]
+
+    def true(self, kind, nt, ns):
+        e = self.entry(kind, nt, ns)
+        return np.inf if e is None else e["true"]
+
+
+def load_tables(rebuild=False):
+    """{(set, label): Table} of every problem of every set, filled from the cache where it has them."""
+    stored = pickle.loads(CACHE.read_bytes()) if CACHE.exists() and not rebuild else {}
+    tables = {}
+    for name in error_control.SETS:
+        for label, system in error_control.problem_set(name):
+            tables[(name, label)] = table = Table(label, system)
+            table.entries.update(stored.get((name, label), {}))
+    return tables
+
+
+def save_tables(tables):
+    CACHE.parent.mkdir(exist_ok=True)
+    CACHE.write_bytes(pickle.dumps({key: t.entries for key, t in tables.items()}))
+
+
+class _Trial:
+    def __init__(self, nt, ns):
+        self.nt, self.ns = nt, ns
+
+
+def replay_one(table, kind, tol, periodic_search=None, floquet_search=None):
+    """(cost, true error of the accepted mesh, trials) of one search, on the table; cost inf on failure."""
+    params = dict(periodic_search or adaptive.PERIODIC_SEARCH) if kind == "periodic" else dict(
+        floquet_search or adaptive.FLOQUET_SEARCH)
+    system = table.system
+
+    if kind == "periodic":
+        def estimate(r):
+            e = table.entry(kind, r.nt, r.ns)
+            if e is None:
+                raise rt.errors.ConvergenceError("unsolvable mesh", residual=np.inf)
+            if e["est"] == 0.0:
+                return 0.0, None, 0.0
+            return e["est"], (np.log(e["est"]), e["sigma"], r.nt, r.ns, 1.0), np.log(tol)
+    else:
+        a, b, lo, hi = params["decay_prior"]
+        prior = float(np.clip(a - b * table.cycles, lo, hi))
+
+        def estimate(r):
+            e = table.entry(kind, r.nt, r.ns)
+            if e is None:
+                raise rt.errors.ConvergenceError("unsolvable mesh", residual=np.inf)
+            factor = adaptive._S_FLOQUET_NT1 if r.nt == 1 else adaptive._S_FLOQUET
+            disc, floor = factor * e["disc"], factor * e["floor"]
+            if disc <= tol < floor:
+                raise rt.errors.ConvergenceError("roundoff", residual=floor)
+            est = max(disc, floor)
+            if est == 0.0:
+                return est, None, 0.0
+            return est, (np.log(est) if np.isfinite(est) else 0.0, -prior, r.nt, r.ns, 1.0), np.log(tol)
+
+    try:
+        r, est, cost, trials = adaptive._search(_Trial, estimate, tol, 4096, system, kind, params,
+                                                cycles=lambda: table.cycles)
+    except rt.errors.RotorTFEError:
+        return np.inf, np.inf, ()
+    return cost, table.true(kind, r.nt, r.ns), tuple(t[:2] for t in trials)
+
+
+def cheapest(table, kind, tol):
+    for nt, ns in error_control.GRID:
+        if table.true(kind, nt, ns) <= tol:
+            return nt * ns * table.nd
+    return None
+
+
+def replay(tables, sets=error_control.SETS, tols=error_control.TOLS, periodic_search=None, floquet_search=None,
+           kinds=("periodic", "floquet")):
+    cases = []
+    for (name, label), table in tables.items():
+        if name not in sets:
+            continue
+        for tol in tols:
+            for kind in kinds:
+                cost, true, trials = replay_one(table, kind, tol, periodic_search, floquet_search)
+                best = cheapest(table, kind, tol)
+                cases.append({"set": name, "problem": label, "kind": kind, "tol": tol, "true_error": true,
+                              "cost": cost, "cheapest": best, "ratio": cost / best if best else np.inf,
+                              "trials": trials})
+    return cases
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sets", default=",".join(error_control.SETS))
+    ap.add_argument("--rebuild", action="store_true", help="discard the cached tables")
+    ap.add_argument("-v", "--verbose", action="store_true")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    tables = load_tables(args.rebuild)
+    cases = replay(tables, sets=args.sets.split(","))
+    save_tables(tables)
+    for c in cases:
+        if args.verbose or c["ratio"] > 2 or c["true_error"] > c["tol"]:
+            print(f"  {c['problem']:<26} {c['kind']:<8} tol {c['tol']:.0e}  true {c['true_error']:.1e}  "
+                  f"cost/cheapest {c['ratio']:.2f}  trials {list(c['trials'])}")
+    print(error_control.summary(cases))
+    print(f"[{time.perf_counter() - t0:.1f} s]", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
