@@ -120,6 +120,23 @@ def test_arguments():
         rt.adaptive.periodic_adaptive("not a system", 1e-6)
 
 
+@pytest.mark.filterwarnings("ignore::rotortfe.errors.AccuracyWarning")  # the trials' own, expected here
+@pytest.mark.parametrize("c, tol", [(5.0, 1e-10), (6.0, 1e-6), (8.0, 1e-8)])
+def test_floquet_refuses_a_tol_below_the_roundoff_of_widely_spread_multipliers(c, tol):
+    """q'' + c q' + q = 0: the decaying multiplier is 1e-13 .. 1e-19 of the other, so eig
+    resolves it only to eps |Phi|; the exponent came out 3.7e-6 .. 1.25 off with an estimate of
+    ~1e-13 before the floor counted that."""
+    with pytest.raises(rt.errors.ConvergenceError, match="span too many orders"):
+        rt.floquet(rt.LinearSystem(1.0, c, 1.0), tol=tol)
+
+
+def test_floquet_meets_tol_with_moderately_spread_multipliers():
+    c = 2.5  # multipliers 0.53 and 2.6e-5
+    r = rt.floquet(rt.LinearSystem(1.0, c, 1.0), tol=1e-11)
+    exact = np.array([-c / 2 + np.sqrt(c * c / 4 - 1), -c / 2 - np.sqrt(c * c / 4 - 1)])
+    assert np.abs(r.exponents.real - exact).max() <= 1e-11
+
+
 def test_floquet_refuses_a_tol_below_the_roundoff_of_a_double_multiplier():
     # critical damping: a double, defective multiplier e^(-2 pi); its exponents carry ~1e-7 of roundoff
     system = rt.LinearSystem(np.eye(1), 2.0, 1.0)

@@ -83,3 +83,46 @@ def test_closed_form_rcond_of_one_dof_matches_lapack_and_sees_resonance():
     assert _rcond_2x2(np.eye(2) + 1e-15 * rng.standard_normal((2, 2))) < 1e-14
     assert _rcond_2x2(np.array([[1.0, 1.0], [0.0, 1.0]])) == 0.0
     assert _rcond_2x2(np.array([[1.0 + 1e-12, 0.0], [0.0, 0.5]])) == pytest.approx(1e-12, rel=1e-3)
+
+
+def test_stability_boundary_checks_its_tolerances_before_solving():
+    make = lambda mu: rt.models.flapping(gamma=11.2, mu=mu)  # noqa: E731
+    for kwargs, match in ((dict(xtol=-1.0), "`xtol` must be > 0"), (dict(xtol=float("nan")), "`xtol` must be finite"),
+                          (dict(rtol=1e-17), "`rtol` must be >="), (dict(maxiter=0), "`maxiter` must be >= 1")):
+        with pytest.raises(InputError, match=match):
+            rt.stability_boundary(make, (1.0, 2.0), nt=4, ns=6, **kwargs)
+
+
+def test_multipliers_below_roundoff_warn_and_a_zero_one_gives_minus_infinity():
+    """q'' + 20 q' + q = 0: the decaying multiplier e^(-125) is far below eps |Phi|; its
+    exponent is not determined, the stable one (-0.05) is."""
+    with pytest.warns(rt.errors.AccuracyWarning, match="at roundoff level"):
+        r = rt.floquet(rt.LinearSystem(1.0, 20.0, 1.0), nt=8, ns=12)
+    assert r.exponents[0].real == pytest.approx(-10 + np.sqrt(99), rel=1e-10)
+    from rotortfe.floquet import exponents_from_multipliers
+
+    eta = exponents_from_multipliers([0.0, np.exp(-2 * np.pi)], 2 * np.pi)
+    assert eta[0] == -np.inf and eta[1] == pytest.approx(-1.0)
+
+
+def test_well_separated_multipliers_do_not_warn():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rt.floquet(rt.models.flapping(gamma=11.2, mu=1.0), nt=8, ns=12)
+        rt.floquet(rt.LinearSystem(1.0, 2.5, 1.0), nt=8, ns=12)
+
+
+def test_stability_boundary_is_silent_about_unresolved_decaying_modes():
+    """q'' + 20 q' + k q = 0: the decaying multiplier (about e^-125) is at roundoff level, the
+    largest exponent -10 + sqrt(100 - k) is not, and crosses zero at k = 0."""
+    import warnings
+
+    make = lambda k: rt.LinearSystem(1.0, 20.0, k)  # noqa: E731
+    with pytest.warns(rt.errors.AccuracyWarning):
+        rt.floquet(make(0.5), nt=8, ns=12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        b = rt.stability_boundary(make, (-1.0, 1.0), nt=8, ns=12)
+    assert abs(b.value) < 1e-10

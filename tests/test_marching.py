@@ -242,3 +242,10 @@ def test_rotortfe_threads_must_be_a_positive_integer(monkeypatch, value):
     assert condense_threads() == 3
     monkeypatch.delenv("ROTORTFE_THREADS")
     assert 1 <= condense_threads() <= 8
+
+
+def test_nonlinear_march_refuses_until_periodic():
+    duffing = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - np.cos(p)[:, None])
+    for kwargs in (dict(until_periodic=True), dict(max_revolutions=10)):
+        with pytest.raises(rt.errors.InputTypeError, match="LinearSystem only"):
+            rt.march(duffing, [0.0], [0.0], 8, 10, **kwargs)

@@ -72,6 +72,40 @@ def test_undamped_resonance_raises(method):
     assert info.value.rcond < 1e-10
 
 
+@pytest.mark.parametrize("method", ["dense", "sparse", "structured"])
+@pytest.mark.parametrize("period", [1.0, 2 * np.pi, 100.0])
+def test_free_dof_has_no_unique_periodic_solution(method, period):
+    """q'' = cos(2 pi psi / T): the displacement is free up to a constant (double multiplier
+    at 1, Phi = [[1, T], [0, 1]]).  Roundoff splits the multiplier into 1 +- 5e-7 i, which the
+    eigenvalues alone took for a well-posed rcond of 1e-7 (each route then returned its own q0)."""
+    s = rt.LinearSystem(1.0, 0.0, 0.0, lambda p: np.cos(2 * np.pi * p / period)[:, None], period=period)
+    with pytest.raises(NoUniquePeriodicSolution, match="neither stiffness nor damping") as info:
+        rt.periodic(s, 4, 8, method=method)
+    assert info.value.rcond < 1e-10
+
+
+def test_free_dof_in_a_coupled_system_and_under_error_control():
+    s = rt.LinearSystem(np.eye(2), np.diag([0.1, 0.0]), np.diag([2.0, 0.0]),
+                        lambda p: np.stack([np.cos(p), np.sin(p)], axis=1))
+    with pytest.raises(NoUniquePeriodicSolution):
+        rt.periodic(s, 4, 8)
+    with pytest.raises(NoUniquePeriodicSolution):
+        rt.periodic(rt.LinearSystem(1.0, 0.0, 0.0, 1.0), tol=1e-6)
+
+
+def test_exactly_singular_raises_even_with_rcond_min_zero():
+    # rcond_min = 0 switches the test off, but an exactly singular system has no solution to return
+    for method in ("dense", "sparse", "structured"):
+        with pytest.raises(NoUniquePeriodicSolution):
+            rt.periodic(rt.LinearSystem(1.0, 0.0, 0.0, 1.0), 2, 2, method=method, rcond_min=0.0)
+
+
+def test_slow_mode_is_still_solved():
+    """A very soft spring (omega = 1e-4) is close to the free DOF but has a unique solution."""
+    r = rt.periodic(rt.LinearSystem(1.0, 0.0, 1e-8, lambda p: np.cos(p)[:, None]), 4, 8)
+    assert r.q0[0] == pytest.approx(-1 / (1 - 1e-8), rel=1e-7)
+
+
 def test_lightly_damped_near_resonance_is_solved():
     s = rt.LinearSystem([[1.0]], [[1e-6]], [[1.0]], lambda p: np.cos(p)[:, None])
     r = rt.periodic(s, 8, 12)
@@ -94,6 +128,8 @@ def test_det_and_transition_matrix_reported(flap):
         (dict(nt=2, ns=1), InputError, "`ns` must be >= 2"),
         (dict(nt=2, ns=4.5), InputTypeError, "`ns` must be an integer"),
         (dict(nt=2, ns=4, nq=0), InputError, "`nq` must be >= 1"),
+        (dict(nt=4, ns=8, nq=4), InputError, "`nq` must be >= ns - 1 = 7"),
+        (dict(nt=4, ns=8, nq=2, method="dense"), InputError, "under-integrate the inertia"),
         (dict(nt=2, ns=4, method="lu"), InputError, "`method` must be one of"),
         (dict(nt=2), InputError, "`nt` and `ns` are required"),
     ],
@@ -126,6 +162,22 @@ def test_periodicity_rcond_measures_the_distance_of_multipliers_from_one():
     np.testing.assert_allclose(periodicity_rcond(lam, inverse=np.linalg.inv(np.eye(2) - lam)), 0.5, rtol=1e-12)
 
 
+def test_periodicity_rcond_sees_a_defective_multiplier_at_one():
+    from rotortfe.floquet import DEFECTIVE_GATE, periodicity_rcond
+
+    T = 2 * np.pi
+    jordan = np.array([[1.0, T], [0.0, 1.0]]) + 1e-16 * np.array([[0.3, -0.2], [0.7, 0.1]])
+    assert periodicity_rcond(jordan, period=T) < 1e-13
+    # the same block on a 4 x 4 state (LAPACK path, not the 2 x 2 closed form)
+    Phi = np.zeros((4, 4))
+    Phi[np.ix_([0, 2], [0, 2])] = jordan
+    Phi[np.ix_([1, 3], [1, 3])] = [[0.2, 0.1], [-0.3, 0.4]]
+    assert periodicity_rcond(Phi, period=T) < 1e-13
+    # well-separated multipliers: the singular values are not consulted
+    rot = np.array([[np.cos(2.0), np.sin(2.0)], [-np.sin(2.0), np.cos(2.0)]])
+    assert periodicity_rcond(rot, period=T) > DEFECTIVE_GATE
+
+
 def test_one_dof_closed_forms_match_lapack():
     from rotortfe.periodic import _det_I_minus, _solve_I_minus_2x2
 
@@ -153,3 +205,26 @@ def test_node_fractions_are_the_element_nodes_in_0_1():
         np.testing.assert_allclose(f, 0.5 * (nodes(ns)[:-1] + 1.0), rtol=0, atol=0)
         assert f[0] == 0.0 and np.all(np.diff(f) > 0) and f[-1] < 1.0
         assert not f.flags.writeable
+
+
+def test_nonlinear_solve_falls_back_to_the_assembled_route_when_shooting_fails():
+    """g = -100 q - cos psi: homogeneous solutions grow by e^63 per period, so single
+    shooting cannot close the chain and Newton's step is solved assembled (it raised
+    UnboundLocalError there).  The system is linear, so the answer is known: q = cos psi / 101."""
+    s = rt.NonlinearSystem(1.0, lambda q, qd, p: -100 * q - np.cos(p)[:, None])
+    r = rt.periodic(s, 8, 8)
+    lin = rt.periodic(rt.LinearSystem(1.0, 0.0, -100.0, lambda p: np.cos(p)[:, None]), 8, 8)
+    np.testing.assert_allclose(r.q0, lin.q0, rtol=1e-10)
+    assert r.q0[0] == pytest.approx(-1 / 101, rel=1e-3)
+
+
+def test_nonlinear_periodic_takes_method_and_rcond_min():
+    duffing = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - np.cos(p)[:, None])
+    q0 = {m: rt.periodic(duffing, 8, 10, method=m).q0 for m in ("dense", "sparse", "structured")}
+    assert rt.periodic(duffing, 8, 10, method="dense").method == "dense"
+    np.testing.assert_allclose(q0["dense"], q0["structured"], rtol=1e-10)
+    np.testing.assert_allclose(q0["sparse"], q0["structured"], rtol=1e-10)
+    with pytest.raises(InputError, match="`method` must be one of"):
+        rt.periodic(duffing, 8, 10, method="bogus")
+    with pytest.raises(NoUniquePeriodicSolution):
+        rt.periodic(duffing, 8, 10, rcond_min=0.99)  # rcond of its Newton steps is about 0.27

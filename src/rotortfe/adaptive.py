@@ -539,9 +539,12 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
             # resolved, but roundoff alone exceeds tol (on a coarse mesh the eigenvectors can look
             # ill-conditioned without being so: refine until the discretization itself meets tol)
             raise ConvergenceError(
-                f"floquet(tol=...): the exponents are limited by roundoff to about {floor / factor:.1e} "
-                f"(ill-conditioned multipliers, e.g. a double one: condition number of the eigenvectors "
-                f"{np.linalg.cond(r.eigenvectors):.1e}), above tol = {tol:.1e}; a finer mesh cannot help.",
+                f"floquet(tol=...): the exponents are limited by roundoff to about {floor / factor:.1e}, "
+                f"above tol = {tol:.1e}; a finer mesh cannot help.  Either the multipliers are ill-conditioned "
+                f"(e.g. a double one: condition number of the eigenvectors {np.linalg.cond(r.eigenvectors):.1e}) "
+                f"or they span too many orders of magnitude for double precision (|Lambda| from "
+                f"{np.abs(r.multipliers).min():.1e} to {np.abs(r.multipliers).max():.1e}: a strongly "
+                "decaying mode is resolved only to eps ||Phi|| / |Lambda|).",
                 residual=floor / factor,
             )
         est = max(disc, floor)

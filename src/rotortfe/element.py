@@ -38,10 +38,22 @@ __all__ = [
 
 
 def check_counts(nt, ns, nq):
-    """Validate the discretization counts NT >= 1, NS >= 2, NQ >= 1 (None = NS)."""
+    """Validate the discretization counts NT >= 1, NS >= 2, NQ >= max(1, NS - 1) (None = NS).
+
+    NQ Gauss points integrate degree 2 NQ - 1 exactly; the inertia term int v' M q'
+    has degree 2 NS - 4, so fewer than NS - 1 points make the element matrices wrong or
+    singular (flapping at (4, 8) with NQ = 4: q0 off by 4 %, with NQ = 2 singular).
+    """
     nt = _validate.count(nt, "nt", minimum=1)
     ns = _validate.count(ns, "ns", minimum=2)
-    nq = ns if nq is None else _validate.count(nq, "nq", minimum=1)
+    if nq is None:
+        return nt, ns, ns
+    nq = _validate.count(nq, "nq", minimum=1)
+    if nq < ns - 1:
+        raise _validate.InputError(
+            f"`nq` must be >= ns - 1 = {ns - 1} Gauss points, got {nq}: fewer under-integrate the "
+            f"inertia term int v' M q' (polynomial degree 2 ns - 4 = {2 * ns - 4})."
+        )
     return nt, ns, nq
 
 

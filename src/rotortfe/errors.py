@@ -7,6 +7,7 @@ code keeps working.
 """
 
 __all__ = [
+    "AccuracyWarning",
     "ConvergenceError",
     "InputError",
     "InputTypeError",
@@ -60,3 +61,11 @@ class ConvergenceError(NumericalError):
 
 class SingularMatrixError(NumericalError):
     """A matrix that must be invertible (an element matrix, M) is singular."""
+
+
+class AccuracyWarning(RuntimeWarning):
+    """A result was returned, but part of it is not determined to working precision.
+
+    E.g. Floquet multipliers so far below the largest that roundoff swamps them
+    (:func:`rotortfe.floquet.floquet_decomposition`).
+    """

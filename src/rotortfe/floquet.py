@@ -11,6 +11,7 @@ T = 2 pi, i.e. the frequency in the rotating frame is ambiguous by integer
 multiples of the rotor speed): use the eigenvectors to tell modes apart.
 """
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,7 @@ from scipy.optimize import brentq
 
 from . import _validate
 from .element import check_counts
-from .errors import InputError
+from .errors import AccuracyWarning, InputError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
@@ -73,10 +74,11 @@ class FloquetResult(FloquetModes):
 
 
 def exponents_from_multipliers(multipliers, period):
-    """eta = ln(Lambda)/T with the principal logarithm (complex), same shape."""
+    """eta = ln(Lambda)/T with the principal logarithm (complex), same shape; -inf for Lambda = 0."""
     lam = np.asarray(multipliers, dtype=complex)
     if np.any(lam == 0):
-        raise InputError("a Floquet multiplier is exactly zero: its exponent is -infinity.")
+        with np.errstate(divide="ignore"):
+            return np.where(lam == 0, -np.inf, np.log(np.where(lam == 0, 1.0, lam)) / period)
     return np.log(lam) / period
 
 
@@ -89,7 +91,14 @@ def exponent_order(eta):
     return np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
 
 
-def periodicity_rcond(Phi, inverse=None):
+#: Below this mode-by-mode rcond the smallest singular value of I - Phi is taken as well
+#: (:func:`periodicity_rcond`).  A defective multiplier at 1 perturbed by roundoff d splits by
+#: about sqrt(d), so a numerically singular I - Phi (d ~ 1e-16) shows a mode-by-mode rcond of
+#: 1e-8 .. 1e-7, far below this gate; well-separated multipliers never pay for the SVD.
+DEFECTIVE_GATE = 1e-3
+
+
+def periodicity_rcond(Phi, inverse=None, period=None):
     """Reciprocal condition number of I - Phi, measured mode by mode: min_k |1 - Lambda_k| / max(1, |Lambda_k|).
 
     With Phi = V diag(Lambda) V^-1 the periodic state solves, mode by mode,
@@ -102,7 +111,16 @@ def periodicity_rcond(Phi, inverse=None):
     resonance, where the plain condition number of I - Phi is 1) -- and it is
     not fooled by modes that grow or decay by many orders over the period
     (where the plain condition number of I - Phi is huge although the solution
-    is well determined).  The conditioning of the eigenvectors is not included.
+    is well determined).
+
+    The eigenvalues alone miss a *defective* multiplier at 1: a DOF with neither
+    stiffness nor damping (q'' = f, a free rigid-body mode) has Phi = [[1, T], [0, 1]],
+    and roundoff splits its double multiplier into 1 +- 5e-7 i, which looks like a
+    well-posed rcond of 1e-7 although I - Phi is singular to working precision.
+    Below :data:`DEFECTIVE_GATE` the smallest singular value of I - Phi is
+    therefore taken as well (the minimum of the two is returned), on the state
+    (q, q' T / 2 pi) so that both halves have the units of q; for
+    well-separated multipliers nothing changes.
 
     Parameters
     ----------
@@ -113,6 +131,8 @@ def periodicity_rcond(Phi, inverse=None):
         modes grow by many orders, Phi's small multipliers drown in the
         roundoff of its large entries, while the inverse is O(1) and keeps the
         multipliers near 1 -- the ones that matter here -- accurate.
+    period : float, optional
+        The period T, for the scaling of q' in the singular-value check (none if omitted).
 
     Returns
     -------
@@ -126,14 +146,38 @@ def periodicity_rcond(Phi, inverse=None):
         mu = np.where(mu == 0, np.finfo(float).tiny, mu)
         d = np.abs(1.0 / mu)  # |1 - Lambda_k|
         lam = np.abs(1.0 - 1.0 / mu)
-        return float(np.min(d / np.maximum(1.0, lam)))
-    Phi = np.asarray(Phi)
-    if not np.isfinite(Phi).all():
-        return 0.0
-    if Phi.shape == (2, 2):
-        return _rcond_2x2(Phi)
-    lam = np.linalg.eigvals(Phi)
-    return float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
+        rcond = float(np.min(d / np.maximum(1.0, lam)))
+    else:
+        Phi = np.asarray(Phi)
+        if not np.isfinite(Phi).all():
+            return 0.0
+        if Phi.shape == (2, 2):
+            rcond = _rcond_2x2(Phi)
+        else:
+            lam = np.linalg.eigvals(Phi)
+            rcond = float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
+    if rcond < DEFECTIVE_GATE:
+        rcond = min(rcond, _smallest_singular_value(Phi, inverse, period))
+    return rcond
+
+
+def _smallest_singular_value(Phi, inverse, period):
+    """sigma_min of I - Phi on the state (q, q' T / 2 pi) (:func:`periodicity_rcond`).
+
+    From the inverse when it is given (1 / sigma_max of it: accurate when modes grow
+    by many orders, as for the eigenvalues above).
+    """
+    n = np.shape(Phi if inverse is None else inverse)[0]
+    nd = n // 2
+    s = np.ones(n)
+    if period is not None:
+        s[nd:] = period / (2 * np.pi)  # z = S x = (q, q' T / 2 pi): both halves in the units of q
+    if inverse is not None:
+        W = np.asarray(inverse) * (s[:, None] / s[None, :])  # S (I - Phi)^-1 S^-1, S = diag(s)
+        big = float(np.linalg.svd(W, compute_uv=False)[0])
+        return 1.0 / big if big > 0 else np.inf
+    D = (np.eye(n) - np.asarray(Phi)) * (s[:, None] / s[None, :])  # S (I - Phi) S^-1
+    return float(np.linalg.svd(D, compute_uv=False)[-1])
 
 
 def _rcond_2x2(Phi):
@@ -155,6 +199,12 @@ def _rcond_2x2(Phi):
     return float(min(abs(m) / max(1.0, abs(1.0 - m)) for m in mu))
 
 
+#: A multiplier below this times max|Phi_ij| (about 4.5 eps) has few or no correct digits left:
+#: eig finds the multipliers to an absolute accuracy of about eps max|Phi_ij| (measured 0.01 to
+#: 4 eps, :data:`rotortfe.estimate.ROUNDOFF_ABSOLUTE`); :func:`floquet_decomposition` warns.
+UNRESOLVED = 1e-15
+
+
 def floquet_decomposition(Phi, period):
     """Multipliers, exponents and eigenvectors of a transition matrix, in the package's order.
 
@@ -172,7 +222,20 @@ def floquet_decomposition(Phi, period):
     lam, vec = np.linalg.eig(Phi)
     eta = exponents_from_multipliers(lam, period)
     order = exponent_order(eta)
-    return lam[order], eta[order], vec[:, order]
+    lam, eta, vec = lam[order], eta[order], vec[:, order]
+    scale = np.abs(Phi).max()
+    small = np.abs(lam) < UNRESOLVED * scale
+    if small.any():
+        warnings.warn(
+            f"{int(small.sum())} of {lam.size} Floquet multipliers lie at roundoff level (|Lambda| < "
+            f"{UNRESOLVED:.0e} max|Phi_ij| = {UNRESOLVED * scale:.1e}, smallest {np.abs(lam).min():.1e}): "
+            "the exponents of these strongly decaying modes have few or no correct digits (an exactly zero "
+            "multiplier gives -inf); the other exponents, and the stability (the largest real part), are "
+            "not affected.",
+            AccuracyWarning,
+            stacklevel=3,
+        )
+    return lam, eta, vec
 
 
 def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
@@ -276,9 +339,15 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     if not (np.isfinite(a) and np.isfinite(b)) or a >= b:
         raise InputError(f"`bracket` must be finite with a < b, got ({a}, {b}).")
     nt, ns, nq = check_counts(nt, ns, nq)
+    # brentq's own limits, checked before any solve (it refuses xtol <= 0 and rtol < 4 eps)
+    xtol = _validate.real(xtol, "xtol", minimum=0.0, strict_min=True)
+    rtol = _validate.real(rtol, "rtol", minimum=4 * np.finfo(float).eps)
+    maxiter = _validate.count(maxiter, "maxiter", minimum=1)
 
     def f(x):
-        return floquet(make_system(x), nt, ns, nq=nq).max_real
+        with warnings.catch_warnings():  # only the largest exponent matters here, and it is resolved
+            warnings.simplefilter("ignore", AccuracyWarning)
+            return floquet(make_system(x), nt, ns, nq=nq).max_real
 
     fa, fb = f(a), f(b)
     if np.sign(fa) == np.sign(fb):

@@ -526,6 +526,11 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     if isinstance(system, NonlinearSystem):
         from .nonlinear import march_nonlinear
 
+        if until_periodic is not False or max_revolutions != 500:
+            raise _validate.InputTypeError(
+                "`until_periodic` and `max_revolutions` apply to a LinearSystem only; for a NonlinearSystem "
+                "march a given number of `revolutions`, or solve for the periodic state with rotortfe.periodic."
+            )
         return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, **kwargs)
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")

@@ -38,6 +38,7 @@ Undamped resonance gives about 1e-13 at (NT, NS) = (4, 8); a lightly damped
 oscillator (c = 1e-9) at resonance is still solved (3e-9).
 """
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -221,7 +222,7 @@ def _schur_periodicity(solve, em, M, N):
     return inv_I_minus_Phi
 
 
-def _uniqueness(Phi, rcond_min, inverse=None):
+def _uniqueness(Phi, rcond_min, inverse=None, period=None):
     """rcond of I - Phi_h (:func:`rotortfe.floquet.periodicity_rcond`); raise below ``rcond_min``.
 
     A relative error e in the multipliers changes the periodic state by about
@@ -229,16 +230,21 @@ def _uniqueness(Phi, rcond_min, inverse=None):
     to undamped resonance (I - Phi_h = d I has condition 1) and alarmed by
     strongly growing modes (huge condition, well-determined solution).
     """
-    rcond = periodicity_rcond(Phi, inverse)
-    if rcond < rcond_min:
-        raise NoUniquePeriodicSolution(
-            f"no unique periodic solution: the reciprocal condition number of I - Phi_h is {rcond:.3e} "
-            f"(< rcond_min = {rcond_min:.1e}); a Floquet multiplier is (nearly) 1, so the homogeneous "
-            "system has (nearly) a periodic solution of its own (resonance).",
-            rcond=rcond,
-            threshold=rcond_min,
-        )
+    rcond = periodicity_rcond(Phi, inverse, period)
+    if rcond < rcond_min or rcond == 0.0:
+        _no_unique_solution(rcond, rcond_min)
     return rcond
+
+
+def _no_unique_solution(rcond, rcond_min):
+    raise NoUniquePeriodicSolution(
+        f"no unique periodic solution: the reciprocal condition number of I - Phi_h is {rcond:.3e} "
+        f"(< rcond_min = {rcond_min:.1e}); a Floquet multiplier is (nearly) 1, so the homogeneous "
+        "system has (nearly) a periodic solution of its own: resonance, or a DOF with neither stiffness "
+        "nor damping (its displacement is free: a double multiplier at 1).",
+        rcond=rcond,
+        threshold=rcond_min,
+    )
 
 
 def _choose(method, N):
@@ -285,23 +291,28 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         return periodic_adaptive(system, tol, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if nt is None or ns is None:
         raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
+    if not isinstance(system, (LinearSystem, NonlinearSystem)):
+        raise _validate.InputTypeError(
+            f"`system` must be a rotortfe.LinearSystem or NonlinearSystem, got {type(system).__name__}."
+        )
+    _validate.choice(method, "method", _METHODS)
+    rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
     if isinstance(system, NonlinearSystem):
         from .nonlinear import periodic_nonlinear
 
-        return periodic_nonlinear(system, nt, ns, nq=nq, **kwargs)
+        # method and rcond_min serve the linear solve of every Newton step
+        return periodic_nonlinear(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     _check_system(system)
     nt, ns, nq = check_counts(nt, ns, nq)
-    _validate.choice(method, "method", _METHODS)
-    rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
     nd = system.nd
     N = nt * ns * nd
     route = _choose(method, N)
     if route == "structured":  # chunked condensation: never all element matrices at once
         # (system and counts validated above)
         try:
-            p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min)
+            p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min, system.period)
         except _ShootingFailed:
             route = "sparse"
     if route != "structured":
@@ -385,7 +396,7 @@ def _det_I_minus(Phi):
     return float(np.linalg.det(np.eye(Phi.shape[0]) - Phi))
 
 
-def solve_transfer(tr, rcond_min):
+def solve_transfer(tr, rcond_min, period=None):
     """The structured route: the cyclic chain of the 2ND end states from the element maps.
 
     Single shooting first: Phi_h = T_(NT-1) ... T_0 and the affine part
@@ -400,7 +411,8 @@ def solve_transfer(tr, rcond_min):
     states is re-solved as one block-cyclic sparse system (:func:`_chain_lu`,
     LU with pivoting across elements), which does not march.
 
-    Returns (p, u, Phi, rcond) as :func:`solve_matrices`.
+    Returns (p, u, Phi, rcond) as :func:`solve_matrices`; ``period`` scales q' in the
+    uniqueness test (:func:`rotortfe.floquet.periodicity_rcond`).
     """
     T, g = tr.T, tr.g
     nt, n, _ = T.shape
@@ -425,7 +437,7 @@ def solve_transfer(tr, rcond_min):
         # I - Phi_h exactly singular in floating point: a true resonance, or modes growing so
         # much that Phi_h's product lost its small multipliers; the assembled route decides
         raise _ShootingFailed
-    rcond = _uniqueness(Phi, rcond_min)
+    rcond = _uniqueness(Phi, rcond_min, period=period)
     starts = _affine_march(T, g, s)
     scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
     if not np.isfinite(scale) or np.abs(starts[-1] - s).max() > CLOSURE_TOL * max(scale, 1e-300):
@@ -447,42 +459,44 @@ def solve_matrices(em, M, route, rcond_min):
     """
     nt, ns, nd = em.nt, em.ns, em.nd
     N = nt * ns * nd
+    period = em.h * nt
     if route == "structured":
         try:
-            return solve_transfer(transfer_from_matrices(em, M), rcond_min)
+            return solve_transfer(transfer_from_matrices(em, M), rcond_min, period)
         except _ShootingFailed:
-            route = "sparse"
-    else:
-        rows, cols, vals, b = _coo(em, M)
-        if route == "dense":
-            A = np.zeros((N, N))
-            np.add.at(A, (rows, cols), vals)
-            try:
-                lu = sla.lu_factor(A, check_finite=False)
-            except (np.linalg.LinAlgError, ValueError):
-                lu = None
-            if lu is not None and np.any(np.diag(lu[0]) == 0):
-                lu = None
-            solve = None if lu is None else (lambda rhs: sla.lu_solve(lu, rhs, check_finite=False))
-        else:
-            A = sp.csc_matrix((vals, (rows, cols)), shape=(N, N))
-            try:
-                lu = spla.splu(A)
-                solve = lu.solve
-            except RuntimeError:  # "Factor is exactly singular"
-                solve = None
-        if solve is None:
-            _uniqueness(np.eye(2 * nd), rcond_min)  # exactly singular: raises
-        inv = _schur_periodicity(solve, em, M, N)
+            route = "sparse"  # and solved assembled below
+    rows, cols, vals, b = _coo(em, M)
+    if route == "dense":
+        A = np.zeros((N, N))
+        np.add.at(A, (rows, cols), vals)
         try:
-            I_minus_Phi = np.linalg.inv(inv)
-        except np.linalg.LinAlgError:
-            I_minus_Phi = np.zeros_like(inv)
-        Phi = np.eye(2 * nd) - I_minus_Phi
-        rcond = _uniqueness(Phi, rcond_min, inverse=inv)
-        xsol = solve(b).reshape(nt, ns, nd)
-        p = xsol[:, : ns - 1]
-        u = np.concatenate([xsol[-1:, ns - 1], xsol[:, ns - 1]])
+            with warnings.catch_warnings():  # a zero pivot is handled below: no warning on top of the error
+                warnings.simplefilter("ignore", sla.LinAlgWarning)
+                lu = sla.lu_factor(A, check_finite=False)
+        except (np.linalg.LinAlgError, ValueError):
+            lu = None
+        if lu is not None and np.any(np.diag(lu[0]) == 0):
+            lu = None
+        solve = None if lu is None else (lambda rhs: sla.lu_solve(lu, rhs, check_finite=False))
+    else:
+        A = sp.csc_matrix((vals, (rows, cols)), shape=(N, N))
+        try:
+            lu = spla.splu(A)
+            solve = lu.solve
+        except RuntimeError:  # "Factor is exactly singular"
+            solve = None
+    if solve is None:
+        _no_unique_solution(0.0, rcond_min)  # exactly singular, whatever the threshold
+    inv = _schur_periodicity(solve, em, M, N)
+    try:
+        I_minus_Phi = np.linalg.inv(inv)
+    except np.linalg.LinAlgError:
+        I_minus_Phi = np.zeros_like(inv)
+    Phi = np.eye(2 * nd) - I_minus_Phi
+    rcond = _uniqueness(Phi, rcond_min, inverse=inv, period=period)
+    xsol = solve(b).reshape(nt, ns, nd)
+    p = xsol[:, : ns - 1]
+    u = np.concatenate([xsol[-1:, ns - 1], xsol[:, ns - 1]])
     return p, u, Phi, rcond
 
 
