@@ -1,5 +1,6 @@
 """rotortfe.cli: the notebook parameter checks, the notebook runner's report, the tables."""
 
+import json
 from pathlib import Path
 
 import nbformat
@@ -106,3 +107,68 @@ def test_format_tables_prints_ratios_beside_the_paper():
     line1 = next(l for l in text.splitlines() if l.startswith(" 2  4") and "4.00000e+00" in l)
     assert "0.5" in line1 and "(1.25)" in line1  # ratio 2/4 and the paper's CPU time
     assert "Table 2" in text and "-" in text.splitlines()[-1]  # no paper row: no ratio
+
+
+# --- bad command-line arguments: a one-line usage error, exit code 2 -------------------------
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["tables", "--repeats", "0"], "argument --repeats: must be an integer >= 1, got 0"),
+        (["tables", "--repeats", "two"], "argument --repeats: must be an integer >= 1"),
+        (["tables", "--paper", "/nonexistent.json"], "argument --paper: cannot read '/nonexistent.json'"),
+        (["book", "--timeout", "-1"], "argument --timeout: must be a finite number > 0"),
+        (["book", "--timeout", "nan"], "argument --timeout: must be a finite number > 0"),
+    ],
+)
+def test_bad_arguments_are_usage_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 2
+    assert f"rotortfe {argv[0]}: error: {message}" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [("not json", "is not valid JSON"), ("[1, 2]", "must hold a JSON object"),
+     ('{"table1_marching": [{"NT": 2}]}', "lists of rows with NT and NS")],
+)
+def test_bad_paper_file_is_a_usage_error(tmp_path, content, message, capsys):
+    path = tmp_path / "paper.json"
+    path.write_text(content)
+    with pytest.raises(SystemExit) as info:
+        cli.main(["tables", "--paper", str(path)])
+    assert info.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_book_argument_errors_are_usage_errors(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["book", "--no-build", "--no-execute", "--root", str(tmp_path)])
+    assert info.value.code == 2 and "rotortfe book: error: no rotortfe repository" in capsys.readouterr().err
+    (tmp_path / "repo").mkdir()
+    root = _repo(tmp_path / "repo", {"good": ["1"]})
+    with pytest.raises(SystemExit) as info:
+        cli.main(["book", "nope", "--no-build", "--no-progress", "--root", str(root)])
+    assert info.value.code == 2 and "unknown notebook(s) ['nope']" in capsys.readouterr().err
+
+
+def test_tables_with_a_paper_file(tmp_path, capsys):
+    from rotortfe.studies import convergence
+
+    paper = convergence.paper_tables()
+    paper["table1_marching"] = paper["table1_marching"][:1]  # a partial file: the other rows show "-"
+    path = tmp_path / "paper.json"
+    path.write_text(json.dumps(paper))
+    assert cli.main(["tables", "--repeats", "1", "--paper", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "Table 1: marching mode" in out and "Table 2: imposed periodicity" in out
+
+
+def test_help_describes_the_command_without_markup(capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--help"])
+    out = capsys.readouterr().out
+    assert info.value.code == 0
+    assert "``" not in out and "parameter checks" not in out and "Tables 1 and 2" in out

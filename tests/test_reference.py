@@ -328,6 +328,36 @@ def test_error_measures_are_zero_on_the_reference_and_see_a_perturbation(eq49):
     assert rt.reference.exponent_error(eta + 1e-7, eta) == pytest.approx(1e-7, rel=1e-6)
 
 
+def test_exponent_error_pairs_repeated_exponents_by_distance():
+    # two identical uncoupled oscillators: each exponent is double, and the members of a
+    # conjugate pair have real parts equal only to roundoff (sorting by real part swapped them)
+    import rotortfe as rt
+
+    system = LinearSystem(np.eye(2), 0.1 * np.eye(2), 2 * np.eye(2))
+    eta = rt.floquet(system, nt=8, ns=12).exponents
+    assert rt.reference.exponent_error(eta, floquet_ivp(system).exponents) < 1e-11
+    # the smallest max distance over pairings, whatever the order
+    a = np.array([0.0, 1.0, 1j])
+    assert rt.reference.exponent_error(a, a[[2, 0, 1]] + 1e-3) == pytest.approx(1e-3)
+    assert rt.reference.exponent_error([0.0, 1.0], [0.6, 1.6]) == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize(
+    "a, b, name",
+    [
+        ([1.0, 2.0], [1.0], "reference_exponents"),
+        ([[1.0, 2.0]], [1.0, 2.0], "exponents"),
+        ([1.0, np.nan], [1.0, 2.0], "exponents"),
+        ([], [], "exponents"),
+    ],
+)
+def test_exponent_error_bad_arguments(a, b, name):
+    import rotortfe as rt
+
+    with pytest.raises(InputError, match=f"`{name}`"):
+        rt.reference.exponent_error(a, b)
+
+
 def test_fourier_converges_for_a_constant_response():
     # constant coefficients and forcing: q = K^-1 F, q' = 0 (roundoff); the q' change is measured
     # against (2 pi / T) max|q| then, not against max|q'| ~ 1e-17 (which never converged)

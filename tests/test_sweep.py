@@ -2,6 +2,7 @@
 
 import concurrent.futures as cf
 import math
+import os
 
 import numpy as np
 import pytest
@@ -23,6 +24,13 @@ def blas_threads(**_):
     from threadpoolctl import threadpool_info
 
     return max((i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"), default=1)
+
+
+def die_at_three(base):
+    """Module-level test study whose worker process dies (no exception, no cleanup) at base 3."""
+    if base == 3:
+        os._exit(1)
+    return 10 * base
 
 
 def test_grid_points_product_and_list():
@@ -106,3 +114,35 @@ def test_stability_map_with_dask_matches_serial(dask_client):
     # hover: Re eta = -gamma/16 exactly (the paper's check)
     np.testing.assert_allclose(out["max_real"][:, 0], -np.array(gammas) / 16, atol=1e-8)
     assert math.isfinite(out["max_real"].sum())
+
+
+def test_thread_pool_takes_any_callable():
+    # nothing is pickled for threads: lambdas and local functions are fine there
+    offset = 5
+
+    def local(base):
+        return base + offset
+
+    with cf.ThreadPoolExecutor(2) as pool:
+        assert [r.value for r in rt.sweep(lambda base: -base, {"base": [1, 2]}, executor=pool, progress=False)] == [-1, -2]
+        assert [r.value for r in rt.sweep(local, {"base": [1, 2]}, executor=pool, progress=False)] == [6, 7]
+    with cf.ProcessPoolExecutor(1) as pool, pytest.raises(InputTypeError, match="module level"):
+        rt.sweep(lambda base: base, {"base": [1]}, executor=pool, progress=False)
+
+
+def test_a_dying_worker_fails_only_its_point():
+    # the sweep's own pool is replaced; the points in flight with the culprit are rerun
+    records = rt.sweep(die_at_three, {"base": list(range(8))}, progress=False)
+    assert [r.value for r in records] == [0, 10, 20, None, 40, 50, 60, 70]
+    assert records[3].error.startswith("BrokenProcessPool: the worker process died")
+    assert "this point" in records[3].error
+    assert all(r.ok for i, r in enumerate(records) if i != 3)
+
+
+def test_a_dying_worker_of_a_given_pool_is_named():
+    # a pool of the caller's is not replaced: the points it could not finish say why
+    with cf.ProcessPoolExecutor(1) as pool:
+        records = rt.sweep(die_at_three, {"base": [1, 3, 4]}, executor=pool, progress=False)
+    assert records[0].value == 10
+    for r in records[1:]:
+        assert not r.ok and "worker process died" in r.error and "executor is broken" in r.error

@@ -10,6 +10,9 @@ from .errors import InputError, InputTypeError
 def count(value, name, minimum=1, maximum=None):
     """Return ``value`` as an int, checking it is an integer in [minimum, maximum]."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        # bool is an Integral (and a Real), but True as a count is a mistake, not a 1
+        if isinstance(value, (bool, np.bool_)):
+            raise InputTypeError(f"`{name}` must be an integer, got the bool {bool(value)}.")
         if isinstance(value, numbers.Real) and float(value).is_integer():
             raise InputTypeError(
                 f"`{name}` must be an integer, got the float {value!r}; pass int({value!r})."

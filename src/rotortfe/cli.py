@@ -285,9 +285,7 @@ def format_tables(ours, paper):
 def _cmd_tables(args):
     from .studies import convergence
 
-    paper = convergence.paper_tables()
-    if args.paper:
-        paper = json.loads(Path(args.paper).read_text())
+    paper = convergence.paper_tables() if args.paper is None else args.paper  # parsed by _paper_tables_file
     ours = convergence.tables(repeats=args.repeats, progress=True)
     print("Eq. (49) with the paper's values; errors in % of the exact periodic state at psi = 2 pi;"
           " ratio = ours / paper; CPU s = our median of", args.repeats, "runs (paper's in parentheses).")
@@ -297,9 +295,58 @@ def _cmd_tables(args):
     return 0
 
 
+DESCRIPTION = ("Bilinear time finite elements for helicopter rotor blades: rebuild the book "
+               "of notebooks, or print the paper's Tables 1 and 2 recomputed.")
+
+
+def _positive_int(text):
+    # argparse turns ArgumentTypeError into "argument --x: ..." and exit code 2
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def _paper_tables_file(text):
+    """The parsed ``tables.json`` at path ``text``: an object of lists of rows with NT and NS."""
+    try:
+        paper = json.loads(Path(text).read_text())
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot read {text!r}: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not valid JSON: {exc}") from None
+    rows_ok = isinstance(paper, dict) and all(
+        isinstance(paper.get(key, []), list)
+        and all(isinstance(r, dict) and "NT" in r and "NS" in r for r in paper.get(key, []))
+        for key, _ in TABLE_KEYS
+    )
+    if not rows_ok:
+        keys = " and ".join(key for key, _ in TABLE_KEYS)
+        raise argparse.ArgumentTypeError(
+            f"{text!r} must hold a JSON object whose {keys} are lists of rows with NT and NS"
+        )
+    return paper
+
+
 def main(argv=None):
-    """Entry point of the ``rotortfe`` console script."""
-    parser = argparse.ArgumentParser(prog="rotortfe", description=__doc__.splitlines()[0])
+    """Entry point of the ``rotortfe`` console script; returns the exit code.
+
+    Bad arguments exit with code 2 and a one-line usage error, as argparse does.
+    """
+    parser = argparse.ArgumentParser(prog="rotortfe", description=DESCRIPTION)
     sub = parser.add_subparsers(dest="command", required=True)
 
     book = sub.add_parser("book", help="execute the notebooks into book/ and build the HTML book")
@@ -307,17 +354,24 @@ def main(argv=None):
     book.add_argument("--no-execute", action="store_true", help="build from the notebooks already in book/")
     book.add_argument("--no-build", action="store_true", help="execute the notebooks only")
     book.add_argument("--no-progress", action="store_true", help="no progress bar")
-    book.add_argument("--timeout", type=float, default=600, help="per-cell timeout, s (default 600)")
+    book.add_argument("--timeout", type=_positive_float, default=600, help="per-cell timeout, s (default 600)")
     book.add_argument("--root", default=None, help="repository root (default: found from the cwd)")
-    book.set_defaults(func=_cmd_book)
+    book.set_defaults(func=_cmd_book, parser=book)
 
     tables = sub.add_parser("tables", help="print Tables 1 and 2 recomputed beside the paper's values")
-    tables.add_argument("--paper", default=None, help="a tables.json with the paper's values to compare with")
-    tables.add_argument("--repeats", type=int, default=5, help="timing runs per case (median), default 5")
-    tables.set_defaults(func=_cmd_tables)
+    tables.add_argument("--paper", type=_paper_tables_file, default=None,
+                        help="a tables.json with the paper's values to compare with")
+    tables.add_argument("--repeats", type=_positive_int, default=5,
+                        help="timing runs per case (median), default 5")
+    tables.set_defaults(func=_cmd_tables, parser=tables)
 
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        # what the commands reject is an argument (an unknown notebook, no repository at
+        # --root): a usage error, not a traceback
+        args.parser.error(str(exc))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 from scipy.integrate import solve_ivp
 
 from . import _validate
@@ -596,11 +597,36 @@ def periodic_error(result, reference):
 
 
 def exponent_error(exponents, reference_exponents):
-    """max_k |eta_h,k - eta_k| (1/rad), the exponents of both sides sorted by ``numpy.sort_complex``.
+    """max_k |eta_h,k - eta_k| (1/rad) over the pairing of the two sets that makes it smallest.
 
     Both sets must come from principal logarithms (as :func:`rotortfe.floquet` and
     ``np.log(eigvals) / T`` give them); the error that ``floquet(system, tol=...)`` bounds.
+
+    Parameters
+    ----------
+    exponents, reference_exponents : array_like, shape (n,), complex
+        The characteristic exponents (1/rad), in any order.
     """
-    a = np.sort_complex(np.asarray(exponents, dtype=complex))
-    b = np.sort_complex(np.asarray(reference_exponents, dtype=complex))
-    return float(np.max(np.abs(a - b)))
+    a = _validate.array(exponents, "exponents", shape=(None,), allow_complex=True)
+    b = _validate.array(reference_exponents, "reference_exponents", shape=(None,), allow_complex=True)
+    if a.shape != b.shape or a.size == 0:
+        raise InputError(
+            f"`exponents` and `reference_exponents` must be non-empty and of equal length, "
+            f"got {a.size} and {b.size}."
+        )
+    # Pair by distance, not by sorting: sorting by real part first swaps the members of
+    # repeated or conjugate exponents whose real parts differ only by roundoff.  The
+    # bottleneck pairing (smallest max distance) is found by bisection on the distances:
+    # a pairing within t exists iff the assignment on the cost [d > t] costs nothing.
+    d = np.abs(a[:, None] - b[None, :])
+    candidates = np.unique(d)
+    lo, hi = 0, candidates.size - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        too_far = d > candidates[mid]
+        rows, cols = scipy.optimize.linear_sum_assignment(too_far)
+        if too_far[rows, cols].any():
+            lo = mid + 1
+        else:
+            hi = mid
+    return float(candidates[lo])

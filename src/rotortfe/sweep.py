@@ -5,7 +5,8 @@ evaluated on every point of a grid by any :class:`concurrent.futures.Executor`
 (local processes by default) or a ``dask.distributed.Client`` (the optional
 extra ``rotortfe[distributed]``).  Every point comes back as a
 :class:`Record` in grid order; a point that raises is recorded with its error
-and loses none of the others.
+and loses none of the others, and so is one whose worker process dies when the
+pool is the default one.
 
 BLAS is pinned to one thread in every worker (``threadpoolctl``): two
 processes each running a 2-thread BLAS on 2 cores would only fight over them,
@@ -20,6 +21,7 @@ import itertools
 import os
 import pickle
 import traceback as _traceback
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +45,8 @@ class Record:
     error : str or None
         ``"ExceptionType: message"`` if the call raised, else None.
     traceback : str or None
-        The formatted traceback of that exception (from the worker).
+        The formatted traceback of that exception (from the worker); None if the
+        worker process died.
     """
 
     params: dict
@@ -126,20 +129,87 @@ def _check_picklable(func, points):
 
 
 def _as_executor(executor):
-    """(executor, owned): a concurrent.futures.Executor for ``executor``; owned ones are shut down after."""
-    if executor is None:
-        workers = os.cpu_count() or 1
-        return cf.ProcessPoolExecutor(max_workers=workers, initializer=_pin_blas), True
+    """A concurrent.futures.Executor for the user's ``executor`` (an Executor or a dask Client)."""
     if isinstance(executor, cf.Executor):
-        return executor, False
+        return executor
     # a dask.distributed Client: its concurrent.futures facade
     get = getattr(executor, "get_executor", None)
     if callable(get) and type(executor).__module__.startswith("distributed"):
-        return get(pure=False), False
+        return get(pure=False)
     raise InputTypeError(
         "`executor` must be None (local processes), a concurrent.futures.Executor or a "
         f"dask.distributed.Client; got {type(executor).__name__}."
     )
+
+
+_DIED = "BrokenProcessPool: the worker process died (os._exit, a crash, out of memory)"
+
+
+def _outcome(fut):
+    """(value, error, traceback) of a finished future whose call did not break the pool."""
+    try:
+        return fut.result()
+    except Exception as exc:  # noqa: BLE001 - e.g. the result did not unpickle
+        return None, f"{type(exc).__name__}: {exc}", _traceback.format_exc()
+
+
+def _run_given(pool, func, points, record):
+    """Evaluate every point on the user's executor (which is not ours to replace if it breaks)."""
+    futures = {pool.submit(_call, func, p): i for i, p in enumerate(points)}
+    for fut in cf.as_completed(futures):
+        if isinstance(fut.exception(), BrokenProcessPool):
+            record(futures[fut], None, f"{_DIED} while this point or another one was running or queued; "
+                   "the executor is broken and runs nothing more.", None)
+        else:
+            record(futures[fut], *_outcome(fut))
+
+
+def _run_owned(func, points, record):
+    """Evaluate every point on process pools of our own, replacing a pool that a dying worker broke.
+
+    At most two points per worker are in flight (one running, one queued to keep the
+    worker busy), so a death fails only those, not every point of the grid still queued.
+    They are rerun one at a time on a fresh pool: one that kills its worker alone is the
+    culprit, recorded with the error; the others get their values.
+    """
+    workers = os.cpu_count() or 1
+    todo = list(range(len(points)))[::-1]  # popped from the end: grid order
+    suspects = []
+    in_flight = {}
+    pool = None
+    try:
+        while todo or suspects or in_flight:
+            if pool is None:
+                pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_pin_blas)
+            if suspects:
+                if not in_flight:
+                    i = suspects.pop()
+                    in_flight[pool.submit(_call, func, points[i])] = i
+            else:
+                while todo and len(in_flight) < 2 * workers:
+                    i = todo.pop()
+                    in_flight[pool.submit(_call, func, points[i])] = i
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
+                for fut in done:
+                    record(in_flight.pop(fut), *_outcome(fut))
+                continue
+            # the pool is broken: every call in flight ends now, those that had not finished failing
+            cf.wait(in_flight)
+            alone = len(in_flight) == 1  # the only call running when the worker died: the culprit
+            for fut, i in in_flight.items():
+                if not isinstance(fut.exception(), BrokenProcessPool):
+                    record(i, *_outcome(fut))
+                elif alone:
+                    record(i, None, f"{_DIED} while evaluating this point, run alone.", None)
+                else:
+                    suspects.append(i)
+            in_flight = {}
+            pool.shutdown(wait=True)
+            pool = None
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def sweep(func, grid, executor=None, progress=True):
@@ -148,12 +218,16 @@ def sweep(func, grid, executor=None, progress=True):
     Parameters
     ----------
     func : callable
-        An importable (module-level, picklable) function of keyword parameters.
+        A function of keyword parameters.  Importable (module-level, picklable)
+        unless ``executor`` is a ThreadPoolExecutor, which pickles nothing.
     grid : dict of name -> sequence, or iterable of dict
         The points (see :func:`grid_points`).
     executor : None, concurrent.futures.Executor or dask.distributed.Client
         None: a ProcessPoolExecutor with one worker per core (created and shut
-        down here).  An Executor or Client given is used and left open.
+        down here); a worker that dies (``os._exit``, a crash) only fails the
+        point it was running, the pool being replaced.  An Executor or Client
+        given is used and left open; if one of its process workers dies, that
+        point and all those not finished yet are recorded as failed.
     progress : bool
         Show a tqdm progress bar.
 
@@ -165,8 +239,9 @@ def sweep(func, grid, executor=None, progress=True):
     Raises
     ------
     InputTypeError
-        ``func`` not callable or not picklable (lambda, local function), a
-        grid point not picklable, an unsupported executor.
+        ``func`` not callable or not picklable (lambda, local function) for a
+        process or dask executor, a grid point not picklable, an unsupported
+        executor.
     InputError
         An empty grid.
     """
@@ -175,21 +250,18 @@ def sweep(func, grid, executor=None, progress=True):
     points = grid_points(grid)
     if not points:
         raise InputError("`grid` is empty: give at least one point.")
-    _check_picklable(func, points)
-    pool, owned = _as_executor(executor)
+    pool = None if executor is None else _as_executor(executor)
+    if not isinstance(pool, cf.ThreadPoolExecutor):  # threads share the caller's objects
+        _check_picklable(func, points)
     records = [None] * len(points)
-    try:
-        futures = {pool.submit(_call, func, p): i for i, p in enumerate(points)}
-        with tqdm(total=len(points), disable=not progress, desc=getattr(func, "__name__", "sweep")) as bar:
-            for fut in cf.as_completed(futures):
-                i = futures[fut]
-                try:
-                    value, error, tb = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a worker died or the result did not unpickle
-                    value, error, tb = None, f"{type(exc).__name__}: {exc}", _traceback.format_exc()
-                records[i] = Record(points[i], value, error, tb)
-                bar.update(1)
-    finally:
-        if owned:
-            pool.shutdown(wait=True, cancel_futures=True)
+    with tqdm(total=len(points), disable=not progress, desc=getattr(func, "__name__", "sweep")) as bar:
+
+        def record(i, value, error, tb):
+            records[i] = Record(points[i], value, error, tb)
+            bar.update(1)
+
+        if pool is None:
+            _run_owned(func, points, record)
+        else:
+            _run_given(pool, func, points, record)
     return records
