@@ -101,6 +101,20 @@ def test_bad_input():
         rt.linearize(duffing(), object())
 
 
+def test_initial_guess_x0_is_a_solution_on_any_mesh_and_is_checked():
+    s = duffing()
+    ref = rt.periodic(s, 8, 12)
+    for x0 in (rt.periodic(s, 4, 6), periodic_shooting(s)):  # a coarser result, a reference solution
+        r = rt.periodic(s, 8, 12, x0=x0)
+        np.testing.assert_allclose(r.q_nodes, ref.q_nodes, atol=1e-12)
+        assert r.iterations < ref.iterations
+    for bad in (np.zeros(3), np.zeros((8, 12, 1)), "guess"):
+        with pytest.raises(InputTypeError, match=r"`x0` must be None or a periodic solution with callables q\(psi\)"):
+            rt.periodic(s, 8, 10, x0=bad)
+    with pytest.raises(InputError, match=r"`x0`.q\(psi\) must return shape \(72, 1\) .* got \(72, 2\)"):
+        rt.periodic(s, 8, 10, x0=rt.periodic(pendulums(), 4, 6))
+
+
 def test_nearby_periodic_is_the_first_order_update():
     """Error O(d^2) against full Newton solves; (x_j - x) / d is the sensitivity free of the Newton tolerance."""
     from rotortfe.models import flap_lag

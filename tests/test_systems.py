@@ -100,3 +100,82 @@ def test_fused_residual_and_jacobian_is_checked_and_used():
     nan = rt.NonlinearSystem([[1.0]], g, jac, g_and_jacobian=lambda q, v, p: (np.full((2, 1), np.nan), *jac(q, v, p)))
     with pytest.raises(InputError, match="non-finite"):
         nan.residual_and_jacobians(q, v, p)
+
+
+def _abs_duffing(jacobian=None):
+    """q'' + 0.1 q' + q + 0.5 |q| q = cos(psi): real-valued but not complex-analytic in q."""
+    g = lambda q, v, p: 0.1 * v + q + 0.5 * np.abs(q) * q - np.cos(p)[:, None]  # noqa: E731
+    return rt.NonlinearSystem(1.0, g, jacobian)
+
+
+def test_complex_step_falls_back_to_finite_differences_when_g_is_not_analytic():
+    # |q| keeps the imaginary part real-valued: complex step would give 1 + 0.5|q| instead of 1 + |q|
+    s = _abs_duffing()
+    assert s.jacobian_method == "finite-difference"
+    jq, jv = s.jacobians(np.array([[0.7], [-0.4]]), np.zeros((2, 1)), np.zeros(2))
+    np.testing.assert_allclose(jq[:, 0, 0], [1.7, 1.4], rtol=1e-8)
+    np.testing.assert_allclose(jv[:, 0, 0], 0.1, rtol=1e-8)
+    sol = rt.periodic(s, nt=8, ns=10)  # Newton converges with the right Jacobian
+    assert sol.solver == "newton" and sol.residual_history[-1] < 1e-12
+    exact = _abs_duffing(lambda q, v, p: (1.0 + np.abs(q)[:, :, None], np.full((q.shape[0], 1, 1), 0.1)))
+    ref = rt.periodic(exact, nt=8, ns=10)
+    np.testing.assert_allclose(sol.q_nodes, ref.q_nodes, atol=1e-11)
+    f, fref = (rt.floquet(rt.linearize(S, r), 8, 10) for S, r in ((s, sol), (exact, ref)))
+    np.testing.assert_allclose(np.sort_complex(f.exponents), np.sort_complex(fref.exponents), atol=1e-8)
+
+
+def test_complex_step_probe_catches_a_cast_to_float_and_keeps_analytic_g():
+    # the linear terms propagate the imaginary part, the cast drops that of q**3
+    cast = rt.NonlinearSystem(1.0, lambda q, v, p: np.asarray(q, dtype=float) ** 3 + q + 0.1 * v - np.cos(p)[:, None])
+    assert cast.jacobian_method == "finite-difference"
+    jq, _ = cast.jacobians(np.array([[2.0]]), np.zeros((1, 1)), np.zeros(1))
+    np.testing.assert_allclose(jq[0, 0, 0], 13.0, rtol=1e-8)
+    # 2 DOF, the non-analytic term in the equation of small scale only: checked per equation
+    two = rt.NonlinearSystem(np.eye(2), lambda q, v, p: np.stack([1e6 * q[:, 0] + v[:, 0], np.abs(q[:, 1]) * q[:, 0] + v[:, 1]], 1))
+    assert two.jacobian_method == "finite-difference"
+    duffing = rt.NonlinearSystem(1.0, lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - np.cos(p)[:, None])
+    assert duffing.jacobian_method == "complex-step"
+    big_forcing = rt.NonlinearSystem(1.0, lambda q, v, p: 1e8 * np.cos(p)[:, None] + 1e-3 * q**3 + v)
+    assert big_forcing.jacobian_method == "complex-step"  # FD roundoff of a large g is no disagreement
+    assert rt.models.flap_lag(0.4, 0.04, 0.2, jacobian="complex-step").jacobian_method == "complex-step"
+    assert rt.models.flap_lag(0.4, 0.04, 0.2, jacobian="complex-step", inertia="full").jacobian_method == "complex-step"
+
+
+def _cubic(jacobian=None, g_and_jacobian=None):
+    g = lambda q, v, p: q**3 + 0.1 * v - np.cos(p)[:, None]  # noqa: E731
+    jac = jacobian or (lambda q, v, p: (3 * q[:, :, None] ** 2, np.full((q.shape[0], 1, 1), 0.1)))
+    return rt.NonlinearSystem(1.0, g, jac, g_and_jacobian=g_and_jacobian)
+
+
+@pytest.mark.parametrize(
+    "jacobian, match",
+    [
+        (lambda q, v, p: (np.full((q.shape[0], 1, 1), np.nan), np.zeros((q.shape[0], 1, 1))),
+         r"`jacobian` returned non-finite values \(NaN or inf\), first at psi = 0\.5"),
+        (lambda q, v, p: np.ones((3, 3)), r"`jacobian` must return a pair \(dg_dq, dg_dqdot\) of arrays of shape \(3, 1, 1\), got ndarray of shape \(3, 3\)"),
+        (lambda q, v, p: np.ones((q.shape[0], 1, 1)), r"must return a pair .* got ndarray of shape \(3, 1, 1\)"),
+        (lambda q, v, p: None, r"must return a pair .* got NoneType"),
+        (lambda q, v, p: (3 * q**2, np.full((q.shape[0], 1), 0.1)), r"`jacobian` must return dg_dq and dg_dqdot of shape \(3, 1, 1\) .* got \(3, 1\) and \(3, 1\)"),
+    ],
+)
+def test_user_jacobian_output_is_checked(jacobian, match):
+    s = _cubic(jacobian)
+    q, v, p = np.array([[2.0], [1.0], [0.0]]), np.zeros((3, 1)), np.array([0.5, 1.0, 2.0])
+    with pytest.raises(InputError, match=match):
+        s.jacobians(q, v, p)
+    with pytest.raises(InputError, match="`jacobian`"):  # and so in Newton, not as a resonance or a reshape error
+        rt.periodic(s, 4, 6)
+
+
+def test_fused_jacobian_output_is_checked():
+    g = lambda q, v, p: q**3 + 0.1 * v - np.cos(p)[:, None]  # noqa: E731
+    q, v, p = np.array([[2.0], [1.0]]), np.zeros((2, 1)), np.array([0.5, 1.0])
+    pair = _cubic(g_and_jacobian=lambda q, v, p: (g(q, v, p), np.ones((2, 1, 1))))
+    with pytest.raises(InputError, match=r"`g_and_jacobian` must return a triple .* got tuple of length 2"):
+        pair.residual_and_jacobians(q, v, p)
+    flat = _cubic(g_and_jacobian=lambda q, v, p: (g(q, v, p), np.ones((2, 1, 1)), np.ones((2, 1))))
+    with pytest.raises(InputError, match=r"`g_and_jacobian` must return dg_dq and dg_dqdot of shape \(2, 1, 1\)"):
+        flat.residual_and_jacobians(q, v, p)
+    inf = _cubic(g_and_jacobian=lambda q, v, p: (g(q, v, p), np.ones((2, 1, 1)), np.full((2, 1, 1), np.inf)))
+    with pytest.raises(InputError, match="`g_and_jacobian` returned non-finite"):
+        inf.residual_and_jacobians(q, v, p)

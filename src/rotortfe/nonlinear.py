@@ -241,8 +241,12 @@ def periodic_nonlinear(
         Newton step is below tol * max(1, max|x|).
     max_iterations : int
     x0 : PeriodicResult, optional
-        Initial guess (e.g. a solution at nearby parameters); default the
-        paper's, the solution of the problem linearized about q = 0.
+        Initial guess (e.g. a solution at nearby parameters, on any mesh): a
+        :class:`~rotortfe.periodic.PeriodicResult`, or any object with callables
+        ``q(psi)`` and ``qdot(psi)`` returning shape (n, ND) (e.g. the result of
+        :func:`rotortfe.reference_nonlinear.periodic_shooting`), interpolated at
+        the new nodes.  Default the paper's, the solution of the problem
+        linearized about q = 0.
 
     Returns
     -------
@@ -252,6 +256,8 @@ def periodic_nonlinear(
     ------
     ConvergenceError
         With the final residual norm, when the iteration does not converge.
+    InputTypeError, InputError
+        ``x0`` has no q(psi), qdot(psi), or they give the wrong ND or non-finite values.
     """
     nt, ns, nq = _check(system, nt, ns, nq, solver)
     tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True, maximum=1.0)
@@ -379,13 +385,30 @@ def _unknowns(solution):
 
 
 def _guess_from(sol, d):
-    """Unknowns x (NT, NS, ND) of mesh ``d`` interpolated from a solution with q(psi), qdot(psi)."""
+    """Unknowns x (NT, NS, ND) of mesh ``d`` interpolated from ``x0`` = sol, checked, with q(psi), qdot(psi)."""
+    if not (callable(getattr(sol, "q", None)) and callable(getattr(sol, "qdot", None))):
+        raise InputTypeError(
+            f"`x0` must be None or a periodic solution with callables q(psi) and qdot(psi) returning shape "
+            f"(n, {d.nd}) (e.g. a previous result of rotortfe.periodic), got {type(sol).__name__}."
+        )
     tau = _nodes(d.ns)[1:]
     psi = (d.h * np.arange(d.nt)[:, None] + 0.5 * d.h * (tau[None, :] + 1.0)).reshape(-1)
+    ends = d.h * np.arange(1, d.nt + 1)
     x = np.empty((d.nt, d.ns, d.nd))
-    x[:, : d.ns - 1] = sol.q(psi).reshape(d.nt, d.ns - 1, d.nd)
-    x[:, d.ns - 1] = sol.qdot(d.h * np.arange(1, d.nt + 1))
+    x[:, : d.ns - 1] = _guess_values(sol.q(psi), psi.size, d.nd, "q").reshape(d.nt, d.ns - 1, d.nd)
+    x[:, d.ns - 1] = _guess_values(sol.qdot(ends), d.nt, d.nd, "qdot")
     return x
+
+
+def _guess_values(out, n, nd, name):
+    """x0.q(psi) or x0.qdot(psi), checked: shape (n, ND) for the system's ND, finite."""
+    out = np.asarray(out, dtype=float)
+    if out.shape != (n, nd):
+        raise InputError(f"`x0`.{name}(psi) must return shape ({n}, {nd}) for {n} points (ND = {nd} of `system`), "
+                         f"got {out.shape}.")
+    if not np.isfinite(out).all():
+        raise InputError(f"`x0`.{name}(psi) returned non-finite values (NaN or inf).")
+    return out
 
 
 def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver="newton", tol=1e-12, max_iterations=50):

@@ -8,6 +8,7 @@ immutable; they evaluate their coefficients on arrays of psi in one call so that
 the element matrices can be built for all quadrature points at once.
 """
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -176,14 +177,105 @@ class LinearSystem:
         return a
 
 
-def _complex_step_ok(g, nd):
-    """Does g accept complex input and keep the imaginary part (needed for complex step)?"""
-    q = np.full((1, nd), 0.1) + 1e-30j
+def _complex_step_jacobians(g, q, qdot, psi):
+    """(dg/dq, dg/dqdot) by complex step, each (n, ND, ND); exact to roundoff for a complex-analytic g."""
+    n, nd = q.shape
+    jq = np.empty((n, nd, nd))
+    jv = np.empty((n, nd, nd))
+    h = 1e-30
+    for k in range(nd):  # loop over the ND directions, vectorized over psi
+        dq = np.zeros((n, nd), complex)
+        dq[:, k] = 1j * h
+        jq[:, :, k] = np.imag(g(q + dq, qdot.astype(complex), psi)) / h
+        jv[:, :, k] = np.imag(g(q.astype(complex), qdot + dq, psi)) / h
+    return jq, jv
+
+
+def _fd_jacobians(g, q, qdot, psi):
+    """(dg/dq, dg/dqdot) by central differences, each (n, ND, ND); error ~1e-10 relative."""
+    n, nd = q.shape
+    jq = np.empty((n, nd, nd))
+    jv = np.empty((n, nd, nd))
+    for k in range(nd):
+        hq = 1e-6 * np.maximum(1.0, np.abs(q[:, k]))
+        hv = 1e-6 * np.maximum(1.0, np.abs(qdot[:, k]))
+        e = np.zeros((n, nd))
+        e[:, k] = hq
+        jq[:, :, k] = (g(q + e, qdot, psi) - g(q - e, qdot, psi)) / (2 * hq[:, None])
+        e[:, k] = 0
+        e[:, k] = hv
+        jv[:, :, k] = (g(q, qdot + e, psi) - g(q, qdot - e, psi)) / (2 * hv[:, None])
+    return jq, jv
+
+
+# Probe of the complex-step Jacobian: a few fixed pseudo-random states of both signs
+# (np.maximum or np.where can be right on one side of 0 only), every DOF perturbed.
+_PROBE_POINTS = 4
+_PROBE_SEED = 20240607
+_PROBE_RTOL = 1e-5  # central differences are good to ~1e-10 relative: 1e-5 leaves a wide margin
+_PROBE_GTOL = 1e-8  # floor relative to |g|: FD roundoff is ~eps |g| / h = 2e-10 |g|
+
+
+def _complex_step_ok(g, nd, period):
+    """Is the complex-step Jacobian of g right, i.e. is g complex-analytic?
+
+    Propagating an imaginary part is not enough: np.abs, np.maximum, np.where or a
+    cast to float keep (or drop) it with the wrong derivative.  So compare with
+    central differences at a few probe states, per equation, against a tolerance
+    relative to that equation's Jacobian and g.  A g that fails or is not finite
+    at the probe states cannot be checked: finite differences then, which need no
+    analyticity.
+    """
+    rng = np.random.default_rng(_PROBE_SEED)
+    q = rng.uniform(-1.0, 1.0, (_PROBE_POINTS, nd))
+    qdot = rng.uniform(-1.0, 1.0, (_PROBE_POINTS, nd))
+    psi = rng.uniform(0.0, period, _PROBE_POINTS)
     try:
-        out = np.asarray(g(q, np.zeros((1, nd), complex), np.zeros(1)))
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
+            g0 = np.asarray(g(q, qdot, psi), dtype=float)
+            cs = np.concatenate(_complex_step_jacobians(g, q, qdot, psi), axis=2)  # (n, ND, 2 ND)
+            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi), axis=2)
     except Exception:  # noqa: BLE001 - any failure means: use finite differences
         return False
-    return np.iscomplexobj(out) and np.any(out.imag != 0)
+    if g0.shape != (_PROBE_POINTS, nd) or not (np.isfinite(cs).all() and np.isfinite(fd).all()):
+        return False
+    tol = _PROBE_RTOL * np.abs(fd).max(axis=(0, 2)) + _PROBE_GTOL * np.abs(g0).max(axis=0)  # (ND,) per equation
+    return bool((np.abs(cs - fd) <= tol[None, :, None]).all())
+
+
+def _describe(value):
+    """'ndarray of shape (3, 3)', 'tuple of length 3', 'NoneType': what a callable returned."""
+    if isinstance(value, np.ndarray):
+        return f"ndarray of shape {value.shape}"
+    if isinstance(value, (tuple, list)):
+        return f"{type(value).__name__} of length {len(value)}"
+    return type(value).__name__
+
+
+def _checked_jacobians(out, n, nd, name, psi):
+    """The pair (dg/dq, dg/dqdot) returned by a user's ``name``, checked: each (n, ND, ND) and finite.
+
+    Cheap (Newton's hot path): an unpacking, two shape comparisons and np.isfinite.
+    """
+    want = (n, nd, nd)
+    try:
+        jq, jv = out
+        jq = np.asarray(jq, dtype=float)
+        jv = np.asarray(jv, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"`{name}` must return a pair (dg_dq, dg_dqdot) of arrays of shape {want}, got {_describe(out)}."
+        ) from None
+    if jq.shape != want or jv.shape != want:
+        raise InputError(
+            f"`{name}` must return dg_dq and dg_dqdot of shape {want} (n, ND, ND) for {n} points, "
+            f"got {jq.shape} and {jv.shape}."
+        )
+    if not (np.isfinite(jq).all() and np.isfinite(jv).all()):  # the method: ~1 us less than np.all
+        bad = ~(np.isfinite(jq).all(axis=(1, 2)) & np.isfinite(jv).all(axis=(1, 2)))
+        raise InputError(f"`{name}` returned non-finite values (NaN or inf), first at psi = {float(psi[bad][0])!r}.")
+    return jq, jv
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,9 +290,18 @@ class NonlinearSystem:
         ``g(q, qdot, psi)`` with q, qdot of shape (n, ND) and psi of shape (n,),
         returning shape (n, ND).  Periodic in psi with ``period``.
     jacobian : callable or None
-        ``jacobian(q, qdot, psi) -> (dg_dq, dg_dqdot)``, each (n, ND, ND).  When
-        None the Jacobian is taken by complex step if g propagates complex
-        input (exact to roundoff), else by central finite differences.
+        ``jacobian(q, qdot, psi) -> (dg_dq, dg_dqdot)``, each (n, ND, ND)
+        (``[:, i, k] = dg_i/dx_k``); checked for shape and finiteness at every
+        call.  When None the Jacobian is taken by complex step (exact to
+        roundoff) if g is complex-analytic, else by central finite differences
+        (~1e-10 relative).  Complex step needs g complex-analytic in q and
+        qdot: ``np.abs``, ``np.maximum``/``np.minimum``, ``np.where`` or other
+        comparisons on the states and casts to real (``np.asarray(q,
+        dtype=float)``, ``np.real``) generally give a wrong complex-step
+        derivative.  The constructor checks it: it compares the complex-step
+        Jacobian with central differences at a few fixed probe states (q, qdot
+        in [-1, 1], psi in [0, period)) and uses finite differences if they
+        disagree or g cannot be evaluated there.
     period : float
         Period T in psi (default 2*pi).
     g_and_jacobian : callable or None
@@ -209,6 +310,11 @@ class NonlinearSystem:
         and Jacobian share most of their work (the flap-lag blade's span
         integrals).  Newton's iteration calls it where it needs both at one point.
         It must agree with ``g`` and ``jacobian``; needs ``jacobian``.
+
+    Attributes
+    ----------
+    jacobian_method : {'analytic', 'complex-step', 'finite-difference'}
+        How :meth:`jacobians` differentiates g (see ``jacobian``).
     """
 
     M: Any
@@ -232,7 +338,7 @@ class NonlinearSystem:
             raise InputError("`g_and_jacobian` needs `jacobian` too: the two must be the same analytic Jacobian.")
         if self.jacobian is not None:
             method = "analytic"
-        elif _complex_step_ok(self.g, M.shape[0]):
+        elif _complex_step_ok(self.g, M.shape[0], self.period):
             method = "complex-step"
         else:
             method = "finite-difference"
@@ -265,35 +371,25 @@ class NonlinearSystem:
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         psi = np.asarray(psi, dtype=float).reshape(-1)
-        g, jq, jv = self.g_and_jacobian(q, qdot, psi)
-        return self._checked(g, psi.size, "g_and_jacobian", "g of "), np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)
+        out = self.g_and_jacobian(q, qdot, psi)
+        n, nd = psi.size, self.nd
+        try:
+            g, jq, jv = out
+        except (TypeError, ValueError):
+            raise InputError(
+                f"`g_and_jacobian` must return a triple (g, dg_dq, dg_dqdot) of shapes ({n}, {nd}), "
+                f"({n}, {nd}, {nd}), ({n}, {nd}, {nd}), got {_describe(out)}."
+            ) from None
+        return (self._checked(g, n, "g_and_jacobian", "g of "),
+                *_checked_jacobians((jq, jv), n, nd, "g_and_jacobian", psi))
 
     def jacobians(self, q, qdot, psi):
         """(dg/dq, dg/dqdot), each of shape (n, ND, ND)."""
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         psi = np.asarray(psi, dtype=float).reshape(-1)
-        n, nd = q.shape
         if self.jacobian_method == "analytic":
-            jq, jv = self.jacobian(q, qdot, psi)
-            return np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)
-        jq = np.empty((n, nd, nd))
-        jv = np.empty((n, nd, nd))
+            return _checked_jacobians(self.jacobian(q, qdot, psi), q.shape[0], self.nd, "jacobian", psi)
         if self.jacobian_method == "complex-step":
-            h = 1e-30
-            for k in range(nd):  # loop over the ND directions, vectorized over psi
-                dq = np.zeros((n, nd), complex)
-                dq[:, k] = 1j * h
-                jq[:, :, k] = np.imag(self.g(q + dq, qdot.astype(complex), psi)) / h
-                jv[:, :, k] = np.imag(self.g(q.astype(complex), qdot + dq, psi)) / h
-        else:
-            for k in range(nd):
-                hq = 1e-6 * np.maximum(1.0, np.abs(q[:, k]))
-                hv = 1e-6 * np.maximum(1.0, np.abs(qdot[:, k]))
-                e = np.zeros((n, nd))
-                e[:, k] = hq
-                jq[:, :, k] = (self.g(q + e, qdot, psi) - self.g(q - e, qdot, psi)) / (2 * hq[:, None])
-                e[:, k] = 0
-                e[:, k] = hv
-                jv[:, :, k] = (self.g(q, qdot + e, psi) - self.g(q, qdot - e, psi)) / (2 * hv[:, None])
-        return jq, jv
+            return _complex_step_jacobians(self.g, q, qdot, psi)
+        return _fd_jacobians(self.g, q, qdot, psi)
