@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import _validate
+from ._results import ReadOnlyArrays
 from .element import check_counts
 from .errors import AccuracyWarning, InputError
 from .marching import _transfer_chunked, product
@@ -26,8 +27,8 @@ from .systems import LinearSystem
 __all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "stability_boundary"]
 
 
-@dataclass(frozen=True)
-class FloquetModes:
+@dataclass(frozen=True, eq=False)
+class FloquetModes(ReadOnlyArrays):
     """Multipliers, exponents and modes of a transition matrix (any method).
 
     Attributes
@@ -61,7 +62,7 @@ class FloquetModes:
         return self.max_real < 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FloquetResult(FloquetModes):
     """Floquet analysis of a linear periodic system by time finite elements.
 

@@ -32,6 +32,7 @@ from scipy.linalg import get_lapack_funcs
 
 from . import _validate
 from ._blas import limit_blas
+from ._results import ReadOnlyArrays
 from .basis import element_basis
 from .basis import nodes as _nodes
 from .element import (
@@ -450,8 +451,8 @@ def product(T):
     return T[0]
 
 
-@dataclass(frozen=True)
-class MarchResult:
+@dataclass(frozen=True, eq=False)
+class MarchResult(ReadOnlyArrays):
     """Result of :func:`march`.
 
     Attributes

@@ -65,7 +65,7 @@ class NonlinearPeriodicResult(PeriodicResult):
     residual_history: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NonlinearMarchResult(MarchResult):
     """:class:`~rotortfe.marching.MarchResult` plus, per element, the iteration record.
 

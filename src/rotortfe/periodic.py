@@ -47,6 +47,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import _validate
+from ._results import ReadOnlyArrays
 from .basis import node_fractions, tabulated
 from .element import check_counts, element_matrices
 from .errors import NoUniquePeriodicSolution
@@ -125,7 +126,7 @@ def assemble(system, nt, ns, nq=None):
 
 
 @dataclass(frozen=True, eq=False)
-class PeriodicResult:
+class PeriodicResult(ReadOnlyArrays):
     """Periodic solution from :func:`periodic`.
 
     Attributes

@@ -24,6 +24,7 @@ import scipy.optimize
 from scipy.integrate import solve_ivp
 
 from . import _validate
+from ._results import ReadOnlyArrays
 from .errors import (
     ConvergenceError,
     InputError,
@@ -169,7 +170,7 @@ def _rcond(a):
 
 
 @dataclass(frozen=True, eq=False)
-class IVPPeriodicResult:
+class IVPPeriodicResult(ReadOnlyArrays):
     """Periodic solution by Eq. (50) and solve_ivp, see :func:`periodic_ivp`.
 
     Attributes
@@ -303,7 +304,7 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class IVPFloquetResult(FloquetModes):
     """Floquet analysis from the solve_ivp transition matrix, see :func:`floquet_ivp`.
 
@@ -416,7 +417,7 @@ def _evaluate(spec, period, psi, derivative):
 
 
 @dataclass(frozen=True, eq=False)
-class FourierPeriodicResult:
+class FourierPeriodicResult(ReadOnlyArrays):
     """Periodic solution by Fourier collocation, see :func:`fourier_periodic`.
 
     Attributes

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import _validate
+from ._results import ReadOnlyArrays
 from .errors import ConvergenceError, InputTypeError
 from .floquet import floquet_decomposition
 from .systems import NonlinearSystem
@@ -85,7 +86,7 @@ def _flow(system, x0, rtol, atol, variational, dense=False):
 
 
 @dataclass(frozen=True, eq=False)
-class ShootingResult:
+class ShootingResult(ReadOnlyArrays):
     """Periodic solution by shooting, with its Floquet data.
 
     Attributes
@@ -207,7 +208,7 @@ def _diff_matrix(n, period):
 
 
 @dataclass(frozen=True, eq=False)
-class FourierResult:
+class FourierResult(ReadOnlyArrays):
     """Periodic solution by Fourier collocation.
 
     Attributes

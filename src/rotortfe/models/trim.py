@@ -53,6 +53,7 @@ from scipy.optimize import brentq, root
 
 from .. import _validate
 from .._memo import last_psi
+from .._results import ReadOnlyArrays
 from ..errors import ConvergenceError, InputError, InputTypeError
 from .aero import reverse_flow_radius, section_loads, section_velocities, span_rule
 from .flaplag import flap_lag
@@ -143,7 +144,7 @@ class _Trimmed(Exception):
 
 
 @dataclass(frozen=True, eq=False)
-class Trim:
+class Trim(ReadOnlyArrays):
     """A trimmed flap-lag rotor.
 
     Attributes

@@ -1,0 +1,41 @@
+"""Result objects are immutable: frozen fields and read-only arrays, identity equality."""
+
+import numpy as np
+import pytest
+
+import rotortfe as rt
+
+
+def results():
+    flap = rt.models.flapping()
+    duffing = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - np.cos(p)[:, None])
+    yield "periodic", rt.periodic(flap, 4, 8)
+    yield "periodic(tol)", rt.periodic(flap, tol=1e-6)
+    yield "floquet", rt.floquet(flap, 4, 8)
+    yield "floquet(tol)", rt.floquet(flap, tol=1e-6)
+    yield "march", rt.march(flap, [0.0], [0.0], 4, 8)
+    yield "nonlinear periodic", rt.periodic(duffing, 8, 10)
+    yield "nonlinear march", rt.march(duffing, [0.0], [0.0], 8, 10)
+    yield "fourier", rt.reference.fourier_periodic(flap)
+    yield "floquet_ivp", rt.reference.floquet_ivp(flap)
+
+
+@pytest.mark.parametrize(("name", "result"), list(results()))
+def test_results_cannot_be_changed_in_place(name, result):
+    arrays = {k: v for k, v in vars(result).items() if isinstance(v, np.ndarray)}
+    assert arrays, name
+    for key, value in arrays.items():
+        with pytest.raises(ValueError, match="read-only"):
+            value[...] = 0
+    with pytest.raises(AttributeError):
+        result.period = 1.0
+    assert result == result and hash(result) == hash(result)
+
+
+def test_a_callers_array_stays_writable():
+    from rotortfe.floquet import FloquetModes
+
+    Phi = np.diag([0.5, 0.25])
+    modes = FloquetModes(Phi, np.diag(Phi).astype(complex), np.zeros(2, complex), np.eye(2, dtype=complex), 2 * np.pi)
+    Phi[0, 0] = 0.4  # the caller's array is not locked ...
+    assert not modes.transition_matrix.flags.writeable  # ... the result's view is
