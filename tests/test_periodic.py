@@ -228,3 +228,9 @@ def test_nonlinear_periodic_takes_method_and_rcond_min():
         rt.periodic(duffing, 8, 10, method="bogus")
     with pytest.raises(NoUniquePeriodicSolution):
         rt.periodic(duffing, 8, 10, rcond_min=0.99)  # rcond of its Newton steps is about 0.27
+
+
+def test_qdot_at_element_ends_far_from_the_first_period(flap):
+    r = rt.periodic(flap, 8, 10)
+    for k in (1, 1e3, 1e6):
+        np.testing.assert_array_equal(r.qdot([2 * np.pi * k]), r.qdot0[None, :])

@@ -4,6 +4,8 @@ from dataclasses import fields
 
 import numpy as np
 
+_FIELD_NAMES = {}  # class -> its field names (dataclasses.fields costs ~3 us a call)
+
 
 class ReadOnlyArrays:
     """Base of the frozen result dataclasses: array fields become read-only views.
@@ -18,9 +20,13 @@ class ReadOnlyArrays:
     __slots__ = ()
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, np.ndarray) and value.flags.writeable:
+        cls = type(self)
+        names = _FIELD_NAMES.get(cls)
+        if names is None:
+            names = _FIELD_NAMES[cls] = tuple(f.name for f in fields(cls))
+        for name in names:
+            value = getattr(self, name)
+            if type(value) is np.ndarray and value.flags.writeable:
                 view = value.view()
                 view.flags.writeable = False
-                object.__setattr__(self, f.name, view)
+                object.__setattr__(self, name, view)

@@ -191,13 +191,16 @@ class PeriodicResult(ReadOnlyArrays):
 
         Inside an element: the derivative of the shape functions; at element
         ends (|tau| = 1 within ``end_tol``): the end-momentum velocity (Eq. 41),
-        which is far more accurate there.
+        which is far more accurate there.  The tolerance grows with |psi|: the
+        reduction modulo the period leaves about eps |psi| / h of roundoff in tau
+        (psi = 2 pi 1e6 missed the end by 1.4e-9).
         """
         psi, e, tau, h = self._locate(psi)
         _, dH = tabulated(tau, self.ns)
         out = np.einsum("nj,njd->nd", dH, self.element_nodes[e]) * (2.0 / h)
-        at_start = tau <= -1.0 + end_tol
-        at_end = tau >= 1.0 - end_tol
+        tol = np.maximum(end_tol, 8 * np.finfo(float).eps * np.abs(psi) / h)
+        at_start = tau <= -1.0 + tol
+        at_end = tau >= 1.0 - tol
         out[at_start] = self.qdot_ends[e[at_start]]
         out[at_end] = self.qdot_ends[e[at_end] + 1]
         return out
