@@ -11,7 +11,8 @@ so it runs the code that ships, not a copy of it.
     python benchmarks/error_control_replay.py                 # replay the shipped parameters, all sets
     python benchmarks/error_control_replay.py --sets new -v   # one set, every case printed
 
-The tables are cached in ``.benchmarks/error_control_tables.pkl`` (gitignored);
+The tables are cached in ``.benchmarks/error_control_tables.pkl`` (gitignored), keyed
+on a hash of the package's sources (a change to the solvers rebuilds them);
 ``--rebuild`` discards them.  The replay's summary must equal that of
 ``benchmarks/error_control.py`` for the shipped parameters (a check, printed).
 """
@@ -77,9 +78,26 @@ class Table:
         return np.inf if e is None else e["true"]
 
 
+def _fingerprint():
+    """A hash of the package's sources: a cache made by other code is not reused."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in sorted(Path(rt.__file__).parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
 def load_tables(rebuild=False):
-    """{(set, label): Table} of every problem of every set, filled from the cache where it has them."""
-    stored = pickle.loads(CACHE.read_bytes()) if CACHE.exists() and not rebuild else {}
+    """{(set, label): Table} of every problem of every set, filled from the cache where it has them.
+
+    The cache is used only if it was made by the same package sources (:func:`_fingerprint`).
+    """
+    stored = {}
+    if CACHE.exists() and not rebuild:
+        cached = pickle.loads(CACHE.read_bytes())
+        if cached.get("fingerprint") == _fingerprint():
+            stored = cached["tables"]
     tables = {}
     for name in error_control.SETS:
         for label, system in error_control.problem_set(name):
@@ -90,7 +108,8 @@ def load_tables(rebuild=False):
 
 def save_tables(tables):
     CACHE.parent.mkdir(exist_ok=True)
-    CACHE.write_bytes(pickle.dumps({key: t.entries for key, t in tables.items()}))
+    CACHE.write_bytes(pickle.dumps({"fingerprint": _fingerprint(),
+                                    "tables": {key: t.entries for key, t in tables.items()}}))
 
 
 class _Trial:

@@ -64,3 +64,27 @@ def test_error_control_study_meets_tol_everywhere(tmp_path):
         ratios = [c["ratio"] for c in cases if c["set"] == name and c["kind"] == kind]
         assert sum(r > 2.0 for r in ratios) <= limit, (name, kind)
         assert sorted(ratios)[len(ratios) // 2] <= 1.75, (name, kind)  # median
+
+
+def test_error_control_replay_runs_the_shipped_search(monkeypatch, tmp_path):
+    """The offline replay (benchmarks/error_control_replay.py) makes the same trials and cost as
+    the live ``tol=`` solves, on a few problems of the development set."""
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import error_control
+        import error_control_replay as replay
+    finally:
+        sys.path.pop(0)
+    import rotortfe as rt
+
+    monkeypatch.setattr(replay, "CACHE", tmp_path / "tables.pkl")
+    for label, system in error_control.problem_set("development")[:3]:
+        table = replay.Table(label, system)
+        for tol in (1e-5, 1e-9):
+            for kind, solve in (("periodic", rt.periodic), ("floquet", rt.floquet)):
+                live = solve(system, tol=tol)
+                cost, true, trials = replay.replay_one(table, kind, tol)
+                assert cost == live.cost and trials == tuple(t[:2] for t in live.trials), (label, kind, tol)
+                assert np.isfinite(true) and true <= tol
