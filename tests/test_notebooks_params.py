@@ -51,6 +51,17 @@ BAD = [
     ("imposed_periodicity", "spy_nss", [2]),
     ("basis_functions", "ns_plot_max", 99),
     ("reproducibility", "budget_s", -1.0),
+    # a scalar or an empty list where a list is expected
+    ("flap_lag_stability", "nu_zeta_values", 0.7),
+    ("flap_lag_stability", "mu_values", []),
+    ("flap_lag_response", "mu_values", 0.2),
+    ("beyond_the_paper", "scale_nt", 10),
+    ("beyond_the_paper", "scale_nt", []),
+    # the trim does not converge above mu = 0.6, nor without lag stiffness
+    ("flap_lag_stability", "mu_values", [0.0, 0.7]),
+    ("flap_lag_stability", "nu_zeta_values", [0.0, 1.4]),
+    ("flap_lag_response", "mu_values", [0.2, 0.7]),
+    ("flap_lag_response", "nu_zeta_values", [0.0]),
 ]
 
 
@@ -128,3 +139,139 @@ def test_flapping_stability_reports_no_crossing_as_null(tmp_path):
     data = json.loads((results / "flapping_stability.json").read_text())
     assert data["mu_critical"] is None
     assert max(data["sweep"]["max_real"]) < 0
+
+
+def _printed(name, tmp_path):
+    """Everything the executed notebook printed (stdout streams), one string."""
+    nb = nbformat.read(tmp_path / f"{name}.out.ipynb", as_version=4)
+    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs
+                   if o.get("name") == "stdout")
+
+
+FLAP_LAG_SMALL = {"mu_values": [0.0, 0.2], "trim": "moment", "nt": 8, "ns": 6}
+
+
+def test_flap_lag_stability_compares_the_softest_with_the_stiffest_rotor(tmp_path):
+    # the order of nu_zeta_values must not decide which rotor is the soft one
+    results = _execute("flap_lag_stability", tmp_path, nu_zeta_values=[1.4, 0.7], **FLAP_LAG_SMALL)
+    data = json.loads((results / "flap_lag_stability.json").read_text())
+    assert data["soft_more_stable"] == {"moment": True}
+    assert data["min_margin"]["moment"] > 0
+    assert "soft rotor nu_zeta = 0.7, stiff rotor nu_zeta = 1.4" in _printed("flap_lag_stability", tmp_path)
+
+
+def test_flap_lag_stability_says_why_there_is_no_verdict_for_one_rotor(tmp_path):
+    results = _execute("flap_lag_stability", tmp_path, nu_zeta_values=[0.7], **FLAP_LAG_SMALL)
+    data = json.loads((results / "flap_lag_stability.json").read_text())
+    assert data["soft_more_stable"] == {}
+    assert "no verdict: comparing a soft and a stiff rotor needs two different lag frequencies" in (
+        _printed("flap_lag_stability", tmp_path))
+
+
+def test_beyond_the_paper_without_splu(tmp_path):
+    # sparse_max below every NT: splu runs for no NT, which is said, not a crash
+    results = _execute("beyond_the_paper", tmp_path, repeat=1, scale_nt=[10, 30], sparse_max=5,
+                       n_mu=2, n_gamma=2, workers=1)
+    data = json.loads((results / "beyond_the_paper.json").read_text())
+    assert data["scaling"]["nt"] == [10, 30]
+    assert "splu not run for any NT" in _printed("beyond_the_paper", tmp_path)
+
+
+@pytest.mark.parametrize("ns_cond_max", [9, 11, 12])
+def test_basis_functions_fits_the_growth_only_on_three_points(ns_cond_max, tmp_path):
+    # the growth of log10(cond) is a line through NS >= 10: three points at least
+    results = _execute("basis_functions", tmp_path, ns_cond_max=ns_cond_max)
+    data = json.loads((results / "basis_functions.json").read_text())
+    growth, at12 = data["log10_cond_growth_per_ns"], data["cond_at_ns12"]
+    if ns_cond_max >= 12:
+        assert all(g is not None for g in growth.values()) and all(c > 1 for c in at12.values())
+    else:
+        assert all(g is None for g in growth.values()) and all(c is None for c in at12.values())
+        assert "growth of log10(cond) not fitted" in _printed("basis_functions", tmp_path)
+
+
+# --- parameter-robustness of flapping_stability, convergence, imposed_periodicity,
+# --- bilinear_formulation and reproducibility
+
+
+def _stdout_of(name, tmp_path):
+    """Everything a notebook run by _execute printed to stdout, one string."""
+    nb = nbformat.read(tmp_path / f"{name}.out.ipynb", as_version=4)
+    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs
+                   if o.get("name") == "stdout")
+
+
+def test_flapping_stability_says_unstable_over_the_whole_range(tmp_path):
+    results = _execute("flapping_stability", tmp_path, mu_min=1.6, mu_max=2.0, n_mu=5, n_gamma=2)
+    data = json.loads((results / "flapping_stability.json").read_text())
+    assert data["mu_critical"] is None and min(data["sweep"]["max_real"]) > 0
+    out = _stdout_of("flapping_stability", tmp_path)
+    assert "the blade is unstable over the whole range" in out
+    assert "paper" not in out  # the paper's mu ~ 1.41 is for gamma = 11.2 only
+
+
+def test_flapping_stability_paper_value_only_for_the_papers_gamma(tmp_path):
+    _execute("flapping_stability", tmp_path, gamma=9.0, n_mu=11, n_gamma=2)
+    assert "mu ~ 1.41" not in _stdout_of("flapping_stability", tmp_path)
+
+
+def test_flapping_stability_needs_a_gamma_range(tmp_path):
+    with pytest.raises(papermill.PapermillExecutionError) as info:
+        _execute("flapping_stability", tmp_path, gamma_min=5.0, gamma_max=5.0)
+    assert info.value.cell_index == _parameters_cell("flapping_stability") + 2
+    assert info.value.ename == ParameterError.__name__ and "`gamma_max`" in info.value.evalue
+
+
+def test_convergence_constant_response_has_finite_relative_errors(tmp_path):
+    # mu = lambda_i = 0: beta is constant, beta' = 0; its errors must not be divided by ~0
+    results = _execute("convergence", tmp_path, mu=0.0, lambda_i=0.0, nts=[2, 4], nss=[4], total_nodes=8, repeats=1)
+    data = json.loads((results / "convergence.json").read_text())
+    for row in data["table2_imposed_periodicity"]:
+        assert row["displacement_error_percent"] < 1e-6 and row["velocity_error_percent"] < 1e-6
+    out = _stdout_of("convergence", tmp_path)
+    assert "differ by < 1e-9 % in beta and beta': True" in out
+    assert "relative difference ours / paper" not in out  # not the paper's problem
+    assert "NS >= 12 entries" not in out and "NS = 4 entries (no NS >= 12 given)" in out
+
+
+def test_imposed_periodicity_reports_no_unique_periodic_solution(tmp_path):
+    results = _execute("imposed_periodicity", tmp_path, mu=0.0, gamma=1e-12)
+    data = json.loads((results / "imposed_periodicity.json").read_text())
+    assert data["beta0_NT4_NS8"] is None
+    out = _stdout_of("imposed_periodicity", tmp_path)
+    assert "NoUniquePeriodicSolution" in out and "rcond of I - Phi_h" in out
+
+
+def test_imposed_periodicity_warns_above_the_stability_limit(tmp_path):
+    results = _execute("imposed_periodicity", tmp_path, gamma=12.0, mu=1.5)
+    data = json.loads((results / "imposed_periodicity.json").read_text())
+    assert data["stable_NT4_NS8"] is False
+    assert "WARNING: the blade is unstable" in _stdout_of("imposed_periodicity", tmp_path)
+
+
+@pytest.mark.parametrize("parameters, says", [
+    ({"k1": 50.0, "k2": 100.0, "m2": 0.01, "nts": [8, 16, 32, 64], "nss": [2, 4]}, "unstable"),
+    ({"nts": [256, 512, 1024], "nss": [6]}, "roundoff-bound"),
+    ({"nts": [16], "nss": [2]}, "n/a (one NT)"),
+], ids=["unstable", "roundoff", "one-nt"])
+def test_bilinear_formulation_fits_no_order_where_there_is_none(parameters, says, tmp_path):
+    results = _execute("bilinear_formulation", tmp_path, **parameters)
+    data = json.loads((results / "bilinear_formulation.json").read_text())
+    assert all(p is None for p in data["observed_order"].values())
+    assert all(says in note for note in data["observed_order_note"].values())
+
+
+def test_reproducibility_finds_the_commit_from_any_directory(tmp_path):
+    import subprocess
+
+    if subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True).returncode != 0:
+        pytest.skip("not a git checkout")
+    out = tmp_path / "reproducibility.out.ipynb"
+    papermill.execute_notebook(
+        str(NOTEBOOKS / "reproducibility.ipynb"), str(out), cwd=str(tmp_path), progress_bar=False,
+        log_output=False, execution_timeout=300,
+        parameters={"book_dir": str(ROOT / "book"), "budget_s": 1e-6, "results_dir": str(tmp_path / "results")},
+    )
+    data = json.loads((tmp_path / "results" / "reproducibility.json").read_text())
+    assert data["versions"]["git commit"] != "unknown"
+    assert "within the 1e-06 s budget: False (over it: " in _stdout_of("reproducibility", tmp_path)

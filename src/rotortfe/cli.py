@@ -38,6 +38,7 @@ __all__ = [
     "check_counts",
     "check_directory",
     "check_real",
+    "check_reals",
     "format_tables",
     "main",
     "run_notebooks",
@@ -80,6 +81,20 @@ def check_counts(values, name, minimum=1, maximum=None):
     if not values:
         raise ParameterError(f"papermill parameter `{name}`: must be a non-empty list of integers.")
     return [check_count(v, name, minimum=minimum, maximum=maximum) for v in values]
+
+
+def check_reals(values, name, **bounds):
+    """Return the parameter ``values`` (a non-empty list of reals) as a list of floats.
+
+    Every entry is checked by :func:`check_real` with ``bounds``; a scalar, a string or an
+    empty list raises :class:`ParameterError` naming ``name``.
+    """
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+        raise ParameterError(f"papermill parameter `{name}`: must be a list of real numbers, got {values!r}.")
+    values = list(values)
+    if not values:
+        raise ParameterError(f"papermill parameter `{name}`: must be a non-empty list of real numbers.")
+    return [check_real(v, name, **bounds) for v in values]
 
 
 def check_choice(value, name, allowed):
