@@ -161,3 +161,16 @@ def test_the_trim_predicts_each_newton_start_from_the_solution_sensitivities():
     sol1 = solve(s1, c1)
     assert np.abs(sol1.element_nodes - exact.element_nodes).max() < 1e-11
     assert sol1.iterations < periodic(s1, 8, 8, x0=sol0).iterations
+
+
+@pytest.mark.parametrize("backend", ["tfe", "fourier"])
+def test_rotor_loads_average_converges_across_the_reverse_flow_kinks(backend):
+    """The reverse-flow region enters and leaves the blade root twice a revolution: a kink in
+    the loads.  The uniform trapezoid rule was third order across it (C_T/sigma 2.6e-7 off
+    with 64 points at mu = 0.5, controls 1e-7 to 1.3e-6 off a trim that met 1e-10); split at
+    the crossings (and the element ends) the average converges spectrally."""
+    tr = trim(0.5, 1.4, "moment", backend=backend)
+    model = tr.system.g.__self__
+    loads = [rotor_loads(model, tr.solution.q, tr.solution.qdot, n=n) for n in (64, 1024)]
+    for key in ("CT", "CH", "CY", "CMx", "CMy"):
+        assert loads[0][key] == pytest.approx(loads[1][key], abs=1e-10), key

@@ -60,7 +60,7 @@ from .flaplag import flap_lag
 
 __all__ = ["Trim", "harmonics", "moment_trim_inflow", "rotor_loads", "trim"]
 
-_N_AVG = 64  # uniform azimuth points of the period averages (trapezoid: spectral for periodic data)
+_N_AVG = 64  # azimuth points of the period averages (see _azimuth_rule for the loads)
 
 
 def harmonics(q_func, period=2 * np.pi, n=_N_AVG):
@@ -84,7 +84,7 @@ def harmonics(q_func, period=2 * np.pi, n=_N_AVG):
     return q.mean(axis=0), 2 * (q * np.cos(w)[:, None]).mean(axis=0), 2 * (q * np.sin(w)[:, None]).mean(axis=0)
 
 
-def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
+def rotor_loads(model, q_func, qdot_func, n=_N_AVG, breaks=None):
     """Period-averaged rotor force and hub-moment coefficients per solidity.
 
     Parameters
@@ -94,7 +94,12 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
     q_func, qdot_func : callable psi (n,) -> (n, 2)
         The periodic solution.
     n : int
-        Uniform azimuth points of the average.
+        Azimuth points of the average (about; :func:`_azimuth_rule`).
+    breaks : array_like, optional
+        Azimuths (rad) where the solution is not smooth, e.g. the element ends of a
+        finite-element solution (its q' jumps there); the average is split there too.
+        Default: the ``psi_ends`` of the result ``q_func`` is a method of, if any
+        (``rotor_loads(model, sol.q, sol.qdot)`` of a finite-element ``sol``).
 
     Returns
     -------
@@ -103,10 +108,12 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
         advancing side) and ``CMx``, ``CMy`` (hub roll and pitch moments), all divided by
         sigma; C_T/sigma = (1/2) < int_0^1 (F_n cos beta - F_z sin beta sin zeta) dr >.
     """
-    psi = np.arange(n) * 2 * np.pi / n
+    blade = model.blade
+    if breaks is None:
+        breaks = getattr(getattr(q_func, "__self__", None), "psi_ends", None)
+    psi, weights = _azimuth_rule(blade, q_func, qdot_func, n, breaks)
     q, v = np.asarray(q_func(psi)), np.asarray(qdot_func(psi))
     b, z, bd, zd = q[:, 0], q[:, 1], v[:, 0], v[:, 1]
-    blade = model.blade
     r_star = reverse_flow_radius(b, z, zd, psi, blade.mu, blade.inflow)
     r, w = span_rule(r_star, blade.n_span)
     u_t, u_p = section_velocities(b[:, None], z[:, None], bd[:, None], zd[:, None], psi[:, None], r,
@@ -123,8 +130,55 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG):
     mx = mb * sp + mz * (-sb * cp)
     my = -mb * cp + mz * (-sb * sp)
     k = model.a / model.gamma
-    return {"CT": 0.5 * fzh.mean(), "CH": 0.5 * fx.mean(), "CY": 0.5 * fy.mean(),
-            "CMx": k * mx.mean(), "CMy": k * my.mean()}
+    return {"CT": 0.5 * (weights @ fzh), "CH": 0.5 * (weights @ fx), "CY": 0.5 * (weights @ fy),
+            "CMx": k * (weights @ mx), "CMy": k * (weights @ my)}
+
+
+def _reverse_flow_radius_at(blade, q_func, qdot_func, psi):
+    q, v = np.asarray(q_func(psi)), np.asarray(qdot_func(psi))
+    return np.real(reverse_flow_radius(q[:, 0], q[:, 1], v[:, 1], psi, blade.mu, blade.inflow))
+
+
+def _azimuth_rule(blade, q_func, qdot_func, n, breaks=None):
+    """Nodes psi and weights (summing to 1) of the period averages of :func:`rotor_loads`.
+
+    The loads are smooth in psi except where the reverse-flow radius r* crosses the
+    blade root or tip: the span integral's reverse-flow piece starts there like a
+    power of (psi - psi_0), a kink in a high derivative.  The uniform trapezoid rule
+    (spectral for smooth periodic data) is only third order across it: with 64 points
+    C_T/sigma was 2.6e-7 off at mu = 0.5, the trim controls 1e-7 to 1.3e-6 off while the
+    trim equations met 1e-10.  So the crossings are located (sign changes of r* on n
+    uniform points, refined by brentq on the solution) and the period is split there
+    into Gauss-Legendre pieces of about n points in all, and at ``breaks`` (where the
+    solution itself has kinks); with neither (hover, or r* never on the blade, and a
+    smooth solution) the uniform rule is kept.  The crossings need no more than about
+    1e-8 rad: misplacing a kink of this order by d changes the average by ~d^3.
+    """
+    psi = np.arange(n) * 2 * np.pi / n
+    r = _reverse_flow_radius_at(blade, q_func, qdot_func, psi)
+    cuts = []
+    for edge in (0.0, 1.0):
+        side = r > edge
+        for i in np.flatnonzero(side != np.roll(side, -1)):
+            a, b = psi[i], psi[i] + 2 * np.pi / n  # b may pass 2 pi: the solution is periodic
+
+            def f(x, edge=edge):
+                return float(_reverse_flow_radius_at(blade, q_func, qdot_func, np.array([x]))[0]) - edge
+
+            cuts.append(brentq(f, a, b, xtol=1e-8) % (2 * np.pi))
+    if breaks is not None:
+        cuts.extend(np.mod(np.asarray(breaks, dtype=float), 2 * np.pi))
+    if not cuts:
+        return psi, np.full(n, 1.0 / n)
+    cuts = np.unique(np.round(cuts, 12))  # element ends 0 and 2 pi coincide
+    ends = np.append(cuts, cuts[0] + 2 * np.pi)
+    nodes, weights = [], []
+    for lo, hi in zip(ends[:-1], ends[1:]):
+        m = max(8, int(round(n * (hi - lo) / (2 * np.pi))))
+        t, w = np.polynomial.legendre.leggauss(m)
+        nodes.append(lo + 0.5 * (hi - lo) * (t + 1.0))
+        weights.append(0.5 * (hi - lo) * w / (2 * np.pi))
+    return np.concatenate(nodes) % (2 * np.pi), np.concatenate(weights)
 
 
 def moment_trim_inflow(mu, ct, f_over_a):
@@ -361,8 +415,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     state = {"count": 0, "last": None, "key": None}
 
     def loads_of(system, sol):
-        q = last_psi(sol.q)  # rotor_loads and harmonics sample q on the same grid
-        return (rotor_loads(system.g.__self__, q, sol.qdot), *harmonics(q))
+        q = last_psi(sol.q)  # one-entry cache: harmonics and the uniform rule of rotor_loads share a grid
+        return (rotor_loads(system.g.__self__, q, sol.qdot, breaks=getattr(sol, "psi_ends", None)), *harmonics(q))
 
     def evaluate(controls):
         key = tuple(float(c) for c in controls)
