@@ -46,6 +46,7 @@ Here mu is the advance ratio in the hub plane, mu = V cos(alpha) / (Omega R).
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -148,24 +149,21 @@ def _azimuth_rule(blade, q_func, qdot_func, n, breaks=None):
     (spectral for smooth periodic data) is only third order across it: with 64 points
     C_T/sigma was 2.6e-7 off at mu = 0.5, the trim controls 1e-7 to 1.3e-6 off while the
     trim equations met 1e-10.  So the crossings are located (sign changes of r* on n
-    uniform points, refined by brentq on the solution) and the period is split there
-    into Gauss-Legendre pieces of about n points in all, and at ``breaks`` (where the
-    solution itself has kinks); with neither (hover, or r* never on the blade, and a
-    smooth solution) the uniform rule is kept.  The crossings need no more than about
-    1e-8 rad: misplacing a kink of this order by d changes the average by ~d^3.
+    uniform points, refined by regula falsi on the solution, all crossings at once) and
+    the period is split there into Gauss-Legendre pieces of about n points in all, and
+    at ``breaks`` (where the solution itself has kinks); with neither (hover, or r*
+    never on the blade, and a smooth solution) the uniform rule is kept.  The crossings
+    need about 1e-6 rad: misplacing a kink of this order by d changes the average by ~d^3.
     """
     psi = np.arange(n) * 2 * np.pi / n
     r = _reverse_flow_radius_at(blade, q_func, qdot_func, psi)
     cuts = []
     for edge in (0.0, 1.0):
         side = r > edge
-        for i in np.flatnonzero(side != np.roll(side, -1)):
-            a, b = psi[i], psi[i] + 2 * np.pi / n  # b may pass 2 pi: the solution is periodic
-
-            def f(x, edge=edge):
-                return float(_reverse_flow_radius_at(blade, q_func, qdot_func, np.array([x]))[0]) - edge
-
-            cuts.append(brentq(f, a, b, xtol=1e-8) % (2 * np.pi))
+        i = np.flatnonzero(side != np.roll(side, -1))
+        if i.size:
+            cuts.extend(_refined_crossings(blade, q_func, qdot_func, edge, psi[i], psi[i] + 2 * np.pi / n,
+                                           r[i] - edge, r[(i + 1) % n] - edge))
     if breaks is not None:
         cuts.extend(np.mod(np.asarray(breaks, dtype=float), 2 * np.pi))
     if not cuts:
@@ -174,11 +172,35 @@ def _azimuth_rule(blade, q_func, qdot_func, n, breaks=None):
     ends = np.append(cuts, cuts[0] + 2 * np.pi)
     nodes, weights = [], []
     for lo, hi in zip(ends[:-1], ends[1:]):
-        m = max(8, int(round(n * (hi - lo) / (2 * np.pi))))
-        t, w = np.polynomial.legendre.leggauss(m)
+        t, w = _gauss(max(8, int(round(n * (hi - lo) / (2 * np.pi)))))
         nodes.append(lo + 0.5 * (hi - lo) * (t + 1.0))
         weights.append(0.5 * (hi - lo) * w / (2 * np.pi))
     return np.concatenate(nodes) % (2 * np.pi), np.concatenate(weights)
+
+
+def _refined_crossings(blade, q_func, qdot_func, edge, a, b, fa, fb, tol=1e-10, max_steps=8):
+    """Roots of r*(psi) - edge bracketed by [a, b] (arrays), by Illinois regula falsi, vectorized.
+
+    One evaluation of the solution per step for all brackets; r* is smooth there, so a
+    few steps reach |r* - edge| <= tol (psi to ~tol / |dr*/dpsi|).
+    """
+    c = a
+    for _ in range(max_steps):
+        c = b - fb * (b - a) / (fb - fa)
+        fc = _reverse_flow_radius_at(blade, q_func, qdot_func, c) - edge
+        if np.max(np.abs(fc)) <= tol:
+            break
+        # the root stays bracketed by (a, b) <- (b, c) if f changed sign, else (a, c); Illinois
+        # halves f(a) when a is kept, so that one end cannot stay for ever
+        swap = np.sign(fc) != np.sign(fb)
+        a, fa = np.where(swap, b, a), np.where(swap, fb, 0.5 * fa)
+        b, fb = c, fc
+    return list(np.mod(c, 2 * np.pi))
+
+
+@lru_cache(maxsize=64)
+def _gauss(m):
+    return np.polynomial.legendre.leggauss(m)
 
 
 def moment_trim_inflow(mu, ct, f_over_a):
