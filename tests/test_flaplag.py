@@ -344,3 +344,10 @@ def test_continuation_costs_fewer_periodic_solves_than_independent_points_on_fin
     for mu in mus:
         study.stability(mu, 1.4, "propulsive", resolve_frequency=False)
     assert continued < len(solves), (continued, len(solves))
+
+
+def test_stability_sweep_takes_single_values_for_its_sequences():
+    from rotortfe.studies import flaplag as study
+
+    one = study.stability_sweep([0.0, 0.05], nu_zeta_values=1.4, trim_methods="moment")
+    assert list(one) == ["mu", "moment"] and list(one["moment"]) == ["1.4"]

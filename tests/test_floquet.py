@@ -126,3 +126,16 @@ def test_stability_boundary_is_silent_about_unresolved_decaying_modes():
         warnings.simplefilter("error")
         b = rt.stability_boundary(make, (-1.0, 1.0), nt=8, ns=12)
     assert abs(b.value) < 1e-10
+
+
+def test_an_overflowing_transition_matrix_raises_a_numerical_error():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # numpy's own overflow warnings on the way
+        with pytest.raises(rt.errors.NumericalError, match="not finite"):
+            rt.floquet(rt.models.flapping(mu=1e3), tol=1e-6)
+
+
+def test_studies_are_reachable_from_the_package():
+    assert rt.studies.convergence.__name__ == "rotortfe.studies.convergence"

@@ -174,3 +174,8 @@ def test_rotor_loads_average_converges_across_the_reverse_flow_kinks(backend):
     loads = [rotor_loads(model, tr.solution.q, tr.solution.qdot, n=n) for n in (64, 1024)]
     for key in ("CT", "CH", "CY", "CMx", "CMy"):
         assert loads[0][key] == pytest.approx(loads[1][key], abs=1e-10), key
+
+
+def test_trim_needs_a_lift_slope():
+    with pytest.raises(InputError, match="`c1`"):
+        trim(0.2, 1.4, "moment", c1=0.0)

@@ -20,6 +20,15 @@ from .sweep import Record, sweep  # rotortfe.sweep is the function; the module: 
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name):
+    # rt.studies (the notebooks' data layer) on first use, so that `import rotortfe` stays lean
+    if name == "studies":
+        import importlib
+
+        return importlib.import_module(".studies", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 __all__ = [
     "FloquetResult",
     "LinearSystem",

@@ -20,7 +20,7 @@ from scipy.optimize import brentq
 from . import _validate
 from ._results import ReadOnlyArrays
 from .element import check_counts
-from .errors import AccuracyWarning, InputError
+from .errors import AccuracyWarning, InputError, NumericalError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
@@ -220,6 +220,11 @@ def floquet_decomposition(Phi, period):
     multipliers, exponents : ndarray, shape (n,), complex
     eigenvectors : ndarray, shape (n, n), complex (columns)
     """
+    if not np.isfinite(Phi).all():
+        raise NumericalError(
+            "the transition matrix is not finite: the homogeneous solutions grow beyond the range of "
+            "double precision within one period (multipliers above ~1e308); the exponents cannot be computed."
+        )
     lam, vec = np.linalg.eig(Phi)
     eta = exponents_from_multipliers(lam, period)
     order = exponent_order(eta)
@@ -228,8 +233,9 @@ def floquet_decomposition(Phi, period):
     small = np.abs(lam) < UNRESOLVED * scale
     if small.any():
         warnings.warn(
-            f"{int(small.sum())} of {lam.size} Floquet multipliers lie at roundoff level (|Lambda| < "
-            f"{UNRESOLVED:.0e} max|Phi_ij| = {UNRESOLVED * scale:.1e}, smallest {np.abs(lam).min():.1e}): "
+            f"{int(small.sum())} of {lam.size} Floquet multipliers lie at roundoff level (|Lambda| below "
+            f"{UNRESOLVED:.0e} max|Phi_ij|, i.e. below {UNRESOLVED * scale:.1e} with max|Phi_ij| = {scale:.1e}; "
+            f"smallest {np.abs(lam).min():.1e}): "
             "the exponents of these strongly decaying modes have few or no correct digits (an exactly zero "
             "multiplier gives -inf); the other exponents, and the stability (the largest real part), are "
             "not affected.",

@@ -430,6 +430,9 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         solve.last = start.solution
     lam_m, alpha_m = moment_trim_inflow(mu, ct, f_over_a)
     flap_lag(mu, lam_m, 0.0, **blade_kw)  # validate the blade data once, before iterating
+    if not c1 > 0:
+        raise InputError(f"`c1` (the lift-curve slope) must be > 0 for a trim: without lift there is no "
+                         f"thrust to trim; got {c1!r}.")
 
     # linear-theory start (uniform inflow, hinged blade): thrust and zero first harmonics
     th0 = (2 * ct_sigma / c1 + lam_m / 2) * 3 / (1 + 1.5 * mu**2)
@@ -554,7 +557,12 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         # used to take 30 more solves after meeting tol, 54 in all at mu = 0.
         x, res, sol = done.x, done.residual, None
     except ConvergenceError as exc:  # the periodic solver failed inside the trim loop
-        raise ConvergenceError(f"trim at mu = {mu:g} failed: {exc}", residual=exc.residual) from exc
+        hint = ""
+        if abs(nu_zeta - 1.0) < 0.05 and zeta_zeta == 0.0:
+            # the 1/rev blade loads drive an undamped lag mode at resonance
+            hint = (f" nu_zeta = {nu_zeta:g} is at the 1/rev lag resonance and the lag has no structural "
+                    "damping: give zeta_zeta > 0 (e.g. 0.02) or move nu_zeta.")
+        raise ConvergenceError(f"trim at mu = {mu:g} failed: {exc}{hint}", residual=exc.residual) from exc
     norm = float(np.max(np.abs(res)))
     if not np.isfinite(norm) or norm > tol:
         raise ConvergenceError(

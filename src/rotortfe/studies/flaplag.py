@@ -193,9 +193,14 @@ def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propuls
     mus = _validate.array(np.atleast_1d(mu_values), "mu_values", shape=(None,))
     if "start" in trim_kw:
         raise InputTypeError("`start` is chosen by stability_sweep itself (the previous advance ratio's trim).")
+    # a single value where a sequence is expected: a string would be iterated letter by letter
+    if isinstance(trim_methods, str):
+        trim_methods = (trim_methods,)
+    nu_zeta_values = _validate.array(np.atleast_1d(nu_zeta_values), "nu_zeta_values", shape=(None,))
     out = {"mu": [float(m) for m in mus]}
     for method in trim_methods:
         _validate.choice(method, "trim_methods", _TRIMS)
+    for method in trim_methods:
         per = {}
         for nz in nu_zeta_values:
             pts, previous = [], None
