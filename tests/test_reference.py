@@ -372,3 +372,14 @@ def test_fourier_converges_for_a_constant_response():
 
     r = rt.periodic(system, tol=1e-10)
     assert rt.reference.periodic_error(r, ref) <= 1e-10
+
+
+def test_exact_hover_exponents_compare_with_floquet_as_documented():
+    from rotortfe import floquet
+    from rotortfe.floquet import exponents_from_multipliers
+    from rotortfe.reference import exponent_error
+
+    exact = exact_hover_exponents(5.0)
+    principal = exponents_from_multipliers(np.exp(2 * np.pi * exact), 2 * np.pi)
+    eta = floquet(flapping(gamma=5.0, mu=0.0), 8, 12).exponents
+    assert exponent_error(eta, principal) < 1e-12

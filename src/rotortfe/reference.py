@@ -351,7 +351,11 @@ def exact_hover_exponents(gamma):
     Returns
     -------
     ndarray, shape (2,), complex
-        Sorted by descending real part, then ascending imaginary part.
+        Sorted by descending real part, then ascending imaginary part.  Im eta is the
+        true frequency (per rev), not reduced modulo 2 pi / T as the principal logarithm of
+        :func:`rotortfe.floquet` reduces it: compare with floquet's exponents (e.g. by
+        :func:`exponent_error`) after ``exponents_from_multipliers(np.exp(2 * np.pi * eta), 2 * np.pi)``
+        (:mod:`rotortfe.floquet`).
     """
     gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     a = gamma / 16.0
