@@ -141,3 +141,17 @@ def test_banded_and_dense_condensations_give_the_same_correction():
     np.testing.assert_allclose(band.correction, dense.correction, rtol=0, atol=1e-10 * np.abs(dense.correction).max())
     with pytest.raises(InputTypeError, match="banded"):
         rt.estimate.transition_correction(system, 3, 7, banded="yes")
+
+
+@pytest.mark.filterwarnings("ignore::rotortfe.errors.AccuracyWarning")
+@pytest.mark.parametrize(("c", "k"), [(2.5, 1.0), (3.0, 1.0), (4.0, 1.0), (5.0, 1.0), (6.0, 1.0), (0.0, -4.0)])
+@pytest.mark.parametrize(("nt", "ns"), [(16, 20), (32, 16)])
+def test_roundoff_floor_bounds_the_error_of_a_multiplier_far_below_the_largest(c, k, nt, ns):
+    """q'' + c q' + k q = 0: the small multiplier is 1e-5 .. 1e-16 of the large one, so eig finds it
+    only to ~eps ||Phi|| absolute (ROUNDOFF_ABSOLUTE); on resolved meshes its exponent's error
+    (against the exact roots) stays below the floor of exponent_roundoff."""
+    f = rt.floquet(rt.LinearSystem(1.0, c, k), nt, ns)
+    roots = np.roots([1.0, c, k]).astype(complex)
+    small = np.argmin(np.abs(f.multipliers))
+    error = np.min(np.abs(f.exponents[small] - roots))
+    assert error <= rt.estimate.exponent_roundoff(f)[small]

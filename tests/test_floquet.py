@@ -139,3 +139,10 @@ def test_an_overflowing_transition_matrix_raises_a_numerical_error():
 
 def test_studies_are_reachable_from_the_package():
     assert rt.studies.convergence.__name__ == "rotortfe.studies.convergence"
+
+
+def test_max_real_exponent_is_floquets_largest_real_part():
+    from rotortfe.floquet import max_real_exponent
+
+    system = rt.models.flapping(gamma=11.2, mu=1.5)
+    assert max_real_exponent(system, 8, 12) == rt.floquet(system, 8, 12).max_real

@@ -24,7 +24,8 @@ from .errors import AccuracyWarning, InputError, NumericalError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
-__all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "stability_boundary"]
+__all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "max_real_exponent",
+           "stability_boundary"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +79,7 @@ def exponents_from_multipliers(multipliers, period):
     """eta = ln(Lambda)/T with the principal logarithm (complex), same shape; -inf for Lambda = 0."""
     lam = np.asarray(multipliers, dtype=complex)
     if np.any(lam == 0):
+        # not log(0) / T: complex -inf / T is -inf + nan j
         with np.errstate(divide="ignore"):
             return np.where(lam == 0, -np.inf, np.log(np.where(lam == 0, 1.0, lam)) / period)
     return np.log(lam) / period
@@ -288,6 +290,17 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
 
 
+def max_real_exponent(system, nt, ns, *, nq=None):
+    """max_k Re eta_k of :func:`floquet` (1/rad; > 0: unstable), for stability scans.
+
+    Without the :class:`~rotortfe.errors.AccuracyWarning` of multipliers at roundoff
+    level: those are the most strongly decaying modes, never the largest exponent.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        return floquet(system, nt, ns, nq=nq).max_real
+
+
 @dataclass(frozen=True)
 class StabilityBoundary:
     """Where max Re eta crosses zero.
@@ -352,9 +365,7 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     maxiter = _validate.count(maxiter, "maxiter", minimum=1)
 
     def f(x):
-        with warnings.catch_warnings():  # only the largest exponent matters here, and it is resolved
-            warnings.simplefilter("ignore", AccuracyWarning)
-            return floquet(make_system(x), nt, ns, nq=nq).max_real
+        return max_real_exponent(make_system(x), nt, ns, nq=nq)
 
     fa, fb = f(a), f(b)
     if np.sign(fa) == np.sign(fb):

@@ -202,7 +202,6 @@ def _fd_jacobians(g, q, qdot, psi):
         e = np.zeros((n, nd))
         e[:, k] = hq
         jq[:, :, k] = (g(q + e, qdot, psi) - g(q - e, qdot, psi)) / (2 * hq[:, None])
-        e[:, k] = 0
         e[:, k] = hv
         jv[:, :, k] = (g(q, qdot + e, psi) - g(q, qdot - e, psi)) / (2 * hv[:, None])
     return jq, jv

@@ -182,7 +182,9 @@ def _refined_crossings(blade, q_func, qdot_func, edge, a, b, fa, fb, tol=1e-10, 
     """Roots of r*(psi) - edge bracketed by [a, b] (arrays), by Illinois regula falsi, vectorized.
 
     One evaluation of the solution per step for all brackets; r* is smooth there, so a
-    few steps reach |r* - edge| <= tol (psi to ~tol / |dr*/dpsi|).
+    few steps reach |r* - edge| <= tol (psi to ~tol / |dr*/dpsi|).  Not
+    scipy.optimize.elementwise.find_root (same roots): its overhead is ~2.2 ms a call,
+    and warm studies.flaplag.stability(0.3, 1.4) took 97-102 ms with it against 67-68 ms.
     """
     c = a
     for _ in range(max_steps):
@@ -440,8 +442,11 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     state = {"count": 0, "last": None, "key": None}
 
     def loads_of(system, sol):
-        q = last_psi(sol.q)  # one-entry cache: harmonics and the uniform rule of rotor_loads share a grid
-        return (rotor_loads(system.g.__self__, q, sol.qdot, breaks=getattr(sol, "psi_ends", None)), *harmonics(q))
+        # one-entry cache: harmonics and the crossing search of rotor_loads sample q on the same
+        # uniform grid; harmonics first, as rotor_loads then moves on to its Gauss nodes
+        q = last_psi(sol.q)
+        flapping = harmonics(q)
+        return (rotor_loads(system.g.__self__, q, sol.qdot, breaks=getattr(sol, "psi_ends", None)), *flapping)
 
     def evaluate(controls):
         key = tuple(float(c) for c in controls)

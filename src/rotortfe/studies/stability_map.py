@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ..floquet import floquet
+from ..floquet import max_real_exponent
 from ..models.flapping import flapping
 from ..sweep import sweep
 
@@ -11,7 +11,7 @@ __all__ = ["flapping_max_real", "stability_map"]
 
 def flapping_max_real(mu, gamma, nt=8, ns=12):
     """max Re eta of the homogeneous Eq. (49) at advance ratio ``mu`` and Lock number ``gamma`` (1/rad)."""
-    return floquet(flapping(gamma=gamma, mu=mu), nt, ns).max_real
+    return max_real_exponent(flapping(gamma=gamma, mu=mu), nt, ns)
 
 
 def stability_map(mus, gammas, nt=8, ns=12, executor=None, progress=False):
