@@ -27,8 +27,9 @@ import numpy as np
 
 import rotortfe as rt
 from rotortfe import adaptive
-from rotortfe.estimate import exponent_errors, exponent_roundoff, transition_correction
+from rotortfe.estimate import exponent_errors, exponent_roundoff, resonance_amplification, transition_correction
 from rotortfe.floquet import FloquetResult, floquet_decomposition
+from rotortfe.periodic import RCOND_MIN, periodic_linear
 from rotortfe.reference import exponent_error, fourier_periodic, periodic_error, transition_matrix_ivp
 
 HERE = Path(__file__).resolve().parent
@@ -59,9 +60,9 @@ class Table:
             ref, eta = self.references()
             try:
                 if kind == "periodic":
-                    r = rt.periodic(self.system, nt, ns)
+                    r = periodic_linear(self.system, nt, ns, None, "auto", RCOND_MIN)
                     est, sigma = adaptive.periodic_estimate(self.system, r)
-                    self.entries[key] = {"est": est, "sigma": sigma, "true": periodic_error(r, ref)}
+                    self.entries[key] = {"est": est, "sigma": sigma, "true": periodic_error(r, ref), "rcond": r.rcond}
                 else:
                     tc = transition_correction(self.system, nt, ns, None)
                     lam, ex, vec = floquet_decomposition(tc.transition_matrix, self.system.period)
@@ -71,6 +72,13 @@ class Table:
                                          "true": exponent_error(r.exponents, eta)}
             except rt.errors.RotorTFEError:
                 self.entries[key] = None
+        return self.entries[key]
+
+    def amplification(self, nt, ns):
+        """resonance_amplification of the mesh (tabulated: asked only near resonance)."""
+        key = ("amplification", nt, ns)
+        if key not in self.entries:
+            self.entries[key] = resonance_amplification(self.system, nt, ns)
         return self.entries[key]
 
     def true(self, kind, nt, ns):
@@ -128,9 +136,10 @@ def replay_one(table, kind, tol, periodic_search=None, floquet_search=None):
             e = table.entry(kind, r.nt, r.ns)
             if e is None:
                 raise rt.errors.ConvergenceError("unsolvable mesh", residual=np.inf)
-            if e["est"] == 0.0:
+            est = adaptive._near_resonance(e["est"], tol, e["rcond"], lambda: table.amplification(r.nt, r.ns))
+            if est == 0.0:
                 return 0.0, None, 0.0
-            return e["est"], (np.log(e["est"]), e["sigma"], r.nt, r.ns, 1.0), np.log(tol)
+            return est, (np.log(est), e["sigma"], r.nt, r.ns, 1.0), np.log(tol)
     else:
         a, b, lo, hi = params["decay_prior"]
         prior = float(np.clip(a - b * table.cycles, lo, hi))

@@ -179,3 +179,38 @@ def test_nt_multiple_arguments():
         rt.floquet(system, tol=1e-6, nt_multiple=8, nt_max=4)
     with pytest.raises(InputTypeError, match="only go with `tol`"):
         rt.floquet(system, 4, 6, nt_multiple=2)
+
+
+def _forced_at_resonance(c, w):
+    return rt.LinearSystem(1.0, c, w * w, lambda p: np.cos(w * p)[:, None])
+
+
+@pytest.mark.parametrize("c, w, tol", [(1e-9, 1.0, 1e-8), (1e-6, 1.0, 1e-10), (1e-4, 2.0, 1e-10)])
+def test_periodic_refuses_a_tol_below_the_roundoff_amplified_near_resonance(c, w, tol):
+    """These returned true errors above tol (1.7e-6 for tol = 1e-8 at c = 1e-9) with estimates below
+    1e-15: the local estimate does not see roundoff amplified by 1 / rcond."""
+    with pytest.raises(rt.errors.ConvergenceError, match="limited by roundoff") as info:
+        rt.periodic(_forced_at_resonance(c, w), tol=tol)
+    assert info.value.residual > tol
+
+
+@pytest.mark.parametrize("c, w", [(1e-9, 1.0), (1e-6, 1.0), (1e-4, 2.0), (1e-3, 1.0), (1e-2, 3.0)])
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_periodic_near_resonance_meets_tol_or_says_why(c, w, tol):
+    system = _forced_at_resonance(c, w)
+    try:
+        r = rt.periodic(system, tol=tol)
+    except rt.errors.ConvergenceError as exc:
+        assert "limited by roundoff" in str(exc) and exc.residual > tol
+        return
+    ref = fourier_periodic(system)
+    assert rt.reference.periodic_error(r, ref) <= tol
+    assert r.error_estimate >= rt.reference.periodic_error(r, ref) / 10
+
+
+@pytest.mark.parametrize("w, tol", [(1.0, 1e-2), (2.0, 1e-4), (3.0, 1e-2), (5.0, 1e-4)])
+def test_periodic_tol_at_an_undamped_resonance_raises(w, tol):
+    """No periodic solution: c = 1 and 3 at tol = 1e-2 and 5 at 1e-4 were returned (q0 = -3e4,
+    -1.5e8, -3.8e6) with estimates meeting tol."""
+    with pytest.raises(rt.errors.NoUniquePeriodicSolution):
+        rt.periodic(_forced_at_resonance(0.0, w), tol=tol)

@@ -234,3 +234,49 @@ def test_qdot_at_element_ends_far_from_the_first_period(flap):
     r = rt.periodic(flap, 8, 10)
     for k in (1, 1e3, 1e6):
         np.testing.assert_array_equal(r.qdot([2 * np.pi * k]), r.qdot0[None, :])
+
+
+def _forced_at_resonance(c, w):
+    """q'' + c q' + w^2 q = cos(w psi): at resonance, no periodic solution for c = 0."""
+    return rt.LinearSystem(1.0, c, w * w, lambda p: np.cos(w * p)[:, None])
+
+
+@pytest.mark.parametrize("mesh", [(2, 6), (2, 8), (4, 8)])
+def test_a_resonance_the_mesh_does_not_resolve_warns(mesh):
+    """The undamped resonance has no periodic solution, but these meshes put the discrete
+    multiplier 1e-2 ... 4e-10 away from 1 and returned q0 = -7.5e3 ... -7e9 silently."""
+    with pytest.warns(rt.errors.AccuracyWarning, match="does not resolve how near the system is to resonance") as record:
+        r = rt.periodic(_forced_at_resonance(0.0, 2.0), *mesh)
+    assert r.rcond < 0.1
+    assert "times its distance from 1" in str(record[0].message)
+
+
+def test_the_resolved_resonance_raises():
+    with pytest.raises(NoUniquePeriodicSolution):
+        rt.periodic(_forced_at_resonance(0.0, 2.0), 8, 12)
+
+
+@pytest.mark.parametrize("c, mesh", [(1e-9, (4, 8)), (1e-9, (8, 12)), (1e-6, (8, 12)), (1e-4, (4, 8))])
+def test_a_resolved_near_resonance_does_not_warn(c, mesh):
+    """Lightly damped at resonance: rcond 3e-9 ... 3e-4 (checked), multipliers resolved, no warning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", rt.errors.AccuracyWarning)
+        r = rt.periodic(_forced_at_resonance(c, 1.0), *mesh)
+    from rotortfe.periodic import RESONANCE_CHECK
+
+    assert r.rcond < RESONANCE_CHECK  # the check ran
+    # exact: q = sin(psi) / c
+    np.testing.assert_allclose(r.qdot0[0] * c, 1.0, rtol=2e-4)
+
+
+def test_resonance_amplification_separates_resolved_from_unresolved():
+    from rotortfe.estimate import resonance_amplification
+
+    disc, floor = resonance_amplification(_forced_at_resonance(0.0, 2.0), 4, 8)
+    assert disc > 0.5  # the mesh cannot tell whether the multiplier is 1
+    disc, floor = resonance_amplification(_forced_at_resonance(1e-6, 1.0), 8, 12)
+    assert disc < 1e-12 and 1e-9 < floor < 1e-6  # resolved; roundoff / (pi c) ~ 3e-8
+    disc, floor = resonance_amplification(rt.models.flapping(), 8, 12)
+    assert disc < 1e-12 and floor < 1e-12  # far from resonance (rcond 0.87)

@@ -138,10 +138,22 @@ by a third 2-3 nodes larger (2.4-2.9); one random problem needs four trials
 
 Limits (documented, measured on fresh random problems, not proven)
 ------------------------------------------------------------------
-* The periodic estimate is of the local error.  Errors that are not
-  local are not seen: near resonance (small rcond of I - Phi_h, see
-  :mod:`rotortfe.periodic`) the periodic solution amplifies local errors by
-  about 1/rcond, and the estimate is then optimistic by that factor.
+* The periodic estimate is of the local error.  Near resonance (a multiplier
+  near 1, small rcond of I - Phi_h, see :mod:`rotortfe.periodic`) the periodic
+  solution amplifies the error of that multiplier by 1 / |1 - Lambda|, which no
+  local estimate sees.  So when a trial is about to be accepted with rcond below
+  ``rotortfe.periodic.RESONANCE_CHECK`` (0.1), the amplified multiplier error
+  (:func:`rotortfe.estimate.resonance_amplification`, one extra condensation) is
+  added to the estimate, and so is its roundoff floor; when only that floor
+  exceeds tol, a :class:`~rotortfe.errors.ConvergenceError` names it.  Measured
+  on q'' + c q' + w^2 q = cos w psi (forced at resonance), tol = 1e-4, 1e-8, 1e-10:
+  c = 1e-9 and 1e-6 returned true errors of 1.7e-6 and 7.5e-9 for tol = 1e-8 and
+  1e-10 with estimates below 1e-15 before; now they raise (floors 4e-5 and
+  3e-8), and every returned case has its true error below tol (c = 1e-9 ... 1e-2).
+  Undamped resonances (c = 0, w = 1, 2, 3, 5) raise NoUniquePeriodicSolution,
+  except w = 5 at tol = 1e-2: the pilot (1, 7) meets tol with rcond 1.5, its
+  multipliers too coarse to come near 1, and is returned (q0 = -0.087 for a
+  problem with no periodic solution).  Problems with rcond >= 0.1 pay nothing.
 * Smoothness is assumed.  For coefficients with a kink or step *inside* an
   element the Legendre coefficients decay algebraically, the next degrees do
   not carry the error and the estimate can be optimistic by orders of
@@ -172,7 +184,7 @@ Limits (documented, measured on fresh random problems, not proven)
   :class:`~rotortfe.errors.ConvergenceError` is raised (the
   critically damped q'' + 2 q' + q = 0, floor 2e-7, meets tol = 1e-4 and
   refuses 1e-8).
-* Roundoff is not in the estimate: the true error has a floor of ~1e-13
+* Roundoff is not in the periodic estimate (except near resonance, above): the true error has a floor of ~1e-13
   relative for the periodic response (~1e-12 for NT > 30 or NS > 20) and ~1e-12 for the
   exponents (more when the eigenvalues are ill conditioned), below which the
   estimate keeps falling while the error does not.
@@ -190,9 +202,15 @@ from numpy.polynomial import legendre as npleg
 from . import _validate
 from .basis import nodes as _nodes
 from .errors import ConvergenceError, InputTypeError
-from .estimate import bubble_correction, exponent_errors, exponent_roundoff, transition_correction
+from .estimate import (
+    bubble_correction,
+    exponent_errors,
+    exponent_roundoff,
+    resonance_amplification,
+    transition_correction,
+)
 from .floquet import FloquetResult, floquet_decomposition
-from .periodic import RCOND_MIN, PeriodicResult, periodic
+from .periodic import _METHODS, RCOND_MIN, RESONANCE_CHECK, PeriodicResult, periodic_linear
 from .systems import LinearSystem
 
 __all__ = [
@@ -458,6 +476,28 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
     )
 
 
+def _near_resonance(est, tol, rcond, amplification):
+    """The periodic estimate with, when it meets tol at rcond < RESONANCE_CHECK, the amplified multiplier error.
+
+    Near resonance the local estimate cannot see the error of the multiplier nearest 1,
+    amplified by 1 / |1 - Lambda| ("Limits" in the module docstring).  ``amplification``:
+    a callable giving (discretization, roundoff) of
+    :func:`rotortfe.estimate.resonance_amplification` (called only if needed).  Raises
+    ConvergenceError when only the roundoff part exceeds tol.
+    """
+    if est > tol or rcond >= RESONANCE_CHECK:
+        return est
+    amplified, floor = amplification()
+    if max(est, amplified) <= tol < floor:
+        raise ConvergenceError(
+            f"periodic(tol=...): the response is limited by roundoff to about {floor:.1e} relative, above "
+            f"tol = {tol:.1e}: the system is nearly resonant (rcond(I - Phi_h) = {rcond:.1e}), and the "
+            "roundoff of its multipliers is amplified by about 1 / rcond; a finer mesh cannot help.",
+            residual=floor,
+        )
+    return max(est, amplified, floor)
+
+
 def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MIN, nt_max=4096, nt_multiple=1):
     """Periodic response to a relative accuracy ``tol`` (NT, NS chosen; module docstring).
 
@@ -483,12 +523,15 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         A PeriodicResult with ``tol``, ``error_estimate``, ``cost``, ``trials``.
     """
     tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
+    _validate.choice(method, "method", _METHODS)
+    rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
 
     def solve(nt, ns):
-        return periodic(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min)
+        return periodic_linear(system, nt, ns, nq, method, rcond_min)
 
     def estimate(r):
         est, sigma = periodic_estimate(system, r)
+        est = _near_resonance(est, tol, r.rcond, lambda: resonance_amplification(system, r.nt, r.ns, r.nq))
         if est == 0.0:
             return est, None, 0.0
         return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)

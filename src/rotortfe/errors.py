@@ -67,5 +67,7 @@ class AccuracyWarning(RuntimeWarning):
     """A result was returned, but part of it is not determined to working precision.
 
     E.g. Floquet multipliers so far below the largest that roundoff swamps them
-    (:func:`rotortfe.floquet.floquet_decomposition`).
+    (:func:`rotortfe.floquet.floquet_decomposition`), or a periodic response whose mesh
+    puts a multiplier near 1 without resolving its distance from 1
+    (:func:`rotortfe.periodic.check_resonance`).
     """

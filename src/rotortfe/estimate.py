@@ -31,6 +31,7 @@ coefficients with a kink inside an element (see :mod:`rotortfe.adaptive`).
 """
 
 import contextlib
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -44,9 +45,12 @@ from .basis import gauss_points, shape_functions
 from .basis import nodes as basis_nodes
 from .basis import element_basis
 from .element import check_counts, coefficients_at, element_blocks, pattern_blocks, system_period
+from .errors import AccuracyWarning
+from .floquet import FloquetResult, floquet_decomposition
 from .marching import _banded_pattern, _condense, _condense_banded, product
 
-__all__ = ["ROUNDOFF", "ROUNDOFF_ABSOLUTE", "TransitionCorrection", "bubble_correction", "exponent_errors", "exponent_roundoff", "transition_correction"]
+__all__ = ["ROUNDOFF", "ROUNDOFF_ABSOLUTE", "TransitionCorrection", "bubble_correction", "exponent_errors", "exponent_roundoff",
+           "resonance_amplification", "transition_correction"]
 
 
 @lru_cache(maxsize=64)
@@ -374,3 +378,36 @@ def exponent_errors(floquet_result, correction, *, roundoff=True):
         dist = np.abs(np.log(shifted[None, :] / lam[:, None])).min(axis=1) / T
     est = np.maximum(np.nan_to_num(first, nan=np.inf), dist)
     return np.maximum(est, exponent_roundoff(floquet_result)) if roundoff else est
+
+
+def resonance_amplification(system, nt, ns, nq=None):
+    """Estimated relative error of a periodic response from the multipliers' distance to 1.
+
+    The periodic state solves (I - Phi_h) s_0 = x mode by mode, (1 - Lambda_k) s_k = x_k
+    (:func:`rotortfe.floquet.periodicity_rcond`), so an error d Lambda_k of a multiplier
+    moves s_k by the relative amount |d Lambda_k| / |1 - Lambda_k|.  Near resonance this
+    is the non-local part of the error that no local estimate sees.  d Lambda_k =
+    |Lambda_k| T d eta_k from the dual-weighted exponent errors of :func:`exponent_errors`:
+    one :func:`transition_correction`, about the cost of a second condensation (1 ms for
+    Eq. 49 at (1, 14)).
+
+    Returns
+    -------
+    (discretization, roundoff) : float, float
+        max_k |d Lambda_k| / |1 - Lambda_k| with d Lambda_k from the discretization
+        estimate, and the same with the roundoff floor of :func:`exponent_roundoff`.
+        The first is about 1 or more when the mesh cannot tell whether a multiplier is 1
+        (the system may be at resonance); the second bounds what any mesh can reach
+        (measured on oscillators with damping 1e-9 to 1e-2 at resonance: the true error
+        of the converged response 2 to 20 times below it).
+    """
+    tc = transition_correction(system, nt, ns, nq)
+    with warnings.catch_warnings():  # multipliers at roundoff level are far from 1: not the ones that matter
+        warnings.simplefilter("ignore", AccuracyWarning)
+        lam, eta, vec = floquet_decomposition(tc.transition_matrix, system.period)
+    fr = FloquetResult(tc.transition_matrix, lam, eta, vec, system.period, tc.nt, tc.ns, tc.nq)
+    scale = np.abs(lam) * system.period
+    with np.errstate(divide="ignore", invalid="ignore"):
+        distance = np.abs(1.0 - lam)
+        parts = (scale * exponent_errors(fr, tc, roundoff=False) / distance, scale * exponent_roundoff(fr) / distance)
+    return tuple(float(np.max(np.nan_to_num(x, nan=np.inf))) for x in parts)

@@ -36,6 +36,23 @@ number, measured mode by mode in the eigenbasis of Phi_h
 |1 - Lambda_k| / max(1, |Lambda_k|)), is below ``rcond_min`` (default 1e-10).
 Undamped resonance gives about 1e-13 at (NT, NS) = (4, 8); a lightly damped
 oscillator (c = 1e-9) at resonance is still solved (3e-9).
+
+Near resonance: a relative error e of a discrete multiplier moves the periodic
+response by up to about e / |1 - Lambda| (the mode-by-mode solve above), an error
+that is not local and that no local estimate sees.  A coarse mesh can even hide a
+true resonance: q'' + 4q = cos 2 psi (undamped, forced at its natural frequency,
+no periodic solution) gives rcond 4e-10 and q0 = -7e9 at (NT, NS) = (4, 8), 4e-6
+and q0 = -7.5e3 at (2, 8), 1e-2 at (2, 6), and is raised (rcond 6e-14) at (8, 12).
+So when rcond < ``RESONANCE_CHECK`` (0.1: a multiplier within about 0.1 of 1, rare
+away from resonance) the error of the multipliers is estimated
+(:func:`rotortfe.estimate.resonance_amplification`, about the cost of a second
+condensation), and a response whose multiplier error exceeds
+``RESONANCE_WARN`` (0.1) times |1 - Lambda| comes with an
+:class:`~rotortfe.errors.AccuracyWarning`: all three meshes above warn (estimated
+ratio 1.0); the lightly damped c = 1e-9 oscillator does not from (4, 8) on (ratio
+1e-4, its response right to 1e-4), nor does Eq. (49) (rcond 0.87, never checked).
+Not caught: a mesh so coarse that rcond itself is above 0.1 (the resonance above
+at (1, 6): rcond 1.2).
 """
 
 import warnings
@@ -50,15 +67,23 @@ from . import _validate
 from ._results import ReadOnlyArrays
 from .basis import node_fractions, tabulated
 from .element import check_counts, element_matrices
-from .errors import NoUniquePeriodicSolution
+from .errors import AccuracyWarning, NoUniquePeriodicSolution
+from .estimate import resonance_amplification
 from .floquet import periodicity_rcond
 from .marching import _transfer_chunked, product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
-__all__ = ["RCOND_MIN", "PeriodicResult", "assemble", "periodic"]
+__all__ = ["RCOND_MIN", "RESONANCE_CHECK", "RESONANCE_WARN", "PeriodicResult", "assemble", "check_resonance", "periodic",
+           "periodic_linear"]
 
 #: Default threshold on the reciprocal condition number of I - Phi_h.
 RCOND_MIN = 1e-10
+#: Below this rcond the periodic response is checked for a resonance the mesh does not
+#: resolve (module docstring, "Near resonance"; :func:`check_resonance`).
+RESONANCE_CHECK = 0.1
+#: ... and returned with an AccuracyWarning when the estimated error of a multiplier is more
+#: than this times its distance from 1.
+RESONANCE_WARN = 0.1
 
 _METHODS = ("auto", "dense", "sparse", "structured")
 
@@ -240,6 +265,30 @@ def _uniqueness(Phi, rcond_min, inverse=None, period=None):
     return rcond
 
 
+def check_resonance(system, nt, ns, nq, rcond, stacklevel=3):
+    """Warn when a multiplier lies near 1 and the mesh does not resolve its distance from 1.
+
+    Only when ``rcond`` (of I - Phi_h, from the solve) < :data:`RESONANCE_CHECK`: then the
+    estimated multiplier error over |1 - Lambda|
+    (:func:`rotortfe.estimate.resonance_amplification`, about one more condensation) above
+    :data:`RESONANCE_WARN` gives an :class:`~rotortfe.errors.AccuracyWarning`
+    (module docstring, "Near resonance").  ``stacklevel`` as for ``warnings.warn``.
+    """
+    if rcond >= RESONANCE_CHECK:
+        return
+    ratio = max(resonance_amplification(system, nt, ns, nq))
+    if ratio > RESONANCE_WARN:
+        warnings.warn(
+            f"the mesh (NT, NS) = ({nt}, {ns}) does not resolve how near the system is to resonance: a discrete "
+            f"Floquet multiplier lies near 1 (rcond(I - Phi_h) = {rcond:.1e}) and its estimated error is {ratio:.1e} "
+            "times its distance from 1, so the periodic response can be off by that relative amount or more (at a "
+            "true resonance there is no periodic solution).  Refine the mesh: at resonance periodic() raises "
+            "NoUniquePeriodicSolution.",
+            AccuracyWarning,
+            stacklevel=stacklevel,
+        )
+
+
 def _no_unique_solution(rcond, rcond_min):
     raise NoUniquePeriodicSolution(
         f"no unique periodic solution: the reciprocal condition number of I - Phi_h is {rcond:.3e} "
@@ -309,12 +358,19 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     _check_system(system)
+    result = periodic_linear(system, nt, ns, nq, method, rcond_min)
+    check_resonance(system, result.nt, result.ns, result.nq, result.rcond)
+    return result
+
+
+def periodic_linear(system, nt, ns, nq, method, rcond_min):
+    """:func:`periodic` of a LinearSystem on a fixed mesh, without the resonance check.
+
+    ``system``, ``method`` and ``rcond_min`` validated by the caller (the counts are checked here).
+    """
     nt, ns, nq = check_counts(nt, ns, nq)
-    nd = system.nd
-    N = nt * ns * nd
-    route = _choose(method, N)
+    route = _choose(method, nt * ns * system.nd)
     if route == "structured":  # chunked condensation: never all element matrices at once
-        # (system and counts validated above)
         try:
             p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min, system.period)
         except _ShootingFailed:
