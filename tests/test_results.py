@@ -39,3 +39,30 @@ def test_a_callers_array_stays_writable():
     modes = FloquetModes(Phi, np.diag(Phi).astype(complex), np.zeros(2, complex), np.eye(2, dtype=complex), 2 * np.pi)
     Phi[0, 0] = 0.4  # the caller's array is not locked ...
     assert not modes.transition_matrix.flags.writeable  # ... the result's view is
+
+
+def test_repr_is_one_short_line():
+    """The dataclass repr printed every array (4 k characters for 8 elements, 7.6 k for a trim)."""
+    r = rt.periodic(rt.models.flapping(), 8, 12)
+    text = repr(r)
+    assert len(text) < 600 and "\n" not in text
+    assert text.startswith("PeriodicResult(") and "q_nodes=<float64 array (88, 1)>" in text
+    assert f"q0=[{r.q0[0]:.6f}]" in text and "nt=8" in text and "method='structured'" in text
+    big = rt.periodic(rt.models.flapping(), 64, 12)
+    assert len(repr(big)) < len(text) + 20  # the shapes grow a digit, not the text
+    adaptive = repr(rt.periodic(rt.models.flapping(), tol=1e-6))
+    assert adaptive.startswith("AdaptivePeriodicResult(") and "trials=((1, 7," in adaptive
+    fl = repr(rt.floquet(rt.models.flapping(), 8, 12))
+    assert "exponents=[-0.3125-0.052315j, -0.3125+0.052315j]" in fl
+
+
+def test_repr_of_a_trim_names_its_system_and_solution_by_type():
+    t = rt.models.trim(0.3, 1.4, "propulsive")
+    text = repr(t)
+    assert len(text) < 1000 and "system=<NonlinearSystem>" in text and "solution=<NonlinearPeriodicResult>" in text
+
+
+@pytest.mark.parametrize(("name", "result"), list(results()))
+def test_every_result_has_a_short_repr(name, result):
+    text = repr(result)
+    assert len(text) < 1500 and "\n" not in text and text.startswith(type(result).__name__ + "("), (name, text)

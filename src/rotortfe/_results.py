@@ -4,6 +4,8 @@ from dataclasses import fields
 
 import numpy as np
 
+#: Arrays up to this size are shown by value in a result's repr.
+SMALL_ARRAY = 8
 _FIELD_NAMES = {}  # class -> its field names (dataclasses.fields costs ~3 us a call)
 
 
@@ -19,14 +21,41 @@ class ReadOnlyArrays:
 
     __slots__ = ()
 
-    def __post_init__(self):
+    def _field_names(self):
         cls = type(self)
         names = _FIELD_NAMES.get(cls)
         if names is None:
             names = _FIELD_NAMES[cls] = tuple(f.name for f in fields(cls))
-        for name in names:
+        return names
+
+    def __post_init__(self):
+        for name in self._field_names():
             value = getattr(self, name)
             if type(value) is np.ndarray and value.flags.writeable:
                 view = value.view()
                 view.flags.writeable = False
                 object.__setattr__(self, name, view)
+
+    def __repr__(self):
+        """One line: scalars and small arrays by value, larger arrays by dtype and shape, objects by type.
+
+        (The dataclass repr printed every array in full: 4 k characters for a periodic
+        response on 8 elements, 7.6 k for a trim, which holds a system and a solution.)
+        Subclasses are declared with ``@dataclass(repr=False)`` so that this one serves.
+        """
+        parts = []
+        for name in self._field_names():
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                if value.size <= SMALL_ARRAY:
+                    text = np.array2string(value, precision=6, separator=", ").replace("\n", "")
+                else:
+                    text = f"<{value.dtype} array {value.shape}>"
+            elif value is None or isinstance(value, (bool, int, float, complex, str, np.generic)):
+                text = repr(value)
+            elif isinstance(value, tuple) and len(repr(value)) <= 80:
+                text = repr(value)
+            else:
+                text = f"<{type(value).__name__}>"
+            parts.append(f"{name}={text}")
+        return f"{type(self).__name__}({', '.join(parts)})"

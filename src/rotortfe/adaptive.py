@@ -258,7 +258,7 @@ FLOQUET_SEARCH = {**PERIODIC_SEARCH, "pilot": (4, 0.0, 1.0), "decay_pilot": (1.2
                   "decay_prior": (1.6, 0.2, 1.2, 1.6)}
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class AdaptivePeriodicResult(PeriodicResult):
     """A :class:`~rotortfe.periodic.PeriodicResult` chosen by error control.
 
@@ -281,7 +281,7 @@ class AdaptivePeriodicResult(PeriodicResult):
     trials: tuple = ()
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class AdaptiveFloquetResult(FloquetResult):
     """A :class:`~rotortfe.floquet.FloquetResult` chosen by error control.
 

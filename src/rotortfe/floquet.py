@@ -28,7 +28,7 @@ __all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "
            "stability_boundary"]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class FloquetModes(ReadOnlyArrays):
     """Multipliers, exponents and modes of a transition matrix (any method).
 
@@ -63,7 +63,7 @@ class FloquetModes(ReadOnlyArrays):
         return self.max_real < 0.0
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class FloquetResult(FloquetModes):
     """Floquet analysis of a linear periodic system by time finite elements.
 

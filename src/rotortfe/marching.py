@@ -451,7 +451,7 @@ def product(T):
     return T[0]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class MarchResult(ReadOnlyArrays):
     """Result of :func:`march`.
 

@@ -42,7 +42,7 @@ __all__ = [
 _SOLVERS = ("newton", "lm")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class NonlinearPeriodicResult(PeriodicResult):
     """:class:`~rotortfe.periodic.PeriodicResult` of a nonlinear system, plus the iteration record.
 
@@ -65,7 +65,7 @@ class NonlinearPeriodicResult(PeriodicResult):
     residual_history: np.ndarray
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class NonlinearMarchResult(MarchResult):
     """:class:`~rotortfe.marching.MarchResult` plus, per element, the iteration record.
 

@@ -150,7 +150,7 @@ def assemble(system, nt, ns, nq=None):
     return sp.csr_matrix((vals, (rows, cols)), shape=(N, N)), b
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class PeriodicResult(ReadOnlyArrays):
     """Periodic solution from :func:`periodic`.
 

@@ -169,7 +169,7 @@ def _rcond(a):
     return (lu, piv), float(rcond)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class IVPPeriodicResult(ReadOnlyArrays):
     """Periodic solution by Eq. (50) and solve_ivp, see :func:`periodic_ivp`.
 
@@ -304,7 +304,7 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     )
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class IVPFloquetResult(FloquetModes):
     """Floquet analysis from the solve_ivp transition matrix, see :func:`floquet_ivp`.
 
@@ -420,7 +420,7 @@ def _evaluate(spec, period, psi, derivative):
     return np.real(phase @ spec)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class FourierPeriodicResult(ReadOnlyArrays):
     """Periodic solution by Fourier collocation, see :func:`fourier_periodic`.
 

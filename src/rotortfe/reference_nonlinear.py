@@ -85,7 +85,7 @@ def _flow(system, x0, rtol, atol, variational, dense=False):
     return end[:2 * nd], phi, sol
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class ShootingResult(ReadOnlyArrays):
     """Periodic solution by shooting, with its Floquet data.
 
@@ -207,7 +207,7 @@ def _diff_matrix(n, period):
     return np.real(np.fft.ifft(1j * k[:, None] * np.fft.fft(np.eye(n), axis=0), axis=0))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class FourierResult(ReadOnlyArrays):
     """Periodic solution by Fourier collocation.
 

@@ -221,7 +221,7 @@ class _Trimmed(Exception):
         self.x, self.residual = x, residual
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Trim(ReadOnlyArrays):
     """A trimmed flap-lag rotor.
 
