@@ -78,6 +78,11 @@ def test_bad_nq_and_tau():
         basis.element_basis(4, nq=0)
     with pytest.raises(InputError, match="`tau` must be finite"):
         basis.shape_functions([0.0, np.nan], 4)
+    # outside the element the polynomials were extrapolated silently (H_j(3) up to ~1e3 at NS = 8)
+    with pytest.raises(InputError, match=r"`tau` must lie in the reference element \[-1, 1\], got values from -1.0 to 3.0"):
+        basis.shape_functions([-1.0, 0.0, 3.0], 8)
+    H, _ = basis.shape_functions([-1.0 - 1e-13, 1.0 + 1e-13], 8)  # roundoff at the ends is accepted
+    np.testing.assert_allclose(H.sum(axis=1), 1.0, rtol=1e-10)
 
 
 def test_tabulated_is_bit_identical_cached_and_read_only():

@@ -71,6 +71,11 @@ def shape_functions(tau, ns):
     tau = _validate.array(np.atleast_1d(tau), "tau")
     if tau.ndim != 1:
         raise _validate.InputError(f"`tau` must be 1-dimensional, got shape {tau.shape}.")
+    if tau.size and np.abs(tau).max() > 1.0 + 1e-12:
+        # outside the element the Lagrange polynomials grow like |tau|^(NS-1): no longer shape functions
+        raise _validate.InputError(
+            f"`tau` must lie in the reference element [-1, 1], got values from {float(tau.min())!r} to {float(tau.max())!r}."
+        )
     return _shape_functions(tau, ns)
 
 
