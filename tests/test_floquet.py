@@ -146,3 +146,30 @@ def test_max_real_exponent_is_floquets_largest_real_part():
 
     system = rt.models.flapping(gamma=11.2, mu=1.5)
     assert max_real_exponent(system, 8, 12) == rt.floquet(system, 8, 12).max_real
+
+
+def _mathieu(delta, eps=0.1):
+    """q'' + (delta + eps cos psi) q = 0: undamped, marginally stable outside its tongues."""
+    return rt.LinearSystem(1.0, 0.0, lambda p: (delta + eps * np.cos(p))[:, None, None])
+
+
+@pytest.mark.parametrize(
+    "bracket, exact",
+    [((0.1, 0.24), ("b", 1)), ((0.26, 0.4), ("a", 1)), ((0.9, 1.0015), ("b", 2))],
+)
+def test_stability_boundary_of_an_undamped_system(bracket, exact):
+    """On the stable side of the Mathieu tongues max Re eta is zero up to roundoff of either
+    sign; Brent's method on it returned a sign change of that noise (0.30031 for the upper
+    boundary of the first tongue, 0.29872 exact).  Exact: the Mathieu characteristic values
+    (scipy.special), a = 4 delta, q = 2 eps in y'' + (a - 2q cos 2t) y = 0."""
+    from scipy.special import mathieu_a, mathieu_b
+
+    kind, order = exact
+    value = (mathieu_a if kind == "a" else mathieu_b)(order, 0.2) / 4
+    b = rt.stability_boundary(_mathieu, bracket, nt=8, ns=12)
+    assert b.value == pytest.approx(value, abs=1e-10)
+
+
+def test_stability_boundary_names_a_marginally_stable_bracket():
+    with pytest.raises(InputError, match="zero to roundoff .*marginally stable"):
+        rt.stability_boundary(_mathieu, (0.1, 0.15), nt=8, ns=12)

@@ -329,6 +329,14 @@ class StabilityBoundary:
 def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rtol=1e-12, maxiter=200):
     """Parameter value at which max Re eta_k crosses zero, by Brent's bracketing method.
 
+    The function searched is max_k (Re eta_k - r_k), r_k the roundoff floor of each
+    exponent (:func:`rotortfe.estimate.exponent_roundoff`, ~1e-14 for well-conditioned
+    multipliers): where a system is marginally stable (undamped, every multiplier on the
+    unit circle) max Re eta is zero up to roundoff noise of either sign, and Brent's method
+    on it returned a sign change of the noise.  The floor moves a crossing with slope s
+    by r / s (~1e-13 for Eq. 49) and the boundary of an undamped system, where max Re eta
+    grows like the square root of the distance, by ~(r / s)^2.
+
     Parameters
     ----------
     make_system : callable
@@ -364,13 +372,25 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     rtol = _validate.real(rtol, "rtol", minimum=4 * np.finfo(float).eps)
     maxiter = _validate.count(maxiter, "maxiter", minimum=1)
 
-    def f(x):
-        return max_real_exponent(make_system(x), nt, ns, nq=nq)
+    # local import: rotortfe.estimate imports this module
+    from .estimate import exponent_roundoff
 
-    fa, fb = f(a), f(b)
-    if np.sign(fa) == np.sign(fb):
+    def growth(x):
+        """(max Re eta, max_k (Re eta_k - its roundoff floor)): the second is > 0 only where growth is resolved."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AccuracyWarning)  # roundoff-level multipliers: never the largest
+            r = floquet(make_system(x), nt, ns, nq=nq)
+        return r.max_real, float(np.max(r.exponents.real - exponent_roundoff(r)))
+
+    (fa, ga), (fb, gb) = growth(a), growth(b)
+    if np.sign(ga) == np.sign(gb):
+        marginal = [f"{x}" for x, fx, gx in ((a, fa, ga), (b, fb, gb)) if abs(fx) <= fx - gx]
+        note = (f"; at {' and '.join(marginal)} it is zero to roundoff (marginally stable: all multipliers on the "
+                "unit circle, e.g. an undamped system)") if marginal else ""
         raise InputError(
-            f"max Re eta does not change sign on `bracket` ({a}, {b}): {fa:.3e} and {fb:.3e}; widen it."
+            f"max Re eta does not change sign on `bracket` ({a}, {b}): {fa:.3e} and {fb:.3e}{note}; widen it."
         )
-    x, info = brentq(f, a, b, xtol=xtol, rtol=rtol, maxiter=maxiter, full_output=True)
+    # the root of max Re eta minus its roundoff floor: for an undamped system (max Re eta = 0 to
+    # roundoff on the stable side) the root of max Re eta itself would be any sign change of the noise
+    x, info = brentq(lambda x: growth(x)[1], a, b, xtol=xtol, rtol=rtol, maxiter=maxiter, full_output=True)
     return StabilityBoundary(float(x), (a, b), (fa, fb), info.iterations, info.function_calls + 2)
