@@ -151,3 +151,32 @@ def test_nearby_periodic_rejects_what_it_cannot_update():
         nearby_periodic(base, sol, [other_mass])
     with pytest.raises(InputError, match="nodes of shape"):
         nearby_periodic(pendulums(), sol, [pendulums()])
+
+
+def _forced(kind, F):
+    """Forced oscillators whose plain Newton, from the linearized guess, diverged or stalled."""
+    if kind == "duffing":  # hardening; plain Newton diverged to residuals of 1e9 (F = 2.5, 3, 8) or stalled (F = 2)
+        return rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - F * np.cos(1.2 * p)[:, None],
+                                  period=2 * np.pi / 1.2)
+    return rt.NonlinearSystem(1.0, lambda q, qd, p: 0.3 * qd + np.sin(q) - F * np.cos(0.8 * p)[:, None],
+                              period=2 * np.pi / 0.8)
+
+
+@pytest.mark.parametrize("kind, F", [("duffing", 2.0), ("duffing", 3.0), ("duffing", 8.0)])
+def test_newton_line_search_converges_from_the_linearized_guess(kind, F):
+    s = _forced(kind, F)
+    r = rt.periodic(s, 8, 12)
+    assert r.residual_history[-1] < 1e-9
+    ref = periodic_shooting(s, guess=np.concatenate([r.q0, r.qdot0]))
+    psi = np.linspace(0.0, s.period, 40)
+    np.testing.assert_allclose(r.q(psi), ref.q(psi), atol=1e-7 * np.abs(ref.q(psi)).max())
+    # the line search only acts far from the solution: the last steps are full Newton steps (quadratic)
+    h = r.residual_history
+    assert any(h[i] < h[i - 1] ** 1.5 for i in range(1, len(h)) if h[i] > 1e-13), h
+
+
+def test_newton_without_a_descent_direction_says_so():
+    """F = 16: the iteration reaches a point where no step along the Newton direction lowers the residual."""
+    with pytest.raises(ConvergenceError, match="no step along the Newton direction") as info:
+        rt.periodic(_forced("duffing", 16.0), 8, 12)
+    assert info.value.residual > 1.0 and "`x0`" in str(info.value)

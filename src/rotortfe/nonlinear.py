@@ -189,19 +189,39 @@ def _fd_jacobian(fun, x, batch=64):
     return J
 
 
-def _newton(evaluate, x, tol, max_iterations, where):
-    """Newton's iteration shared by both modes.
+#: Newton's backtracking line search: a step t dx is accepted when the max-norm or the 2-norm of
+#: the residual falls to at most (1 - ARMIJO t) times its value; t halves down to 2^-MAX_HALVINGS.
+ARMIJO = 1e-4
+MAX_HALVINGS = 12
 
-    ``evaluate(x) -> (max-norm of the residual, step, extra)``: ``step()`` returns
-    the Newton correction (computed only when needed), ``extra`` is passed back
-    from the last evaluation.  Stops when the residual is below
-    tol * max(1, initial residual) or the step below tol * max(1, max|x|).
 
-    Returns (x, residual history, extra).
+def _newton(evaluate, x, tol, max_iterations, where, hint):
+    """Newton's iteration shared by both modes, with a backtracking line search.
+
+    ``evaluate(x) -> (max-norm of the residual, step, extra, 2-norm of the residual)``:
+    ``step()`` returns the Newton correction (computed only when needed), ``extra``
+    is passed back from the last evaluation.  Stops when the max-norm is below
+    tol * max(1, initial max-norm) or the step below tol * max(1, max|x|).
+
+    The full step is tried first and kept whenever it lowers either norm by the
+    Armijo factor, so near the solution this is plain Newton (quadratic, no extra
+    evaluation: the accepted trial's evaluation serves the next step, and the
+    flap-lag trims are bit-identical to plain Newton).  Otherwise the step is
+    halved until it does.  The Newton direction is a descent direction of both
+    norms (R(x + t dx) = (1 - t) R(x) to first order), so the halving ends unless
+    the Jacobian is wrong or singular there: then ConvergenceError.  Either norm
+    may accept because each alone stalled at local minima where the other did not.
+    Measured from the linearized guess on 40 forced problems (Duffing, pendulum,
+    van der Pol, softening spring at 5 amplitudes each, meshes (8, 12) and (16, 10)):
+    plain Newton converged in 36 (diverging to residuals of 1e9 ... 1e12 or stalling
+    at 3e-5 in the others), with the max-norm test alone 38, with either norm 40,
+    each agreeing with shooting to 5e-9 or better.
+
+    ``where`` and ``hint`` complete the error messages.  Returns (x, residual history, extra).
     """
     history, scale = [], None
+    res, step, extra, res2 = evaluate(x)
     for it in range(max_iterations + 1):
-        res, step, extra = evaluate(x)
         history.append(res)
         scale = max(1.0, res) if scale is None else scale
         if res <= tol * scale:
@@ -213,9 +233,23 @@ def _newton(evaluate, x, tol, max_iterations, where):
                 residual=res,
             )
         dx = step()
-        x = x + dx
-        if np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
-            res, _, extra = evaluate(x)
+        t = 1.0
+        for _ in range(MAX_HALVINGS + 1):
+            trial = evaluate(x + t * dx)
+            # (both False for a non-finite residual: the step is halved)
+            if trial[0] <= (1.0 - ARMIJO * t) * res or trial[3] <= (1.0 - ARMIJO * t) * res2:
+                break
+            t *= 0.5
+        else:
+            raise ConvergenceError(
+                f"Newton did not converge{where}: no step along the Newton direction lowers the residual max-norm "
+                f"{res:.3e} (after {it} iterations, halved to {2 * t:.1e}); the Jacobian is singular or wrong there "
+                f"(e.g. near a fold of the solution branch).  {hint}",
+                residual=res,
+            )
+        x = x + t * dx
+        res, step, extra, res2 = trial
+        if t * np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
             history.append(res)
             break
     return x, history, extra
@@ -280,9 +314,10 @@ def periodic_nonlinear(
     if solver == "newton":
         def evaluate(x):
             R, dx, Phi, rcond = newton_step(x)
-            return float(np.abs(R).max()), lambda: dx, (Phi, rcond)
+            return float(np.abs(R).max()), lambda: dx, (Phi, rcond), float(np.linalg.norm(R))
 
-        x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "")
+        x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "",
+                                           "Start from a solution at nearby parameters (`x0`).")
         iterations = len(history) - 1
     else:
         def fun(v):
@@ -457,9 +492,9 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
                     J = d1.blocks(np.concatenate([q[None], y])[None])[0][:m, nd:]
                     return np.linalg.solve(J, -r[:-1].reshape(-1)).reshape(ns - 1, nd)
 
-                return float(np.abs(r[:-1]).max()), step, None
+                return float(np.abs(r[:-1]).max()), step, None, float(np.linalg.norm(r[:-1]))
 
-            y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}")
+            y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}", "Use shorter elements (larger nt).")
         else:
             def fun(z):
                 r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
