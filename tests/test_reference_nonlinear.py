@@ -73,3 +73,17 @@ def test_shooting_nonconvergence_raises_with_residual():
 def test_rejects_a_linear_system():
     with pytest.raises(InputTypeError, match="system"):
         rn.periodic_shooting(rotortfe.LinearSystem(1.0, 0.1, 1.0))
+
+
+def test_floquet_exponents_checks_its_input():
+    from rotortfe.errors import InputError, InputTypeError
+    from rotortfe.reference_nonlinear import floquet_exponents
+
+    lam, eta, vec = floquet_exponents(np.diag([0.5, 2.0]), 2 * np.pi)
+    np.testing.assert_allclose(np.sort(eta.real), np.log([0.5, 2.0]) / (2 * np.pi))
+    with pytest.raises(InputTypeError, match="`transition_matrix` must be array_like of numbers"):
+        floquet_exponents("x", 1.0)  # was numpy's TypeError from isfinite
+    with pytest.raises(InputError, match="must be square"):
+        floquet_exponents(np.ones((2, 3)), 1.0)
+    with pytest.raises(InputError, match="`period` must be > 0"):
+        floquet_exponents(np.eye(2), 0.0)

@@ -45,8 +45,20 @@ def _check_system(system):
 
 
 def floquet_exponents(transition_matrix, period):
-    """Multipliers, exponents eta = ln(Lambda)/T and eigenvectors, sorted as rotortfe.floquet sorts them."""
-    return floquet_decomposition(transition_matrix, period)
+    """Multipliers, exponents eta = ln(Lambda)/T and eigenvectors, sorted as rotortfe.floquet sorts them.
+
+    Parameters
+    ----------
+    transition_matrix : array_like, shape (n, n)
+        Real, finite (e.g. from :func:`transition_matrix_shooting`).
+    period : float > 0
+        T (rad).
+    """
+    Phi = _validate.array(transition_matrix, "transition_matrix", shape=(None, None))
+    if Phi.shape[0] != Phi.shape[1] or Phi.size == 0:
+        raise _validate.InputError(f"`transition_matrix` must be square and not empty, got shape {Phi.shape}.")
+    period = _validate.real(period, "period", minimum=0.0, strict_min=True)
+    return floquet_decomposition(Phi, period)
 
 
 def _rhs(system, minv, variational):
