@@ -132,11 +132,15 @@ def replay_one(table, kind, tol, periodic_search=None, floquet_search=None):
     system = table.system
 
     if kind == "periodic":
+        estimated = []
+
         def estimate(r):
             e = table.entry(kind, r.nt, r.ns)
             if e is None:
                 raise rt.errors.ConvergenceError("unsolvable mesh", residual=np.inf)
-            est = adaptive._near_resonance(e["est"], tol, e["rcond"], lambda: table.amplification(r.nt, r.ns))
+            est = adaptive._near_resonance(e["est"], tol, e["rcond"], lambda: table.amplification(r.nt, r.ns),
+                                           pilot=not estimated)
+            estimated.append(est)
             if est == 0.0:
                 return 0.0, None, 0.0
             return est, (np.log(est), e["sigma"], r.nt, r.ns, 1.0), np.log(tol)

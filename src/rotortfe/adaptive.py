@@ -476,16 +476,18 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
     )
 
 
-def _near_resonance(est, tol, rcond, amplification):
-    """The periodic estimate with, when it meets tol at rcond < RESONANCE_CHECK, the amplified multiplier error.
+def _near_resonance(est, tol, rcond, amplification, pilot):
+    """The periodic estimate with, when it meets tol, the amplified multiplier error if it may matter.
 
     Near resonance the local estimate cannot see the error of the multiplier nearest 1,
-    amplified by 1 / |1 - Lambda| ("Limits" in the module docstring).  ``amplification``:
+    amplified by 1 / |1 - Lambda| ("Limits" in the module docstring).  It is added when
+    rcond < RESONANCE_CHECK, and for the ``pilot`` (a single coarse element, whose
+    multipliers may be too far off for its rcond to show a resonance).  ``amplification``:
     a callable giving (discretization, roundoff) of
     :func:`rotortfe.estimate.resonance_amplification` (called only if needed).  Raises
     ConvergenceError when only the roundoff part exceeds tol.
     """
-    if est > tol or rcond >= RESONANCE_CHECK:
+    if est > tol or (rcond >= RESONANCE_CHECK and not pilot):
         return est
     amplified, floor = amplification()
     if max(est, amplified) <= tol < floor:
@@ -529,9 +531,13 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     def solve(nt, ns):
         return periodic_linear(system, nt, ns, nq, method, rcond_min)
 
+    estimated = []
+
     def estimate(r):
         est, sigma = periodic_estimate(system, r)
-        est = _near_resonance(est, tol, r.rcond, lambda: resonance_amplification(system, r.nt, r.ns, r.nq))
+        est = _near_resonance(est, tol, r.rcond, lambda: resonance_amplification(system, r.nt, r.ns, r.nq),
+                              pilot=not estimated)
+        estimated.append(est)
         if est == 0.0:
             return est, None, 0.0
         return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
