@@ -179,3 +179,50 @@ def test_fused_jacobian_output_is_checked():
     inf = _cubic(g_and_jacobian=lambda q, v, p: (g(q, v, p), np.ones((2, 1, 1)), np.full((2, 1, 1), np.inf)))
     with pytest.raises(InputError, match="`g_and_jacobian` returned non-finite"):
         inf.residual_and_jacobians(q, v, p)
+
+
+def _forced(omega, period=2 * np.pi):
+    return rt.LinearSystem(1.0, 0.1, 1.0, lambda p: np.cos(omega * p)[:, None], period=period)
+
+
+def test_coefficients_of_another_period_are_refused_by_the_periodic_solvers():
+    """A forcing cos(1.2 psi) left at the default period 2 pi was solved silently as if periodic."""
+    s = _forced(1.2)
+    for solve in (lambda: rt.periodic(s, 4, 8), lambda: rt.periodic(s, tol=1e-6), lambda: rt.assemble(s, 4, 8),
+                  lambda: rt.reference.fourier_periodic(s), lambda: rt.reference.periodic_ivp(s)):
+        with pytest.raises(InputError, match=r"`F` is not periodic with period T = 6.28319.*2 pi / omega"):
+            solve()
+    stiff = rt.LinearSystem(1.0, 0.1, lambda p: (1 + 0.3 * np.cos(1.2 * p))[:, None, None])
+    with pytest.raises(InputError, match="`K` is not periodic"):
+        rt.floquet(stiff, 4, 8)
+    duffing = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - np.cos(1.2 * p)[:, None])
+    with pytest.raises(InputError, match="`g` is not periodic .* at q = q' = 0 "):
+        rt.periodic(duffing, 8, 12)
+    # the right period passes, and march needs no periodicity
+    assert rt.periodic(_forced(1.2, period=2 * np.pi / 1.2), 4, 8).rcond > 0.1
+    assert np.isfinite(rt.march(s, [0.0], [0.0], nt=4, ns=8).q_end).all()
+
+
+def test_a_jump_at_psi_0_is_periodic_and_a_table_on_0_T_is_told_how_to_wrap():
+    square = rt.LinearSystem(1.0, 0.5, 2.0, lambda p: np.sign(np.sin(p))[:, None])
+    square.check_periodic()  # sign(sin 0) = 0, sign(sin 2 pi) = -1: compared at interior points only
+    grid = np.linspace(0.0, 2 * np.pi, 65)
+    table = rt.LinearSystem(1.0, 0.5, 2.0, lambda p: np.interp(p, grid, np.cos(grid))[:, None])
+    with pytest.raises(InputError, match=r"evaluate it at psi % T"):
+        rt.periodic(table, 4, 8)
+    wrapped = rt.LinearSystem(1.0, 0.5, 2.0, lambda p: np.interp(p % (2 * np.pi), grid, np.cos(grid))[:, None])
+    rt.periodic(wrapped, 4, 8)
+
+
+def test_the_periodicity_check_runs_once_per_system():
+    calls = []
+
+    def forcing(p):
+        calls.append(p.size)
+        return np.cos(p)[:, None]
+
+    s = rt.LinearSystem(1.0, 0.1, 1.0, forcing)
+    rt.periodic(s, 4, 8)
+    first = len(calls)
+    rt.periodic(s, 4, 8)
+    assert len(calls) == first + 1  # the second solve evaluates F for its elements only

@@ -379,6 +379,7 @@ def _check(system, tol, nt_max, nt_multiple):
             f"error control (`tol`) supports a rotortfe.LinearSystem, got {type(system).__name__}; "
             "give nt and ns instead."
         )
+    system.check_periodic()
     tol = _validate.real(tol, "tol", minimum=1e-11, maximum=0.1)
     nt_multiple = _validate.count(nt_multiple, "nt_multiple", minimum=1)
     nt_max = _validate.count(nt_max, "nt_max", minimum=nt_multiple)

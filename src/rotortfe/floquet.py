@@ -283,6 +283,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
             f"got {type(system).__name__}."
         )
     nt, ns, nq = check_counts(nt, ns, nq)
+    system.check_periodic()
     # banded condensation when M, C, K are narrow-banded (e.g. a blade chain), dense otherwise
     tr = _transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)
     Phi = product(tr.T)

@@ -294,6 +294,7 @@ def periodic_nonlinear(
         ``x0`` has no q(psi), qdot(psi), or they give the wrong ND or non-finite values.
     """
     nt, ns, nq = _check(system, nt, ns, nq, solver)
+    system.check_periodic()
     tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True, maximum=1.0)
     max_iterations = _validate.count(max_iterations, "max_iterations", minimum=1)
     d = _Discrete(system, nt, ns, nq)

@@ -144,6 +144,7 @@ def assemble(system, nt, ns, nq=None):
     b : ndarray, shape (N,)
     """
     _check_system(system)
+    system.check_periodic()
     em = element_matrices(system, *check_counts(nt, ns, nq))
     rows, cols, vals, b = _coo(em, system.M)
     N = em.nt * em.ns * em.nd
@@ -358,6 +359,7 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     _check_system(system)
+    system.check_periodic()
     result = periodic_linear(system, nt, ns, nq, method, rcond_min)
     check_resonance(system, result.nt, result.ns, result.nq, result.rcond)
     return result

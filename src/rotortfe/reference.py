@@ -73,6 +73,7 @@ def _check_system(system):
         raise InputTypeError(
             f"`system` must be a rotortfe.LinearSystem, got {type(system).__name__}."
         )
+    system.check_periodic()
     return system
 
 

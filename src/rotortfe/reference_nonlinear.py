@@ -41,6 +41,7 @@ __all__ = [
 def _check_system(system):
     if not isinstance(system, NonlinearSystem):
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
+    system.check_periodic()
     return system
 
 

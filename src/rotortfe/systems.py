@@ -40,6 +40,35 @@ def _period(period):
     return _validate.real(period, "period", minimum=0.0, strict_min=True)
 
 
+#: Relative mismatch between psi and psi + T above which a coefficient is not periodic
+#: (:meth:`LinearSystem.check_periodic`), and the points psi / T compared.
+PERIODICITY_TOL = 1e-8
+PERIODICITY_POINTS = (0.2113, 0.5, 0.7887)
+
+
+def _periodicity_error(name, where, values, period):
+    """InputError when ``values`` (2n, ...) differ between its halves (psi and psi + T), else None."""
+    values = np.asarray(values, dtype=float)
+    at_psi, shifted = np.split(values, 2)
+    scale = float(np.abs(values).max(initial=0.0))
+    gap = float(np.abs(at_psi - shifted).max(initial=0.0))
+    if gap > PERIODICITY_TOL * scale:
+        return InputError(
+            f"`{name}` is not periodic with period T = {period:.6g}: its values{where} at psi and psi + T differ by "
+            f"{gap:.3e} (largest entry {scale:.3e}); imposed periodicity and Floquet analysis need coefficients "
+            "of period T.  Set the system's `period` to that of its coefficients (e.g. 2 pi / omega for a "
+            "forcing cos(omega psi)); if a callable is defined on [0, T] only, evaluate it at psi % T.  "
+            "march() does not need periodicity."
+        )
+    return None
+
+
+def _shifted_points(period):
+    """psi and psi + T at the points of PERIODICITY_POINTS: shape (6,)."""
+    psi = np.array(PERIODICITY_POINTS) * period
+    return np.concatenate([psi, psi + period])
+
+
 class _Coefficient:
     """A constant array or a callable of psi, evaluated with shape checks.
 
@@ -108,7 +137,7 @@ class LinearSystem:
         Constant, invertible inertia matrix.
     C, K : array_like, shape (ND, ND), or callable
         Damping and stiffness.  A callable takes psi, shape (n,), and returns
-        shape (n, ND, ND).  Periodic with ``period`` (not checked).
+        shape (n, ND, ND).  Periodic with ``period`` (:meth:`check_periodic`).
     F : array_like, shape (ND,), callable, or None
         Forcing; a callable returns shape (n, ND).  None means F = 0.
     period : float
@@ -164,6 +193,24 @@ class LinearSystem:
     def homogeneous(self):
         """The same system with F = 0 (for Floquet analysis)."""
         return LinearSystem(self.M, self.C, self.K, None, self.period)
+
+    def check_periodic(self):
+        """Raise InputError unless C, K and F agree at psi and psi + T (to PERIODICITY_TOL).
+
+        At three interior points psi (a jump at psi = 0, as in a square wave, is periodic):
+        a necessary condition, not a proof of periodicity.  It catches the common slip of a
+        forcing cos(omega psi) left at the default period 2 pi.  :func:`rotortfe.periodic`,
+        :func:`rotortfe.floquet` and the references call it; the result is cached on the
+        system.
+        """
+        if self.__dict__.get("_periodic_checked"):
+            return
+        psi = _shifted_points(self.period)
+        for name, values in (("C", self.damping(psi)), ("K", self.stiffness(psi)), ("F", self.forcing(psi))):
+            error = _periodicity_error(name, "", values, self.period)
+            if error is not None:
+                raise error
+        object.__setattr__(self, "_periodic_checked", True)
 
     def state_matrix(self, psi):
         """First-order state matrix A(psi) of x = (q, q'), shape (n, 2ND, 2ND)."""
@@ -287,7 +334,7 @@ class NonlinearSystem:
         Constant, invertible inertia matrix.
     g : callable
         ``g(q, qdot, psi)`` with q, qdot of shape (n, ND) and psi of shape (n,),
-        returning shape (n, ND).  Periodic in psi with ``period``.
+        returning shape (n, ND).  Periodic in psi with ``period`` (:meth:`check_periodic`).
     jacobian : callable or None
         ``jacobian(q, qdot, psi) -> (dg_dq, dg_dqdot)``, each (n, ND, ND)
         (``[:, i, k] = dg_i/dx_k``); checked for shape and finiteness at every
@@ -346,6 +393,21 @@ class NonlinearSystem:
     @property
     def nd(self):
         return self.M.shape[0]
+
+    def check_periodic(self):
+        """Raise InputError unless g agrees at psi and psi + T, at the states 0 and 0.1 (cached).
+
+        As :meth:`LinearSystem.check_periodic`: a necessary condition only.
+        """
+        if self.__dict__.get("_periodic_checked"):
+            return
+        psi = _shifted_points(self.period)
+        for x in (0.0, 0.1):
+            q = np.full((psi.size, self.nd), x)
+            error = _periodicity_error("g", f" at q = q' = {x:g}", self.residual(q, q, psi), self.period)
+            if error is not None:
+                raise error
+        object.__setattr__(self, "_periodic_checked", True)
 
     def residual(self, q, qdot, psi):
         """g(q, qdot, psi), shape (n, ND), checked for shape and finiteness."""
