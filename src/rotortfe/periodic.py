@@ -336,6 +336,15 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     ------
     NoUniquePeriodicSolution
         When rcond(I - Phi_h) < rcond_min.
+    InputError
+        Also when the coefficients do not have period ``system.period``
+        (:meth:`rotortfe.systems.LinearSystem.check_periodic`).
+
+    Warns
+    -----
+    AccuracyWarning
+        When a multiplier lies near 1 and the mesh does not resolve its distance
+        from 1 (module docstring, "Near resonance").
     """
     if tol is not None:
         if nt is not None or ns is not None:
