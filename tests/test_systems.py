@@ -226,3 +226,13 @@ def test_the_periodicity_check_runs_once_per_system():
     first = len(calls)
     rt.periodic(s, 4, 8)
     assert len(calls) == first + 1  # the second solve evaluates F for its elements only
+
+
+def test_a_callable_that_fails_beyond_the_period_is_not_checked():
+    table = np.cos(np.linspace(0.0, 2 * np.pi, 65))
+
+    def forcing(p):  # defined on [0, 2 pi] only: an index beyond the table raises IndexError
+        return table[np.round(p / (2 * np.pi) * 64).astype(int)][:, None]
+
+    s = rt.LinearSystem(1.0, 0.5, 2.0, forcing)
+    assert rt.periodic(s, 4, 8).rcond > 0.1

@@ -63,6 +63,14 @@ def _periodicity_error(name, where, values, period):
     return None
 
 
+def _beyond_the_period(evaluate, psi):
+    """evaluate(psi), or None when it fails: a callable may be defined on [0, T] only (then unchecked)."""
+    try:
+        return evaluate(psi)
+    except Exception:  # noqa: BLE001 - user code: any failure beyond T means "cannot check", not an error
+        return None
+
+
 def _shifted_points(period):
     """psi and psi + T at the points of PERIODICITY_POINTS: shape (6,)."""
     psi = np.array(PERIODICITY_POINTS) * period
@@ -206,8 +214,9 @@ class LinearSystem:
         if self.__dict__.get("_periodic_checked"):
             return
         psi = _shifted_points(self.period)
-        for name, values in (("C", self.damping(psi)), ("K", self.stiffness(psi)), ("F", self.forcing(psi))):
-            error = _periodicity_error(name, "", values, self.period)
+        for name, coefficient in (("C", self.damping), ("K", self.stiffness), ("F", self.forcing)):
+            values = _beyond_the_period(coefficient, psi)
+            error = None if values is None else _periodicity_error(name, "", values, self.period)
             if error is not None:
                 raise error
         object.__setattr__(self, "_periodic_checked", True)
@@ -404,7 +413,8 @@ class NonlinearSystem:
         psi = _shifted_points(self.period)
         for x in (0.0, 0.1):
             q = np.full((psi.size, self.nd), x)
-            error = _periodicity_error("g", f" at q = q' = {x:g}", self.residual(q, q, psi), self.period)
+            values = _beyond_the_period(lambda p: self.residual(q, q, p), psi)
+            error = None if values is None else _periodicity_error("g", f" at q = q' = {x:g}", values, self.period)
             if error is not None:
                 raise error
         object.__setattr__(self, "_periodic_checked", True)
