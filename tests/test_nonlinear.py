@@ -180,3 +180,36 @@ def test_newton_without_a_descent_direction_says_so():
     with pytest.raises(ConvergenceError, match="no step along the Newton direction") as info:
         rt.periodic(_forced("duffing", 16.0), 8, 12)
     assert info.value.residual > 1.0 and "`x0`" in str(info.value)
+
+
+@pytest.mark.parametrize("cubic, q0, qdot0", [(0.2, 0.744911, 1.002009), (0.0, -0.010648, 1.395841)])
+def test_a_far_off_start_does_not_loosen_the_convergence_test(cubic, q0, qdot0):
+    """The linearized guess of 0.3 q'|q'| + q + ... is undamped at resonance: residual 7.7e16, and
+    tol * that accepted an iterate at residual 5.5e4 (q0 = -46.7, truth 0.74491) without a word."""
+    g = lambda q, qd, p: 0.3 * qd * np.abs(qd) + q + cubic * q**3 - 0.5 * np.cos(p)[:, None]  # noqa: E731
+    r = rt.periodic(rt.NonlinearSystem(1.0, g), nt=8, ns=14)
+    assert r.residual_history[-1] < 1e-11
+    np.testing.assert_allclose([r.q0[0], r.qdot0[0]], [q0, qdot0], atol=1e-5)  # shooting; the |q'| kink limits the mesh
+
+
+def test_a_jacobian_that_is_not_finite_is_named():
+    g = lambda q, qd, p: 0.1 * qd + np.sqrt(q) - np.cos(p)[:, None]  # noqa: E731
+    with pytest.warns(RuntimeWarning), pytest.raises(InputError, match="Jacobian of `g` is not finite at psi"):
+        rt.periodic(rt.NonlinearSystem(1.0, g), 8, 12)  # was NoUniquePeriodicSolution "resonance"
+
+
+def test_a_resonant_linearized_guess_says_to_give_x0():
+    g = lambda q, qd, p: 0.3 * qd**3 + q - 0.5 * np.cos(p)[:, None]  # noqa: E731
+    with pytest.raises(rt.errors.NoUniquePeriodicSolution, match="default initial guess.*`x0`"):
+        rt.periodic(rt.NonlinearSystem(1.0, g), 8, 12)
+
+
+def test_newton_options_through_periodic():
+    s = duffing()
+    a = rt.periodic(s, 8, 10, newton_tol=1e-6)
+    b = rt.periodic(s, 8, 10)
+    assert len(a.residual_history) < len(b.residual_history)
+    with pytest.raises(InputTypeError, match=r"unexpected keyword argument\(s\) \['bogus'\] for a NonlinearSystem"):
+        rt.periodic(s, 8, 10, bogus=1)
+    with pytest.raises(InputError, match="`newton_tol`"):
+        rt.periodic(s, 8, 10, tol=1e-8)

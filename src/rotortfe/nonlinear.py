@@ -25,7 +25,7 @@ from . import _validate
 from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, element_blocks, element_grid
-from .errors import ConvergenceError, InputError, InputTypeError
+from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem
@@ -195,7 +195,7 @@ ARMIJO = 1e-4
 MAX_HALVINGS = 12
 
 
-def _newton(evaluate, x, tol, max_iterations, where, hint):
+def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None):
     """Newton's iteration shared by both modes, with a backtracking line search.
 
     ``evaluate(x) -> (max-norm of the residual, step, extra, 2-norm of the residual)``:
@@ -217,13 +217,23 @@ def _newton(evaluate, x, tol, max_iterations, where, hint):
     at 3e-5 in the others), with the max-norm test alone 38, with either norm 40,
     each agreeing with shooting to 5e-9 or better.
 
+    ``floor_scale``: optional callable giving a residual scale independent of the start
+    (e.g. max|R(0)|, the forcing): the residual must then also be below tol * max(1,
+    floor_scale()), so that a start far off (a huge initial residual) does not loosen the
+    test -- a start near a resonance of the linearized problem had residuals of 1e16, and an
+    iterate with residual 5e4 was taken for converged.  Called only when needed.  The step
+    test counts only full steps (a step cut by the line search is not a sign of convergence).
+
     ``where`` and ``hint`` complete the error messages.  Returns (x, residual history, extra).
     """
     history, scale = [], None
     res, step, extra, res2 = evaluate(x)
     for it in range(max_iterations + 1):
         history.append(res)
-        scale = max(1.0, res) if scale is None else scale
+        if scale is None:
+            scale = max(1.0, res)
+        if res <= tol * scale and floor_scale is not None and res > tol:
+            scale = min(scale, max(1.0, floor_scale()))
         if res <= tol * scale:
             break
         if it == max_iterations:
@@ -249,7 +259,7 @@ def _newton(evaluate, x, tol, max_iterations, where, hint):
             )
         x = x + t * dx
         res, step, extra, res2 = trial
-        if t * np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
+        if t == 1.0 and np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
             history.append(res)
             break
     return x, history, extra
@@ -271,8 +281,9 @@ def periodic_nonlinear(
     method : str
         Linear-solve route for Newton ('auto', 'dense', 'sparse', 'structured').
     tol : float
-        Convergence when max|R| <= tol * max(1, max|R(initial guess)|) or the
-        Newton step is below tol * max(1, max|x|).
+        Convergence when max|R| <= tol * max(1, min(max|R(initial guess)|, max|R(0)|))
+        (R(0): the residual of the zero state, the size of the forcing; a start far
+        off does not loosen the test) or a full Newton step is below tol * max(1, max|x|).
     max_iterations : int
     x0 : PeriodicResult, optional
         Initial guess (e.g. a solution at nearby parameters, on any mesh): a
@@ -305,10 +316,27 @@ def periodic_nonlinear(
         R, blocks = d.periodic_residual_and_blocks(x)
         return (R, *d.step(blocks, R, route, rcond_min))
 
+    zero = np.zeros((nt, ns, nd))
+    at_zero = []  # max|R(0)|: the residual scale of the forcing, independent of the start
+
+    def forcing_scale():
+        if not at_zero:
+            at_zero.append(float(np.abs(d.periodic_residual(zero[None]))[0].max()))
+        return at_zero[0]
+
     if x0 is None:
-        x = np.zeros((nt, ns, nd))
-        _, dx, _, _ = newton_step(x)  # the paper's initial guess: the linearized problem
-        x = x + dx
+        try:
+            R, dx, _, _ = newton_step(zero)  # the paper's initial guess: the linearized problem
+        except NoUniquePeriodicSolution as exc:
+            raise NoUniquePeriodicSolution(
+                f"the default initial guess, the periodic solution of the problem linearized about q = 0, does "
+                f"not exist: {exc}  The nonlinear problem may still have one (e.g. with damping that vanishes "
+                "at q' = 0, as 0.3 q'^3): give an initial guess `x0` (a solution at nearby parameters, or of "
+                "rotortfe.reference_nonlinear.periodic_shooting).",
+                rcond=exc.rcond, threshold=exc.threshold,
+            ) from None
+        at_zero.append(float(np.abs(R).max()))
+        x = zero + dx
     else:
         x = _guess_from(x0, d)
     history = []
@@ -318,7 +346,7 @@ def periodic_nonlinear(
             return float(np.abs(R).max()), lambda: dx, (Phi, rcond), float(np.linalg.norm(R))
 
         x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "",
-                                           "Start from a solution at nearby parameters (`x0`).")
+                                           "Start from a solution at nearby parameters (`x0`).", forcing_scale)
         iterations = len(history) - 1
     else:
         def fun(v):
@@ -335,7 +363,7 @@ def periodic_nonlinear(
         x = sol.x.reshape(nt, ns, nd)
         R, _, Phi, rcond = newton_step(x)
         res = float(np.abs(R).max())
-        scale = max(1.0, history[0])
+        scale = max(1.0, min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
         if res > 1e3 * tol * scale:
             raise ConvergenceError(
                 f"Levenberg-Marquardt did not converge ({sol.message}): residual max-norm {res:.3e}.", residual=res

@@ -86,6 +86,7 @@ RESONANCE_CHECK = 0.1
 RESONANCE_WARN = 0.1
 
 _METHODS = ("auto", "dense", "sparse", "structured")
+_NONLINEAR_OPTIONS = {"solver", "max_iterations", "x0", "newton_tol"}
 
 
 def _coo(em, M):
@@ -326,7 +327,11 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         Threshold of the uniqueness test on I - Phi_h (module docstring).
     tol : float, optional
         Error control instead of fixed (nt, ns): choose them from an a
-        posteriori error estimate (:mod:`rotortfe.adaptive`).
+        posteriori error estimate (:mod:`rotortfe.adaptive`); LinearSystem only.
+    **kwargs
+        For a NonlinearSystem: ``solver``, ``max_iterations``, ``x0`` of
+        :func:`rotortfe.nonlinear.periodic_nonlinear`, and ``newton_tol``, its
+        ``tol`` (the Newton residual test; ``tol`` here means error control).
 
     Returns
     -------
@@ -348,7 +353,9 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     """
     if tol is not None:
         if nt is not None or ns is not None:
-            raise _validate.InputError("give either `tol` (error control) or `nt` and `ns`, not both.")
+            hint = (" (Newton's tolerance of a NonlinearSystem is `newton_tol`)"
+                    if isinstance(system, NonlinearSystem) else "")
+            raise _validate.InputError(f"give either `tol` (error control) or `nt` and `ns`, not both{hint}.")
         from .adaptive import periodic_adaptive
 
         return periodic_adaptive(system, tol, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
@@ -363,6 +370,14 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     if isinstance(system, NonlinearSystem):
         from .nonlinear import periodic_nonlinear
 
+        unknown = sorted(set(kwargs) - _NONLINEAR_OPTIONS)
+        if unknown:
+            raise _validate.InputTypeError(
+                f"unexpected keyword argument(s) {unknown} for a NonlinearSystem; "
+                f"allowed: {sorted(_NONLINEAR_OPTIONS)}."
+            )
+        if "newton_tol" in kwargs:
+            kwargs["tol"] = kwargs.pop("newton_tol")
         # method and rcond_min serve the linear solve of every Newton step
         return periodic_nonlinear(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if kwargs:

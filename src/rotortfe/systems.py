@@ -462,5 +462,17 @@ class NonlinearSystem:
         if self.jacobian_method == "analytic":
             return _checked_jacobians(self.jacobian(q, qdot, psi), q.shape[0], self.nd, "jacobian", psi)
         if self.jacobian_method == "complex-step":
-            return _complex_step_jacobians(self.g, q, qdot, psi)
-        return _fd_jacobians(self.g, q, qdot, psi)
+            jq, jv = _complex_step_jacobians(self.g, q, qdot, psi)
+        else:
+            jq, jv = _fd_jacobians(self.g, q, qdot, psi)
+        if not (np.isfinite(jq).all() and np.isfinite(jv).all()):
+            # g not differentiable there (sqrt(q) at q <= 0, ...): a NaN Jacobian made Newton's
+            # linear solve report a resonance (rcond 0)
+            bad = ~(np.isfinite(jq).all(axis=(1, 2)) & np.isfinite(jv).all(axis=(1, 2)))
+            k = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"the {self.jacobian_method} Jacobian of `g` is not finite at psi = {float(psi[k])!r}, "
+                f"q = {q[k].tolist()}, q' = {qdot[k].tolist()}: g is not differentiable there (or not defined "
+                "nearby).  Give g a form that is smooth at the states Newton visits, or an analytic `jacobian`."
+            )
+        return jq, jv
