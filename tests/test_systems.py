@@ -236,3 +236,24 @@ def test_a_callable_that_fails_beyond_the_period_is_not_checked():
 
     s = rt.LinearSystem(1.0, 0.5, 2.0, forcing)
     assert rt.periodic(s, 4, 8).rcond > 0.1
+
+
+def test_a_system_keeps_its_own_read_only_arrays():
+    """LinearSystem kept the caller's K: changing K afterwards changed the frozen system's answer."""
+    K = np.array([[1.0]])
+    s = rt.LinearSystem(1.0, 0.1, K, 1.0)
+    before = rt.periodic(s, 2, 6).q0.copy()
+    K[0, 0] = 4.0
+    np.testing.assert_array_equal(rt.periodic(s, 2, 6).q0, before)
+    for name in ("M", "C", "K", "F"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(s, name)[...] = 0.0
+    n = rt.NonlinearSystem(np.eye(2), lambda q, qd, p: q)
+    with pytest.raises(ValueError, match="read-only"):
+        n.M[0, 0] = 2.0
+
+
+def test_a_complex_coefficient_callable_is_refused():
+    s = rt.LinearSystem(1.0, 0.1, lambda p: (1.0 + 0j * p)[:, None, None], 1.0)
+    with pytest.raises(InputTypeError, match="complex values"):
+        rt.periodic(s, 4, 8)

@@ -45,6 +45,8 @@ class ReadOnlyArrays:
         """
         parts = []
         for name in self._field_names():
+            if name.startswith("_"):
+                continue  # private fields (e.g. the solve_ivp solution of a shooting result)
             value = getattr(self, name)
             if isinstance(value, np.ndarray):
                 if value.size <= SMALL_ARRAY:

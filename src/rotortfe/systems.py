@@ -33,7 +33,14 @@ def _mass(M):
             f"`M` must be invertible (the end velocity is M^-1 times the end momentum, Eq. 34); "
             f"its condition number is {cond:.3g} (> 1e12)."
         )
-    return M
+    return _locked(M)
+
+
+def _locked(a):
+    """A read-only copy: a system must not change when the caller's array does (systems are frozen)."""
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
 
 
 def _period(period):
@@ -100,7 +107,7 @@ class _Coefficient:
                 arr = arr.reshape(1)
             if arr.shape != self.trailing:
                 raise InputError(f"`{name}` must have shape {self.trailing} (to match M), got {arr.shape}.")
-            self.const = arr
+            self.const = _locked(arr)
             self.func = None
 
     @property
@@ -113,7 +120,10 @@ class _Coefficient:
         if self.func is None:
             return np.broadcast_to(self.const, (n,) + self.trailing)
         try:
-            out = np.asarray(self.func(psi.reshape(-1)), dtype=float)
+            out = np.asarray(self.func(psi.reshape(-1)))
+            if out.dtype.kind == "c":  # (a cast to float would drop the imaginary part with a ComplexWarning)
+                raise TypeError(f"it returned complex values (dtype {out.dtype}); C, K, F must be real")
+            out = out.astype(float, copy=False)
         except (TypeError, ValueError) as exc:
             raise InputTypeError(
                 f"`{self.name}` must be a callable of psi (array of shape (n,)) returning an array "
@@ -168,9 +178,12 @@ class LinearSystem:
         nd = M.shape[0]
         object.__setattr__(self, "M", M)
         object.__setattr__(self, "period", _period(self.period))
-        object.__setattr__(self, "_c", _Coefficient(self.C, "C", (nd, nd)))
-        object.__setattr__(self, "_k", _Coefficient(self.K, "K", (nd, nd)))
-        object.__setattr__(self, "_f", _Coefficient(self.F, "F", (nd,)))
+        for name, attr, shape in (("C", "_c", (nd, nd)), ("K", "_k", (nd, nd)), ("F", "_f", (nd,))):
+            coefficient = _Coefficient(getattr(self, name), name, shape)
+            object.__setattr__(self, attr, coefficient)
+            if coefficient.const is not None and getattr(self, name) is not None:
+                # the field holds the system's own read-only copy, not the caller's array
+                object.__setattr__(self, name, coefficient.const)
 
     @property
     def nd(self):
