@@ -214,3 +214,15 @@ def test_periodic_tol_at_an_undamped_resonance_raises(w, tol):
     -1.5e8, -3.8e6) with estimates meeting tol."""
     with pytest.raises(rt.errors.NoUniquePeriodicSolution):
         rt.periodic(_forced_at_resonance(0.0, w), tol=tol)
+
+
+def test_the_trial_cap_is_reported_as_such(monkeypatch):
+    """The message said "no discretization with NS in (2, 24) and NT <= 4096 met tol" after the trial cap."""
+    from rotortfe import adaptive
+
+    monkeypatch.setattr(adaptive, "_MAX_TRIALS", 1)
+    with pytest.raises(rt.errors.ConvergenceError, match=r"stopped after 1 trials without meeting tol = 1.0e-10; trials"):
+        rt.floquet(rt.models.flapping(), tol=1e-10)
+    monkeypatch.setattr(adaptive, "_MAX_TRIALS", 12)
+    with pytest.raises(rt.errors.ConvergenceError, match=r"no untried discretization with NS in \[4, 24\] and NT <= 1 "):
+        rt.periodic(rt.models.flapping(), tol=1e-11, nt_max=1)

@@ -173,3 +173,21 @@ def test_stability_boundary_of_an_undamped_system(bracket, exact):
 def test_stability_boundary_names_a_marginally_stable_bracket():
     with pytest.raises(InputError, match="zero to roundoff .*marginally stable"):
         rt.stability_boundary(_mathieu, (0.1, 0.15), nt=8, ns=12)
+
+
+@pytest.mark.parametrize("k", [1.0, 2.0])
+def test_an_undamped_system_is_not_asymptotically_stable_on_any_mesh(k):
+    """max Re eta is zero up to noise of either sign: `stable` flipped from mesh to mesh."""
+    s = rt.LinearSystem(1.0, 0.0, k)
+    assert [rt.floquet(s, *m).stable for m in ((2, 8), (4, 10), (8, 12))] == [False] * 3
+    assert rt.floquet(rt.LinearSystem(1.0, 1e-3, k), 8, 12).stable  # resolved decay 5e-4
+
+
+def test_floquet_tol_warns_only_about_the_returned_mesh():
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        f = rt.floquet(rt.LinearSystem(1.0, 0.1, 1e6), tol=1e-6)  # six coarse trials warned before
+    assert not [w for w in caught if issubclass(w.category, rt.errors.AccuracyWarning)]
+    assert abs(f.max_real + 0.05) < 1e-6

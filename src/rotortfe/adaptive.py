@@ -193,6 +193,7 @@ Limits (documented, measured on fresh random problems, not proven)
   :class:`~rotortfe.errors.ConvergenceError` is raised.
 """
 
+import warnings
 from dataclasses import dataclass, fields
 from functools import lru_cache
 
@@ -201,7 +202,7 @@ from numpy.polynomial import legendre as npleg
 
 from . import _validate
 from .basis import nodes as _nodes
-from .errors import ConvergenceError, InputTypeError
+from .errors import AccuracyWarning, ConvergenceError, InputTypeError
 from .estimate import (
     bubble_correction,
     exponent_errors,
@@ -445,6 +446,7 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
     trials = []
     trials_models = []
     cost = 0
+    reason = f"stopped after {_MAX_TRIALS} trials without meeting tol = {tol:.1e}"
     for _ in range(_MAX_TRIALS):
         result = solve(nt, ns)
         cost += nt * ns * system.nd
@@ -454,6 +456,7 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
         if est <= tol:
             return result, est, cost, tuple(trials)
         if model is None:
+            reason = f"the estimate {est:.1e} gives nothing to refine from (tol = {tol:.1e})"
             break
         fit, safety = _decay(model, trials_models, params)
         trials_models.append(model)
@@ -467,14 +470,11 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
             nt_multiple,
         )
         if nxt is None:
+            reason = (f"no untried discretization with NS in [{_NS_MIN}, {NS_RANGE[1]}] and NT <= {nt_max} "
+                      f"(multiples of {nt_multiple}) is predicted to meet tol = {tol:.1e}")
             break
         nt, ns = nxt
-    raise ConvergenceError(
-        f"{what}: no discretization with NS in {NS_RANGE} and NT <= {nt_max} (multiples of {nt_multiple}) "
-        f"met tol = {tol:.1e}; "
-        f"trials (NT, NS, estimate): {trials}.",
-        residual=trials[-1][2],
-    )
+    raise ConvergenceError(f"{what}: {reason}; trials (NT, NS, estimate): {trials}.", residual=trials[-1][2])
 
 
 def _near_resonance(est, tol, rcond, amplification, pilot):
@@ -569,6 +569,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
     tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
 
     corrections = {}
+    notes = {}  # id(trial) -> the warnings of its decomposition
     cycles = _cycles(system)
     prior = _floquet_prior(cycles)
 
@@ -576,9 +577,12 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
         # one condensation per trial: its LU factors also give the discrete adjoints of the
         # estimate; the numbers are those of rotortfe.floquet(system, nt, ns) (same route choice)
         tc = transition_correction(system, nt, ns, nq)
-        lam, eta, vec = floquet_decomposition(tc.transition_matrix, system.period)
+        with warnings.catch_warnings(record=True) as caught:  # re-issued for the returned trial only
+            warnings.simplefilter("always", AccuracyWarning)
+            lam, eta, vec = floquet_decomposition(tc.transition_matrix, system.period)
         r = FloquetResult(tc.transition_matrix, lam, eta, vec, system.period, nt, ns, tc.nq)
         corrections[id(r)] = tc
+        notes[id(r)] = caught
         return r
 
     def estimate(r):
@@ -594,7 +598,9 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
                 f"(e.g. a double one: condition number of the eigenvectors {np.linalg.cond(r.eigenvectors):.1e}) "
                 f"or they span too many orders of magnitude for double precision (|Lambda| from "
                 f"{np.abs(r.multipliers).min():.1e} to {np.abs(r.multipliers).max():.1e}: a strongly "
-                "decaying mode is resolved only to eps ||Phi|| / |Lambda|).",
+                "decaying mode is resolved only to eps ||Phi|| / |Lambda|).  tol bounds every exponent; if the "
+                "stability (max Re eta) or the other exponents are what you need, a fixed mesh, "
+                "rotortfe.floquet(system, nt, ns), returns them, with an AccuracyWarning for the unresolved ones.",
                 residual=floor / factor,
             )
         est = max(disc, floor)
@@ -606,5 +612,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
 
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH,
                                    cycles=lambda: cycles, nt_multiple=nt_multiple)
+    for w in notes[id(r)]:
+        warnings.warn(w.message, w.category, stacklevel=3)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}
     return AdaptiveFloquetResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)

@@ -60,7 +60,19 @@ class FloquetModes(ReadOnlyArrays):
 
     @property
     def stable(self):
-        return self.max_real < 0.0
+        """Asymptotic stability resolved beyond roundoff: Re eta_k < -r_k for every exponent.
+
+        r_k is the roundoff floor of :func:`rotortfe.estimate.exponent_roundoff` (~1e-14 for
+        well-conditioned multipliers).  An undamped system (every multiplier on the unit
+        circle, max Re eta zero up to noise of either sign) is not asymptotically stable and
+        gives False on every mesh; ``max Re eta < 0`` alone flipped with the noise (q'' + 2q = 0:
+        False, True, False on three meshes).
+        """
+        from .estimate import exponent_roundoff  # (rotortfe.estimate imports this module)
+
+        re = self.exponents.real
+        with np.errstate(invalid="ignore"):  # a zero multiplier: -inf + inf
+            return bool(np.all(np.isneginf(re) | (re + exponent_roundoff(self) < 0.0)))
 
 
 @dataclass(frozen=True, eq=False, repr=False)
