@@ -213,3 +213,28 @@ def test_newton_options_through_periodic():
         rt.periodic(s, 8, 10, bogus=1)
     with pytest.raises(InputError, match="`newton_tol`"):
         rt.periodic(s, 8, 10, tol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["duffing", "pendulum"])
+def test_newton_restarts_from_a_settled_march(name):
+    """The linearized guess leads to no solution (the jump of a hardening Duffing oscillator; a
+    pendulum): Newton stalled ("no step lowers the residual") at every mesh; the stable orbit is
+    what a march from there settles onto (helper probe, checked against shooting)."""
+    if name == "duffing":
+        g, T = (lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - 0.3 * np.cos(1.2 * p)[:, None]), 2 * np.pi / 1.2
+    else:
+        g, T = (lambda q, qd, p: 0.2 * qd + np.sin(q) - 0.5 * np.cos(0.8 * p)[:, None]), 2 * np.pi / 0.8
+    s = rt.NonlinearSystem(1.0, g, period=T)
+    r = rt.periodic(s, 8, 12)
+    ref = periodic_shooting(s, guess=np.concatenate([r.q0, r.qdot0]))
+    psi = np.linspace(0.0, T, 40)
+    np.testing.assert_allclose(r.q(psi), ref.q(psi), atol=1e-9)
+    assert r.residual_history[-1] < 1e-11
+
+
+def test_a_march_that_does_not_settle_is_reported():
+    s = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - 16 * np.cos(1.2 * p)[:, None],
+                           period=2 * np.pi / 1.2)
+    with pytest.raises(ConvergenceError, match="did not settle onto a periodic orbit either"):
+        with np.errstate(all="ignore"):
+            rt.periodic(s, 2, 8)  # too coarse to march this strongly nonlinear blade

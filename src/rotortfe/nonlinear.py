@@ -25,7 +25,7 @@ from . import _validate
 from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, element_blocks, element_grid
-from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution
+from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem
@@ -291,7 +291,9 @@ def periodic_nonlinear(
         ``q(psi)`` and ``qdot(psi)`` returning shape (n, ND) (e.g. the result of
         :func:`rotortfe.reference_nonlinear.periodic_shooting`), interpolated at
         the new nodes.  Default the paper's, the solution of the problem
-        linearized about q = 0.
+        linearized about q = 0; if Newton fails from it, the marching mode runs
+        from its start state until the orbit settles (at most 200 revolutions)
+        and Newton restarts from the last revolution (:func:`_settled_guess`).
 
     Returns
     -------
@@ -345,8 +347,16 @@ def periodic_nonlinear(
             R, dx, Phi, rcond = newton_step(x)
             return float(np.abs(R).max()), lambda: dx, (Phi, rcond), float(np.linalg.norm(R))
 
-        x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "",
-                                           "Start from a solution at nearby parameters (`x0`).", forcing_scale)
+        hint = "Start from a solution at nearby parameters (`x0`)."
+        try:
+            x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale)
+        except ConvergenceError as failed:
+            if x0 is not None:
+                raise
+            # from the linearized guess: let the marching mode settle onto an attracting orbit first
+            settled = _settled_guess(system, nt, ns, nq, x, failed)
+            x, history, (Phi, rcond) = _newton(evaluate, settled, tol, max_iterations, " (from the settled march)",
+                                               hint, forcing_scale)
         iterations = len(history) - 1
     else:
         def fun(v):
@@ -446,6 +456,51 @@ def _unknowns(solution):
     x[:, : ns - 1] = solution.element_nodes[:, 1:]
     x[:, ns - 1] = solution.qdot_ends[1:]
     return x
+
+
+#: The fallback start of periodic Newton (:func:`_settled_guess`): march in chunks of this many
+#: revolutions, at most SETTLE_MAX_REVOLUTIONS, until the state at psi = 0 changes by less than
+#: SETTLE_TOL (relative) over a revolution.
+SETTLE_CHUNK = 4
+SETTLE_MAX_REVOLUTIONS = 200
+SETTLE_TOL = 1e-3
+
+
+def _settled_guess(system, nt, ns, nq, x, failed):
+    """Unknowns x (NT, NS, ND) of the last revolution of a march that has settled, for Newton's restart.
+
+    Newton from the paper's linearized guess fails where the periodic solution lies on a
+    branch the linearized problem does not lead to (the jump of a hardening Duffing
+    oscillator, q'' + 0.1 q' + q + 0.5 q^3 = 0.3 cos 1.2 psi; a pendulum).  A damped
+    system's attracting orbit is what the marching mode (Eqs. 32-34) reaches from the
+    linearized guess's start state, so the last revolution of a settled march is a start
+    inside Newton's basin.  Raises ``failed`` (the first error, with a note) when the march
+    does not settle (an unstable orbit, or none) or fails itself.
+    """
+    nd = system.nd
+    q, v = x[-1, ns - 2], x[-1, ns - 1]  # the guess's state at psi = T (= at 0): end node, end velocity
+    marched = 0
+    with np.errstate(all="ignore"):  # a diverging march overflows: reported below, not as numpy warnings
+        try:
+            while marched < SETTLE_MAX_REVOLUTIONS:
+                run = march_nonlinear(system, q, v, nt, ns, nq=nq, revolutions=SETTLE_CHUNK)
+                marched += SETTLE_CHUNK
+                ends = run.end_history  # (R, 2ND): the state at the end of every revolution
+                scale = max(1.0, float(np.abs(ends[-1]).max()))
+                q, v = run.q_end, run.qdot_end
+                if float(np.abs(ends[-1] - ends[-2]).max()) <= SETTLE_TOL * scale:
+                    last = run.q[-(nt * (ns - 1)):].reshape(nt, ns - 1, nd)
+                    guess = np.empty((nt, ns, nd))
+                    guess[:, : ns - 1] = last
+                    guess[:, ns - 1] = run.qdot_ends[-nt:]
+                    return guess
+        except (ConvergenceError, NumericalError, InputError):  # (InputError: g overflowed on a diverging march)
+            pass
+    raise ConvergenceError(
+        f"{failed}  The marching mode from the linearized guess did not settle onto a periodic orbit either "
+        f"({marched} revolutions marched; it diverged, failed, or the orbit is not attracting).",
+        residual=failed.residual,
+    ) from None
 
 
 def _guess_from(sol, d):
