@@ -249,3 +249,12 @@ def test_nonlinear_march_refuses_until_periodic():
     for kwargs in (dict(until_periodic=True), dict(max_revolutions=10)):
         with pytest.raises(rt.errors.InputTypeError, match="LinearSystem only"):
             rt.march(duffing, [0.0], [0.0], 8, 10, **kwargs)
+
+
+def test_an_overflowing_march_raises_without_numpy_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's overflow RuntimeWarnings came first
+        with pytest.raises(rt.errors.NumericalError, match="overflowed in revolution"):
+            rt.march(rt.LinearSystem(1.0, -5.0, 1.0), [1.0], [0.0], nt=8, ns=8, revolutions=200)

@@ -551,13 +551,17 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     previous_change = np.inf
     rev = 0
     while True:
-        for e in range(nt):  # sequential by nature: each element starts where the last ended
-            s = tr.T[e] @ s + tr.g[e]
-            states.append(s)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as NumericalError
+            for e in range(nt):  # sequential by nature: each element starts where the last ended
+                s = tr.T[e] @ s + tr.g[e]
+                states.append(s)
         rev += 1
         ends.append(s.copy())
         if not np.all(np.isfinite(s)):
-            raise NumericalError(f"the marched state overflowed in revolution {rev} (unstable system?).")
+            raise NumericalError(
+                f"the marched state overflowed in revolution {rev} (unstable system? max Re eta of "
+                "rotortfe.floquet tells; march fewer revolutions to follow the growth)."
+            )
         if rev < revolutions:
             continue
         if not until_periodic:
