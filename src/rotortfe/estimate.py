@@ -46,7 +46,7 @@ from .basis import nodes as basis_nodes
 from .basis import element_basis
 from .element import check_counts, coefficients_at, element_blocks, pattern_blocks, system_period
 from .errors import AccuracyWarning
-from .floquet import FloquetResult, floquet_decomposition
+from .floquet import ROUNDOFF, ROUNDOFF_ABSOLUTE, FloquetResult, exponent_roundoff, floquet_decomposition
 from .marching import _banded_pattern, _condense, _condense_banded, product
 
 __all__ = ["ROUNDOFF", "ROUNDOFF_ABSOLUTE", "TransitionCorrection", "bubble_correction", "exponent_errors", "exponent_roundoff",
@@ -314,45 +314,6 @@ def _transition_correction(system, nt, ns, nq, extra, banded):
     Phi = product(T)
     dPhi = np.sum(suffix @ dT @ prefix, axis=0)
     return TransitionCorrection(Phi, dPhi, T, dT, nt, ns, nq)
-
-
-#: Relative roundoff of a multiplier assumed by :func:`exponent_roundoff` (about 500 eps).
-ROUNDOFF = 1e-13
-#: Absolute roundoff of a multiplier, relative to ||Phi||_F (:func:`exponent_roundoff`): 2 eps, which
-#: the error control doubles as it doubles the rest of the estimate.  Measured (error of the smallest
-#: multiplier / (kappa eps ||Phi||_F)): q'' + c q' + q = 0, c = 2.5 to 8, 0.01 to 0.065; 1-3 DOF random
-#: systems with multipliers spread over 1e4 to 1e18, at most 0.3; q'' - 4 q = 0 (a growing and a
-#: decaying mode, multipliers 2.9e5 and 3.5e-6) about 4, the worst seen.
-ROUNDOFF_ABSOLUTE = 2 * float(np.finfo(float).eps)
-
-
-def exponent_roundoff(floquet_result):
-    """The roundoff floor of every exponent: kappa_k (ROUNDOFF + eps ||Phi||_F / |Lambda_k|) / T, 1/rad.
-
-    kappa_k = ||y_k|| ||x_k|| / |y_k^H x_k| is the condition number of the
-    multiplier (right and left eigenvectors from V and V^-1).  Two parts:
-
-    * relative to |Lambda_k| (ROUNDOFF): for a double, defective multiplier
-      (critical damping) the computed V is nearly singular and kappa ~ 1e7:
-      q'' + 2 q' + q = 0 has floor 2e-7, and its exponents were measured 1.3e-7
-      to 2.3e-7 off whatever the mesh; random stable systems have kappa of 1 to 3
-      (floor ~5e-14);
-    * relative to ||Phi|| (ROUNDOFF_ABSOLUTE): the eigenvalues of Phi are found
-      to an absolute accuracy of about eps ||Phi||, so a multiplier many orders
-      below the largest loses digits whatever the mesh: q'' + 6 q' + q = 0 has
-      multipliers 0.34 and 1.3e-16, and its decaying exponent (-5.83) came out
-      3e-4 to 2.5e-3 off on every mesh tried; its floor is now 0.02.
-
-    Shape (2ND,), in the order of ``floquet_result.exponents``.
-    """
-    V = floquet_result.eigenvectors
-    with np.errstate(all="ignore"):
-        W = np.linalg.inv(V)
-        kappa = np.linalg.norm(W, axis=1) * np.linalg.norm(V, axis=0)
-        spread = np.linalg.norm(floquet_result.transition_matrix) / np.abs(floquet_result.multipliers)
-    kappa = np.nan_to_num(kappa, nan=np.inf, posinf=np.inf)
-    spread = np.nan_to_num(spread, nan=np.inf, posinf=np.inf)
-    return kappa * (ROUNDOFF + ROUNDOFF_ABSOLUTE * spread) / floquet_result.period
 
 
 def exponent_errors(floquet_result, correction, *, roundoff=True):

@@ -68,8 +68,6 @@ class FloquetModes(ReadOnlyArrays):
         gives False on every mesh; ``max Re eta < 0`` alone flipped with the noise (q'' + 2q = 0:
         False, True, False on three meshes).
         """
-        from .estimate import exponent_roundoff  # (rotortfe.estimate imports this module)
-
         re = self.exponents.real
         with np.errstate(invalid="ignore"):  # a zero multiplier: -inf + inf
             return bool(np.all(np.isneginf(re) | (re + exponent_roundoff(self) < 0.0)))
@@ -85,6 +83,45 @@ class FloquetResult(FloquetModes):
     nt: int
     ns: int
     nq: int
+
+
+#: Relative roundoff of a multiplier assumed by :func:`exponent_roundoff` (about 500 eps).
+ROUNDOFF = 1e-13
+#: Absolute roundoff of a multiplier, relative to ||Phi||_F (:func:`exponent_roundoff`): 2 eps, which
+#: the error control doubles as it doubles the rest of the estimate.  Measured (error of the smallest
+#: multiplier / (kappa eps ||Phi||_F)): q'' + c q' + q = 0, c = 2.5 to 8, 0.01 to 0.065; 1-3 DOF random
+#: systems with multipliers spread over 1e4 to 1e18, at most 0.3; q'' - 4 q = 0 (a growing and a
+#: decaying mode, multipliers 2.9e5 and 3.5e-6) about 4, the worst seen.
+ROUNDOFF_ABSOLUTE = 2 * float(np.finfo(float).eps)
+
+
+def exponent_roundoff(floquet_result):
+    """The roundoff floor of every exponent: kappa_k (ROUNDOFF + eps ||Phi||_F / |Lambda_k|) / T, 1/rad.
+
+    kappa_k = ||y_k|| ||x_k|| / |y_k^H x_k| is the condition number of the
+    multiplier (right and left eigenvectors from V and V^-1).  Two parts:
+
+    * relative to |Lambda_k| (ROUNDOFF): for a double, defective multiplier
+      (critical damping) the computed V is nearly singular and kappa ~ 1e7:
+      q'' + 2 q' + q = 0 has floor 2e-7, and its exponents were measured 1.3e-7
+      to 2.3e-7 off whatever the mesh; random stable systems have kappa of 1 to 3
+      (floor ~5e-14);
+    * relative to ||Phi|| (ROUNDOFF_ABSOLUTE): the eigenvalues of Phi are found
+      to an absolute accuracy of about eps ||Phi||, so a multiplier many orders
+      below the largest loses digits whatever the mesh: q'' + 6 q' + q = 0 has
+      multipliers 0.34 and 1.3e-16, and its decaying exponent (-5.83) came out
+      3e-4 to 2.5e-3 off on every mesh tried; its floor is now 0.02.
+
+    Shape (2ND,), in the order of ``floquet_result.exponents``.
+    """
+    V = floquet_result.eigenvectors
+    with np.errstate(all="ignore"):
+        W = np.linalg.inv(V)
+        kappa = np.linalg.norm(W, axis=1) * np.linalg.norm(V, axis=0)
+        spread = np.linalg.norm(floquet_result.transition_matrix) / np.abs(floquet_result.multipliers)
+    kappa = np.nan_to_num(kappa, nan=np.inf, posinf=np.inf)
+    spread = np.nan_to_num(spread, nan=np.inf, posinf=np.inf)
+    return kappa * (ROUNDOFF + ROUNDOFF_ABSOLUTE * spread) / floquet_result.period
 
 
 def exponents_from_multipliers(multipliers, period):
@@ -309,9 +346,14 @@ def max_real_exponent(system, nt, ns, *, nq=None):
     Without the :class:`~rotortfe.errors.AccuracyWarning` of multipliers at roundoff
     level: those are the most strongly decaying modes, never the largest exponent.
     """
+    return _quiet_floquet(system, nt, ns, nq).max_real
+
+
+def _quiet_floquet(system, nt, ns, nq):
+    """:func:`floquet` without the AccuracyWarning of roundoff-level multipliers (for stability scans)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccuracyWarning)
-        return floquet(system, nt, ns, nq=nq).max_real
+        return floquet(system, nt, ns, nq=nq)
 
 
 @dataclass(frozen=True)
@@ -385,14 +427,9 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     rtol = _validate.real(rtol, "rtol", minimum=4 * np.finfo(float).eps)
     maxiter = _validate.count(maxiter, "maxiter", minimum=1)
 
-    # local import: rotortfe.estimate imports this module
-    from .estimate import exponent_roundoff
-
     def growth(x):
         """(max Re eta, max_k (Re eta_k - its roundoff floor)): the second is > 0 only where growth is resolved."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", AccuracyWarning)  # roundoff-level multipliers: never the largest
-            r = floquet(make_system(x), nt, ns, nq=nq)
+        r = _quiet_floquet(make_system(x), nt, ns, nq)
         return r.max_real, float(np.max(r.exponents.real - exponent_roundoff(r)))
 
     (fa, ga), (fb, gb) = growth(a), growth(b)
