@@ -84,6 +84,30 @@ def _shifted_points(period):
     return np.concatenate([psi, psi + period])
 
 
+def _check_periodic(system, functions):
+    """Shared body of the systems' ``check_periodic``: ``functions`` are (name, where, f(psi)), checked once.
+
+    Raises the InputError of the first function whose values differ between psi and psi + T;
+    a function that fails beyond T is left unchecked.  The result is cached on the system.
+    """
+    if system.__dict__.get("_periodic_checked"):
+        return
+    psi = _shifted_points(system.period)
+    for name, where, function in functions:
+        values = _beyond_the_period(function, psi)
+        error = None if values is None else _periodicity_error(name, where, values, system.period)
+        if error is not None:
+            raise error
+    object.__setattr__(system, "_periodic_checked", True)
+
+
+def _first_nonfinite(jq, jv):
+    """Index of the first point whose Jacobians (n, ND, ND) are not finite, or None."""
+    if np.isfinite(jq).all() and np.isfinite(jv).all():  # (the method: ~1 us less than np.all)
+        return None
+    return int(np.flatnonzero(~(np.isfinite(jq).all(axis=(1, 2)) & np.isfinite(jv).all(axis=(1, 2))))[0])
+
+
 class _Coefficient:
     """A constant array or a callable of psi, evaluated with shape checks.
 
@@ -224,15 +248,7 @@ class LinearSystem:
         :func:`rotortfe.floquet` and the references call it; the result is cached on the
         system.
         """
-        if self.__dict__.get("_periodic_checked"):
-            return
-        psi = _shifted_points(self.period)
-        for name, coefficient in (("C", self.damping), ("K", self.stiffness), ("F", self.forcing)):
-            values = _beyond_the_period(coefficient, psi)
-            error = None if values is None else _periodicity_error(name, "", values, self.period)
-            if error is not None:
-                raise error
-        object.__setattr__(self, "_periodic_checked", True)
+        _check_periodic(self, [("C", "", self.damping), ("K", "", self.stiffness), ("F", "", self.forcing)])
 
     def state_matrix(self, psi):
         """First-order state matrix A(psi) of x = (q, q'), shape (n, 2ND, 2ND)."""
@@ -340,9 +356,9 @@ def _checked_jacobians(out, n, nd, name, psi):
             f"`{name}` must return dg_dq and dg_dqdot of shape {want} (n, ND, ND) for {n} points, "
             f"got {jq.shape} and {jv.shape}."
         )
-    if not (np.isfinite(jq).all() and np.isfinite(jv).all()):  # the method: ~1 us less than np.all
-        bad = ~(np.isfinite(jq).all(axis=(1, 2)) & np.isfinite(jv).all(axis=(1, 2)))
-        raise InputError(f"`{name}` returned non-finite values (NaN or inf), first at psi = {float(psi[bad][0])!r}.")
+    k = _first_nonfinite(jq, jv)
+    if k is not None:
+        raise InputError(f"`{name}` returned non-finite values (NaN or inf), first at psi = {float(psi[k])!r}.")
     return jq, jv
 
 
@@ -421,16 +437,10 @@ class NonlinearSystem:
 
         As :meth:`LinearSystem.check_periodic`: a necessary condition only.
         """
-        if self.__dict__.get("_periodic_checked"):
-            return
-        psi = _shifted_points(self.period)
-        for x in (0.0, 0.1):
-            q = np.full((psi.size, self.nd), x)
-            values = _beyond_the_period(lambda p: self.residual(q, q, p), psi)
-            error = None if values is None else _periodicity_error("g", f" at q = q' = {x:g}", values, self.period)
-            if error is not None:
-                raise error
-        object.__setattr__(self, "_periodic_checked", True)
+        def at_state(x):
+            return lambda psi: self.residual(np.full((psi.size, self.nd), x), np.full((psi.size, self.nd), x), psi)
+
+        _check_periodic(self, [("g", f" at q = q' = {x:g}", at_state(x)) for x in (0.0, 0.1)])
 
     def residual(self, q, qdot, psi):
         """g(q, qdot, psi), shape (n, ND), checked for shape and finiteness."""
@@ -478,11 +488,10 @@ class NonlinearSystem:
             jq, jv = _complex_step_jacobians(self.g, q, qdot, psi)
         else:
             jq, jv = _fd_jacobians(self.g, q, qdot, psi)
-        if not (np.isfinite(jq).all() and np.isfinite(jv).all()):
+        k = _first_nonfinite(jq, jv)
+        if k is not None:
             # g not differentiable there (sqrt(q) at q <= 0, ...): a NaN Jacobian made Newton's
             # linear solve report a resonance (rcond 0)
-            bad = ~(np.isfinite(jq).all(axis=(1, 2)) & np.isfinite(jv).all(axis=(1, 2)))
-            k = int(np.flatnonzero(bad)[0])
             raise InputError(
                 f"the {self.jacobian_method} Jacobian of `g` is not finite at psi = {float(psi[k])!r}, "
                 f"q = {q[k].tolist()}, q' = {qdot[k].tolist()}: g is not differentiable there (or not defined "
