@@ -88,3 +88,13 @@ def test_error_control_replay_runs_the_shipped_search(monkeypatch, tmp_path):
                 cost, true, trials = replay.replay_one(table, kind, tol)
                 assert cost == live.cost and trials == tuple(t[:2] for t in live.trials), (label, kind, tol)
                 assert np.isfinite(true) and true <= tol
+
+
+def test_nonlinear_starts_all_converge_quick():
+    """benchmarks/nonlinear_starts.py (backs the count in rotortfe.nonlinear._newton), first 8 solves."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import nonlinear_starts
+    finally:
+        sys.path.pop(0)
+    assert nonlinear_starts.run(limit=8) == (8, 0, 8)

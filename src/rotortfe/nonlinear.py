@@ -211,11 +211,11 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None):
     norms (R(x + t dx) = (1 - t) R(x) to first order), so the halving ends unless
     the Jacobian is wrong or singular there: then ConvergenceError.  Either norm
     may accept because each alone stalled at local minima where the other did not.
-    Measured from the linearized guess on 40 forced problems (Duffing, pendulum,
-    van der Pol, softening spring at 5 amplitudes each, meshes (8, 12) and (16, 10)):
-    plain Newton converged in 36 (diverging to residuals of 1e9 ... 1e12 or stalling
-    at 3e-5 in the others), with the max-norm test alone 38, with either norm 40,
-    each agreeing with shooting to 5e-9 or better.
+    On the 40 forced problems of ``benchmarks/nonlinear_starts.py`` (Duffing, pendulum,
+    van der Pol, softening spring at 5 amplitudes, meshes (8, 12) and (16, 10), from
+    the linearized guess) all 40 converge and agree with shooting; measured once when
+    this was written, plain Newton converged in 36 (diverging to residuals of 1e9 ...
+    1e12 or stalling at 3e-5) and the max-norm test alone in 38.
 
     ``floor_scale``: optional callable giving a residual scale independent of the start
     (e.g. max|R(0)|, the forcing): the residual must then also be below tol * max(1,
