@@ -56,7 +56,8 @@ PERIODICITY_POINTS = (0.2113, 0.5, 0.7887)
 def _periodicity_error(name, where, values, period):
     """InputError when ``values`` (2n, ...) differ between its halves (psi and psi + T), else None."""
     values = np.asarray(values, dtype=float)
-    at_psi, shifted = np.split(values, 2)
+    half = len(values) // 2  # (slicing: np.split cost 16 of the check's 29 us per coefficient)
+    at_psi, shifted = values[:half], values[half:]
     scale = float(np.abs(values).max(initial=0.0))
     gap = float(np.abs(at_psi - shifted).max(initial=0.0))
     if gap > PERIODICITY_TOL * scale:
@@ -248,7 +249,9 @@ class LinearSystem:
         :func:`rotortfe.floquet` and the references call it; the result is cached on the
         system.
         """
-        _check_periodic(self, [("C", "", self.damping), ("K", "", self.stiffness), ("F", "", self.forcing)])
+        _check_periodic(self, [(name, "", coefficient) for name, coefficient, fixed in (
+            ("C", self.damping, self._c.is_constant), ("K", self.stiffness, self._k.is_constant),
+            ("F", self.forcing, self._f.is_constant)) if not fixed])  # a constant is periodic
 
     def state_matrix(self, psi):
         """First-order state matrix A(psi) of x = (q, q'), shape (n, 2ND, 2ND)."""
