@@ -20,12 +20,14 @@ from functools import lru_cache
 import numpy as np
 
 from . import _validate
+from ._resources import physical_memory, require_memory
 from .basis import element_basis
 from .systems import LinearSystem
 
 __all__ = [
     "ElementMatrices",
     "check_counts",
+    "check_memory",
     "coefficients_at",
     "coupling_pattern",
     "element_blocks",
@@ -55,6 +57,24 @@ def check_counts(nt, ns, nq):
             f"inertia term int v' M q' (polynomial degree 2 ns - 4 = {2 * ns - 4})."
         )
     return nt, ns, nq
+
+
+def check_memory(nt, ns, nd, floats_per_element):
+    """Refuse NT elements that cannot fit in RAM before anything is allocated (InputError).
+
+    ``floats_per_element``: a lower bound of the float64 values per element that the
+    caller's route holds at once (e.g. (2ND)^2 for the transfer matrices of
+    :func:`rotortfe.floquet`), so that a mesh that fits is never refused.  Without
+    this test NT = 10^9 died in numpy's MemoryError deep in the solve, and NT = 10^8
+    allocated for minutes before the kernel was killed.
+    """
+    per_element = 8 * floats_per_element
+    memory = physical_memory()
+    if memory is None:
+        return
+    dof = "DOF" if nd == 1 else "DOFs"
+    require_memory(nt * per_element, f"nt = {nt} elements (ns = {ns}, {nd} {dof})", "nt",
+                   largest=memory // per_element, memory=memory)
 
 
 def element_grid(period, nt, tau):
@@ -255,8 +275,9 @@ def element_matrices(system, nt, ns, nq=None, forcing=True):
     ElementMatrices
     """
     nt, ns, nq = check_counts(nt, ns, nq)
-    eb = element_basis(ns, nq)
     h = system_period(system) / nt
+    check_memory(nt, ns, system.nd, (ns * system.nd) ** 2 + ns * system.nd)  # B and f
+    eb = element_basis(ns, nq)
     B, f = blocks_at(system, eb, h, np.arange(nt), forcing)
     nd = system.nd
     return ElementMatrices(B, f, h * np.arange(nt), h, nt, ns, nq, nd)

@@ -44,7 +44,7 @@ from ._blas import limit_blas
 from .basis import gauss_points, shape_functions
 from .basis import nodes as basis_nodes
 from .basis import element_basis
-from .element import check_counts, coefficients_at, element_blocks, pattern_blocks, system_period
+from .element import check_counts, check_memory, coefficients_at, element_blocks, pattern_blocks, system_period
 from .errors import AccuracyWarning
 from .floquet import ROUNDOFF, ROUNDOFF_ABSOLUTE, FloquetResult, exponent_roundoff, floquet_decomposition
 from .marching import _banded_pattern, _condense, _condense_banded, product
@@ -246,6 +246,7 @@ def transition_correction(system, nt, ns, nq=None, *, extra=2, banded=None):
     """
     system_period(system)
     nt, ns, nq = check_counts(nt, ns, nq)
+    check_memory(nt, ns, system.nd, (2 * system.nd) ** 2)  # the transfer matrices T_e
     extra = _validate.count(extra, "extra", minimum=1, maximum=8)
     if banded is not None and not isinstance(banded, (bool, np.bool_)):
         raise _validate.InputTypeError(f"`banded` must be None, True or False, got {banded!r}.")

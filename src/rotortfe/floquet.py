@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 
 from . import _validate
 from ._results import ReadOnlyArrays
-from .element import check_counts
+from .element import check_counts, check_memory
 from .errors import AccuracyWarning, InputError, NumericalError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
@@ -332,6 +332,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
             f"got {type(system).__name__}."
         )
     nt, ns, nq = check_counts(nt, ns, nq)
+    check_memory(nt, ns, system.nd, (2 * system.nd) ** 2)  # the transfer matrices T_e
     system.check_periodic()
     # banded condensation when M, C, K are narrow-banded (e.g. a blade chain), dense otherwise
     tr = _transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)

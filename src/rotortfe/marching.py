@@ -38,6 +38,7 @@ from .basis import nodes as _nodes
 from .element import (
     ElementMatrices,
     check_counts,
+    check_memory,
     coefficients_at,
     coupling_pattern,
     element_blocks,
@@ -372,6 +373,8 @@ def transfer_chunked(system, nt, ns, nq=None, forcing=True, chunk_bytes=CHUNK_BY
     if banded is not None and not isinstance(banded, (bool, np.bool_)):
         raise _validate.InputTypeError(f"`banded` must be None, True or False, got {banded!r}.")
     system_period(system)
+    nd = system.nd
+    check_memory(nt, ns, nd, 4 * nd * nd + 2 * nd + ((ns - 1) * nd * (2 * nd + 1) if nodal else 0))  # T, g (, Y)
     return _transfer_chunked(system, nt, ns, nq, forcing, chunk_bytes, banded, nodal)
 
 
@@ -540,6 +543,8 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
             f"`system` must be a LinearSystem or NonlinearSystem, got {type(system).__name__}."
         )
     nt, ns, nq = check_counts(nt, ns, nq)
+    nd = system.nd
+    check_memory(nt, ns, nd, (ns * nd) ** 2 + 4 * nd * nd + (ns - 1) * nd * (2 * nd + 1))  # B, T, Y of every element
     revolutions = _validate.count(revolutions, "revolutions", minimum=1)
     max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions)
     nd = system.nd

@@ -24,7 +24,7 @@ from scipy.optimize import least_squares
 from . import _validate
 from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
-from .element import ElementMatrices, check_counts, element_blocks, element_grid
+from .element import ElementMatrices, check_counts, check_memory, element_blocks, element_grid
 from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
@@ -171,6 +171,7 @@ def _check(system, nt, ns, nq, solver):
     if not isinstance(system, NonlinearSystem):
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
     nt, ns, nq = check_counts(nt, ns, nq)
+    check_memory(nt, ns, system.nd, (ns * system.nd) ** 2)  # the Jacobian blocks of every element
     _validate.choice(solver, "solver", _SOLVERS)
     return nt, ns, nq
 

@@ -66,7 +66,8 @@ import scipy.sparse.linalg as spla
 from . import _validate
 from ._results import ReadOnlyArrays
 from .basis import node_fractions, tabulated
-from .element import check_counts, element_matrices
+from ._resources import physical_memory, require_memory
+from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution
 from .estimate import resonance_amplification
 from .floquet import periodicity_rcond
@@ -395,7 +396,17 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
     ``system``, ``method`` and ``rcond_min`` validated by the caller (the counts are checked here).
     """
     nt, ns, nq = check_counts(nt, ns, nq)
-    route = _choose(method, nt * ns * system.nd)
+    nd = system.nd
+    route = _choose(method, nt * ns * nd)
+    m = (ns - 1) * nd
+    # held at once: T, g, Y and the nodal values (structured), or the element matrices B
+    check_memory(nt, ns, nd, 4 * nd * nd + 2 * nd + m * (2 * nd + 2) if route == "structured" else (ns * nd) ** 2 + ns * nd)
+    memory = physical_memory() if route == "dense" else None
+    if memory is not None:
+        N = nt * ns * nd
+        require_memory(8 * N * N, f"the dense route's global matrix of {N} unknowns would", "nt",
+                       largest=int(np.sqrt(memory / 8.0)) // (ns * nd), memory=memory,
+                       hint="method='structured' (the default) needs memory linear in nt")
     if route == "structured":  # chunked condensation: never all element matrices at once
         try:
             p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min, system.period)

@@ -1,0 +1,117 @@
+"""Meshes that cannot fit in memory are refused before anything is allocated.
+
+The refusal uses a lower bound of what each route holds at once, so the tests check
+both sides: a mesh far too large raises an InputError naming ``nt`` (instead of numpy's
+MemoryError deep in the solve, or minutes of swapping), and the bound claimed for a
+mesh that fits is below the peak that tracemalloc measures while it is solved (a
+bound above the peak would refuse meshes that fit).
+"""
+
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import rotortfe as rt
+import importlib
+
+from rotortfe import _resources, element
+from rotortfe.errors import InputError
+from rotortfe.marching import transfer_chunked
+from rotortfe.models.synthetic import blade_chain
+
+
+periodic_module = importlib.import_module("rotortfe.periodic")  # (rotortfe.periodic is the function)
+
+
+def duffing():
+    return rt.NonlinearSystem([[1.0]], lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None])
+
+
+HUGE = 10**12  # elements: > 10^4 TiB on every route
+
+SOLVES = {
+    "periodic": lambda s, nt, ns: rt.periodic(s, nt, ns),
+    "periodic dense": lambda s, nt, ns: rt.periodic(s, nt, ns, method="dense"),
+    "periodic sparse": lambda s, nt, ns: rt.periodic(s, nt, ns, method="sparse"),
+    "floquet": lambda s, nt, ns: rt.floquet(s, nt, ns),
+    "march": lambda s, nt, ns: rt.march(s, [0.0], [0.0], nt, ns),
+    "element_matrices": lambda s, nt, ns: element.element_matrices(s, nt, ns),
+    "transfer_chunked": lambda s, nt, ns: transfer_chunked(s, nt, ns),
+    "transition_correction": lambda s, nt, ns: rt.estimate.transition_correction(s, nt, ns),
+}
+
+
+@pytest.mark.skipif(_resources.physical_memory() is None, reason="the machine's memory is unknown")
+@pytest.mark.parametrize("name", sorted(SOLVES))
+def test_a_mesh_far_too_large_is_refused_naming_nt(name):
+    with pytest.raises(InputError, match=r"nt = 1000000000000 elements .*need at least .* GiB.*`nt` must be <= \d+"):
+        SOLVES[name](rt.models.flapping(), HUGE, 8)
+
+
+@pytest.mark.skipif(_resources.physical_memory() is None, reason="the machine's memory is unknown")
+def test_a_nonlinear_mesh_far_too_large_is_refused_naming_nt():
+    with pytest.raises(InputError, match=r"`nt` must be <= \d+"):
+        rt.periodic(duffing(), HUGE, 8)
+
+
+def test_the_dense_route_names_its_global_matrix_and_the_structured_remedy(monkeypatch):
+    monkeypatch.setattr(periodic_module, "physical_memory", lambda: 2**30)
+    monkeypatch.setattr(element, "physical_memory", lambda: 2**30)
+    # 8 * (2000 * 8)^2 = 2 GiB > 1 GiB, while the element arrays are a few MB
+    with pytest.raises(InputError, match=r"dense route's global matrix of 16000 unknowns.*method='structured'"):
+        rt.periodic(rt.models.flapping(), 2000, 8, method="dense")
+    rt.periodic(rt.models.flapping(), 2000, 8)  # the default route fits
+
+
+def test_the_largest_nt_named_passes_and_one_more_is_refused(monkeypatch):
+    memory = 10 * 2**20
+    monkeypatch.setattr(element, "physical_memory", lambda: memory)
+    per_element = 5000
+    largest = memory // (8 * per_element)
+    element.check_memory(largest, 8, 1, per_element)
+    with pytest.raises(InputError, match=rf"`nt` must be <= {largest} here"):
+        element.check_memory(largest + 1, 8, 1, per_element)
+
+
+def test_unknown_memory_refuses_nothing(monkeypatch):
+    monkeypatch.setattr(element, "physical_memory", lambda: None)
+    element.check_memory(HUGE, 8, 1, 10**6)
+
+
+def _claimed_and_peak(monkeypatch, solve):
+    """The bytes every memory test of ``solve`` claimed (largest), and tracemalloc's peak while solving."""
+    claimed = []
+    real = _resources.require_memory
+
+    def record(nbytes, *args, **kwargs):
+        claimed.append(nbytes)
+        return real(nbytes, *args, **kwargs)
+
+    monkeypatch.setattr(element, "require_memory", record)
+    monkeypatch.setattr(periodic_module, "require_memory", record)
+    tracemalloc.start()
+    try:
+        solve()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert claimed, "no memory test ran"
+    return max(claimed), peak
+
+
+@pytest.mark.parametrize("name", sorted(SOLVES))
+@pytest.mark.parametrize("model, nt, ns", [("flapping", 400, 8), ("chain", 40, 6)])
+def test_the_claimed_memory_is_a_lower_bound_of_the_peak(monkeypatch, name, model, nt, ns):
+    system = rt.models.flapping() if model == "flapping" else blade_chain(4)
+    if name == "march" and model == "chain":
+        solve = lambda: rt.march(system, np.zeros(4), np.zeros(4), nt, ns)  # noqa: E731
+    else:
+        solve = lambda: SOLVES[name](system, nt, ns)  # noqa: E731
+    claimed, peak = _claimed_and_peak(monkeypatch, solve)
+    assert claimed <= peak, f"{name}: claimed {claimed} bytes, peak {peak}"
+
+
+def test_the_claimed_memory_of_newton_is_a_lower_bound_of_the_peak(monkeypatch):
+    claimed, peak = _claimed_and_peak(monkeypatch, lambda: rt.periodic(duffing(), 200, 8))
+    assert claimed <= peak
