@@ -1,12 +1,14 @@
 """Floquet transition matrix, exponents and the stability boundary."""
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
 from hypothesis import given, settings, strategies as st
 
 import rotortfe as rt
-from rotortfe.errors import InputError, InputTypeError
+from rotortfe.errors import AccuracyWarning, InputError, InputTypeError
 
 from test_marching import random_constant_system
 
@@ -181,6 +183,21 @@ def test_an_undamped_system_is_not_asymptotically_stable_on_any_mesh(k):
     s = rt.LinearSystem(1.0, 0.0, k)
     assert [rt.floquet(s, *m).stable for m in ((2, 8), (4, 10), (8, 12))] == [False] * 3
     assert rt.floquet(rt.LinearSystem(1.0, 1e-3, k), 8, 12).stable  # resolved decay 5e-4
+
+
+@pytest.mark.parametrize("c", [10.0, 20.0, 50.0])
+def test_a_multiplier_swamped_by_roundoff_is_still_inside_the_unit_circle(c):
+    """q'' + c q' + q = 0: the fast multiplier (e.g. 8.7e-19 for c = 10) is below eps ||Phi||, its
+    exponent undetermined (floor ~45 1/rad), but the system is stable on every mesh."""
+    s = rt.LinearSystem(1.0, c, 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)  # the fast exponent's digits, not the stability
+        results = [rt.floquet(s, *m) for m in ((4, 8), (8, 12), (16, 12))]
+    assert [r.stable for r in results] == [True] * 3
+    two = rt.LinearSystem(np.eye(2), [[c, 1.0], [-1.0, 0.5]], [[1.0, 0.2], [0.2, 2.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        assert rt.floquet(two, 8, 12).stable
 
 
 def test_floquet_tol_warns_only_about_the_returned_mesh():

@@ -60,17 +60,23 @@ class FloquetModes(ReadOnlyArrays):
 
     @property
     def stable(self):
-        """Asymptotic stability resolved beyond roundoff: Re eta_k < -r_k for every exponent.
+        """Asymptotic stability resolved beyond roundoff: |Lambda_k| + dLambda_k < 1 for every multiplier.
 
-        r_k is the roundoff floor of :func:`rotortfe.estimate.exponent_roundoff` (~1e-14 for
-        well-conditioned multipliers).  An undamped system (every multiplier on the unit
-        circle, max Re eta zero up to noise of either sign) is not asymptotically stable and
-        gives False on every mesh; ``max Re eta < 0`` alone flipped with the noise (q'' + 2q = 0:
-        False, True, False on three meshes).
+        dLambda_k = |Lambda_k| T r_k is the multiplier's roundoff, r_k the floor of
+        :func:`rotortfe.estimate.exponent_roundoff` (~1e-14 for well-conditioned
+        multipliers), i.e. Re eta_k + ln(1 + T r_k) / T < 0.  An undamped system (every
+        multiplier on the unit circle, max Re eta zero up to noise of either sign) is not
+        asymptotically stable and gives False on every mesh; ``max Re eta < 0`` alone flipped
+        with the noise (q'' + 2q = 0: False, True, False on three meshes).  The test is on
+        the multiplier, not on the exponent (Re eta_k + r_k < 0): a multiplier far below
+        eps ||Phi|| has an exponent with no correct digit, yet lies inside the unit circle
+        whatever its roundoff (q'' + 10 q' + q = 0 at (8, 12): 8.7e-19, floor 45 1/rad, was
+        called unstable).
         """
         re = self.exponents.real
+        T = self.period
         with np.errstate(invalid="ignore"):  # a zero multiplier: -inf + inf
-            return bool(np.all(np.isneginf(re) | (re + exponent_roundoff(self) < 0.0)))
+            return bool(np.all(np.isneginf(re) | (re + np.log1p(T * exponent_roundoff(self)) / T < 0.0)))
 
 
 @dataclass(frozen=True, eq=False, repr=False)
