@@ -66,3 +66,18 @@ def test_repr_of_a_trim_names_its_system_and_solution_by_type():
 def test_every_result_has_a_short_repr(name, result):
     text = repr(result)
     assert len(text) < 1500 and "\n" not in text and text.startswith(type(result).__name__ + "("), (name, text)
+
+
+@pytest.mark.parametrize(("name", "result"), list(results()))
+def test_results_stay_read_only_through_pickle_and_copies(name, result):
+    """Unpickling and deepcopy bypass __post_init__: results from worker processes came back writable."""
+    import copy
+    import pickle
+
+    for other in (pickle.loads(pickle.dumps(result)), copy.deepcopy(result), copy.copy(result)):
+        arrays = {k: v for k, v in vars(other).items() if isinstance(v, np.ndarray)}
+        assert arrays.keys() == {k for k, v in vars(result).items() if isinstance(v, np.ndarray)}
+        for key, value in arrays.items():
+            assert np.array_equal(value, getattr(result, key)), (name, key)
+            with pytest.raises(ValueError, match="read-only"):
+                value[...] = 0

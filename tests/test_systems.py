@@ -257,3 +257,22 @@ def test_a_complex_coefficient_callable_is_refused():
     s = rt.LinearSystem(1.0, 0.1, lambda p: (1.0 + 0j * p)[:, None, None], 1.0)
     with pytest.raises(InputTypeError, match="complex values"):
         rt.periodic(s, 4, 8)
+
+
+def test_the_invertibility_test_of_M_does_not_depend_on_units():
+    """diag(1e-7, 1e6) is as invertible as the identity (a change of units q = D p scales M as D M D)."""
+    s = rt.LinearSystem(np.diag([1e-7, 1e6]), np.diag([1e-8, 1e5]), np.diag([2e-7, 2e6]), [1e-7, 1e6])
+    r = rt.periodic(s, 4, 8)
+    np.testing.assert_allclose(r.q0, [0.5, 0.5], rtol=1e-12)  # the static deflection F / K in both units
+    np.testing.assert_allclose(r.qdot0, [0.0, 0.0], atol=1e-12)
+    with pytest.raises(InputError, match=r"after scaling its diagonal to 1\) is .* \(> 1e12\)"):
+        rt.LinearSystem([[1.0, 1.0], [1.0, 1.0 + 1e-14]], np.zeros((2, 2)), np.eye(2))
+
+
+def test_a_nonlinear_g_returning_nested_lists_is_differentiated():
+    g = lambda q, v, p: (q + 0.1 * v - np.column_stack([np.cos(p), 0 * p])).tolist()  # noqa: E731
+    s = rt.NonlinearSystem(np.eye(2), g)
+    r = rt.periodic(s, 4, 8)
+    # q'' + 0.1 q' + q = cos psi: q = sin(psi) / 0.1 = 10 sin psi, so q(0) = 0, q'(0) = 10
+    np.testing.assert_allclose(r.qdot0, [10.0, 0.0], atol=1e-8)
+    np.testing.assert_allclose(r.q0, [0.0, 0.0], atol=1e-8)

@@ -29,6 +29,22 @@ class ReadOnlyArrays:
         return names
 
     def __post_init__(self):
+        self._lock_arrays()
+
+    def __setstate__(self, state):
+        """Unpickling and copy.deepcopy: restore the fields, then lock the arrays again.
+
+        (They bypass __post_init__: a result sent back from a worker process came with
+        writable arrays, and ``r.element_nodes[:] = 0`` silently changed ``r.q``.)
+        """
+        if isinstance(state, tuple):  # (instance dict, slot values)
+            state, slots = state
+            state = {**(state or {}), **(slots or {})}
+        for name, value in (state or {}).items():
+            object.__setattr__(self, name, value)
+        self._lock_arrays()
+
+    def _lock_arrays(self):
         for name in self._field_names():
             value = getattr(self, name)
             if type(value) is np.ndarray and value.flags.writeable:

@@ -27,13 +27,28 @@ def _mass(M):
         M = M.reshape(1, 1)
     if M.ndim != 2 or M.shape[0] != M.shape[1]:
         raise InputError(f"`M` must be a square (ND, ND) array, got shape {M.shape}.")
-    cond = np.linalg.cond(M)
+    cond = _scaled_condition(M)
     if not np.isfinite(cond) or cond > 1e12:
         raise InputError(
             f"`M` must be invertible (the end velocity is M^-1 times the end momentum, Eq. 34); "
-            f"its condition number is {cond:.3g} (> 1e12)."
+            f"its condition number (after scaling its diagonal to 1) is {cond:.3g} (> 1e12)."
         )
     return _locked(M)
+
+
+def _scaled_condition(M):
+    """cond(D M D), D = diag(|M_ii|)^(-1/2) (where the diagonal is nonzero): invariant to units.
+
+    A change of units of the DOFs (q = D p) scales M as D M D; the raw cond(M) then
+    refused diag(1e-7, 1e6) while it accepted diag(1e-6, 1e6), though both are as
+    invertible as the identity.
+    """
+    d = np.abs(np.diag(M))
+    if np.all(np.isfinite(d)) and np.all(d > 0):
+        s = 1.0 / np.sqrt(d)
+        M = s[:, None] * M * s[None, :]
+    with np.errstate(all="ignore"):
+        return np.linalg.cond(M)
 
 
 def _locked(a):
@@ -166,7 +181,7 @@ class _Coefficient:
                 )
         if not np.isfinite(out).all():  # (the method, not np.all: ~1 us less on every coefficient call)
             bad = psi.reshape(-1)[~np.all(np.isfinite(out.reshape(n, -1)), axis=1)]
-            raise InputError(f"`{self.name}`(psi) returned non-finite values, first at psi = {bad[0]!r}.")
+            raise InputError(f"`{self.name}`(psi) returned non-finite values, first at psi = {float(bad[0])!r}.")
         return out
 
 
@@ -265,8 +280,14 @@ class LinearSystem:
         return a
 
 
+def _as_array(g):
+    """g returning an ndarray (a g that returns nested lists is accepted, as by NonlinearSystem.residual)."""
+    return lambda q, qdot, psi: np.asarray(g(q, qdot, psi))
+
+
 def _complex_step_jacobians(g, q, qdot, psi):
     """(dg/dq, dg/dqdot) by complex step, each (n, ND, ND); exact to roundoff for a complex-analytic g."""
+    g = _as_array(g)
     n, nd = q.shape
     jq = np.empty((n, nd, nd))
     jv = np.empty((n, nd, nd))
@@ -281,6 +302,7 @@ def _complex_step_jacobians(g, q, qdot, psi):
 
 def _fd_jacobians(g, q, qdot, psi):
     """(dg/dq, dg/dqdot) by central differences, each (n, ND, ND); error ~1e-10 relative."""
+    g = _as_array(g)
     n, nd = q.shape
     jq = np.empty((n, nd, nd))
     jv = np.empty((n, nd, nd))
