@@ -3,16 +3,17 @@
 * :func:`response` / :func:`response_curves`: trimmed periodic response beta(psi),
   zeta(psi) over one revolution (Figs. 5, 6) with its harmonics.
 * :func:`stability` / :func:`stability_sweep`: Floquet exponents of the equations
-  linearized about the trimmed periodic response, each mode labelled flap or lag by
-  the degree of freedom that dominates its eigenvector (Fig. 7).
+  linearized about the trimmed periodic response, two modes labelled flap and two lag
+  by the degree of freedom that dominates their eigenvectors (Fig. 7).
 * :func:`soft_vs_stiff`: the paper's conclusion (the soft in-plane rotor is more
   stable) checked on a sweep, with the numbers.
 """
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from .. import _validate
-from ..errors import InputTypeError
+from ..errors import InputError, InputTypeError
 from ..floquet import floquet
 from ..nonlinear import linearize
 from ..models.trim import harmonics
@@ -56,21 +57,24 @@ def periodic_harmonics(solution, period=2 * np.pi):
             "zeta0": float(h0[1]), "zeta1c": float(hc[1]), "zeta1s": float(hs[1])}
 
 
-def _winding(lin, vector, eta, nt, ns):
+def _winding(lin, vector, eta, nt, ns, dof):
     """Integer k such that Im(eta) + k is the rotating-frame frequency of the mode.
 
     The mode is x(psi) = exp(eta psi) p(psi) with p periodic; k is the winding number of
-    the dominant displacement component of p over one period (marched with the time
-    finite elements from the eigenvector's real and imaginary parts).
+    the displacement component ``dof`` (the mode's label) of p over one period (marched
+    with the time finite elements from the eigenvector's real and imaginary parts).
+    The labelled component, not the largest at psi = 0: where coupling makes the lag
+    mode's flap share the larger, the frequency of "the lag mode" would otherwise jump
+    by an integer (1.52 -> 0.54 per rev between mu = 0.4 and 0.5 at gamma = 15,
+    nu_zeta = 1.5).
     """
     from ..marching import march
 
     nd = lin.nd
-    dom = int(np.argmax(np.abs(vector[:nd])))
     parts = []
     for part in (vector.real, vector.imag):
         res = march(lin, part[:nd], part[nd:], nt, ns)
-        parts.append(res.q[:, dom])
+        parts.append(res.q[:, dof])
     x = parts[0] + 1j * parts[1]
     p = x * np.exp(-eta * res.psi)
     turn = np.unwrap(np.angle(p))
@@ -78,29 +82,45 @@ def _winding(lin, vector, eta, nt, ns):
 
 
 def classify_modes(exponents, eigenvectors, nd=2, names=("flap", "lag")):
-    """Label each Floquet mode by the dof that dominates its displacement eigenvector.
+    """Label the Floquet modes, two per dof, by the shares of their displacement eigenvectors.
+
+    Each dof gets exactly two of the 2 ND modes (a conjugate pair, or two real
+    exponents): the labelling that maximizes the sum of the labelled shares
+    (``scipy.optimize.linear_sum_assignment`` with every dof as two slots).  Labelling
+    each mode by its own largest share alone put all four flap-lag modes under "flap"
+    where coupling is strong (gamma = 15, nu_zeta = 1.5, mu = 0.5: the lag pair's flap
+    share is 0.60), so ``lag`` came out NaN and ``flap`` jumped to the lag mode's value.
 
     Parameters
     ----------
     exponents : array_like, shape (2 ND,), complex
     eigenvectors : array_like, shape (2 ND, 2 ND), complex
         Columns in the order of ``exponents``; the first ND rows are displacements.
+    nd : int
+    names : sequence of ND str
 
     Returns
     -------
     list of dict
-        ``real``, ``imag`` (Im eta, modulo 1 in (-1/2, 1/2]), ``dof`` (a name), ``share``
-        (|v_dof| / sum |v_i| over the displacement entries).
+        ``real``, ``imag`` (Im eta, modulo 1 in (-1/2, 1/2]), ``dof`` (a name), ``dof_index``, ``share``
+        (|v_dof| / sum |v_i| over the displacement entries, for the labelled dof: below
+        1 / ND where coupling makes the label a continuation rather than a dominance).
     """
-    eta = np.asarray(exponents, dtype=complex)
-    vec = np.asarray(eigenvectors, dtype=complex)
-    out = []
-    for k in range(eta.size):
-        mag = np.abs(vec[:nd, k])
-        dom = int(np.argmax(mag))
-        out.append({"real": float(eta[k].real), "imag": float(eta[k].imag), "dof": names[dom],
-                    "share": float(mag[dom] / mag.sum())})
-    return out
+    nd = _validate.count(nd, "nd", minimum=1)
+    eta = np.asarray(exponents, dtype=complex)  # (may hold -inf: a zero multiplier)
+    if eta.shape != (2 * nd,):
+        raise InputError(f"`exponents` must have shape ({2 * nd},) for nd = {nd}, got {eta.shape}.")
+    vec = _validate.array(eigenvectors, "eigenvectors", shape=(2 * nd, 2 * nd), allow_complex=True)
+    if isinstance(names, str) or len(names) != nd:
+        raise InputError(f"`names` must be a sequence of nd = {nd} names, got {names!r}.")
+    mag = np.abs(vec[:nd]).T  # (modes, dofs)
+    total = mag.sum(axis=1, keepdims=True)
+    share = np.divide(mag, total, out=np.full_like(mag, 1.0 / nd), where=total > 0)
+    modes, slots = linear_sum_assignment(-np.repeat(share, 2, axis=1))  # slot 2 d, 2 d + 1: dof d
+    dof = np.empty(2 * nd, dtype=int)
+    dof[modes] = slots // 2
+    return [{"real": float(eta[k].real), "imag": float(eta[k].imag), "dof": names[dof[k]], "dof_index": int(dof[k]),
+             "share": float(share[k, dof[k]])} for k in range(2 * nd)]
 
 
 def response(mu, nu_zeta, trim_method="propulsive", n_psi=181, nt=8, ns=8, backend="auto", **trim_kw):
@@ -144,22 +164,30 @@ def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto",
         ``mu``, ``nu_zeta``, ``trim``, ``modes`` (list of dicts from :func:`classify_modes`,
         plus ``frequency``: the rotating-frame frequency per rev resolved from the
         eigenvector when ``resolve_frequency``), ``flap`` and ``lag``: the largest Re eta
-        among the modes of that dof (nan if none), ``max_real``, ``harmonics``,
+        of the two modes labelled with that dof, ``max_real``, ``harmonics``,
         ``controls``.
     """
     return _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **trim_kw)[0]
 
 
+def _flag(value, name):
+    if not isinstance(value, (bool, np.bool_)):  # resolve_frequency='no' was taken as true
+        raise InputTypeError(f"`{name}` must be True or False, got {value!r}.")
+    return bool(value)
+
+
 def _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **trim_kw):
     """:func:`stability`'s dict and the Trim it linearized about."""
     _validate.choice(trim_method, "trim_method", _TRIMS)
+    resolve_frequency = _flag(resolve_frequency, "resolve_frequency")
     tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
     lin = linearized(tr.system, tr.solution)
     fl = floquet(lin, nt, ns)
     modes = classify_modes(fl.exponents, fl.eigenvectors)
     if resolve_frequency:
         for k, m in enumerate(modes):
-            m["frequency"] = float(m["imag"] + _winding(lin, fl.eigenvectors[:, k], fl.exponents[k], nt, ns))
+            m["frequency"] = float(m["imag"] + _winding(lin, fl.eigenvectors[:, k], fl.exponents[k], nt, ns,
+                                                        m["dof_index"]))
     best = {}
     for name in ("flap", "lag"):
         vals = [m["real"] for m in modes if m["dof"] == name]
@@ -191,6 +219,9 @@ def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propuls
         :func:`stability`).
     """
     mus = _validate.array(np.atleast_1d(mu_values), "mu_values", shape=(None,))
+    if np.any(mus < 0):  # checked before the first trim, not when the sweep reaches it
+        raise InputError(f"`mu_values` must be >= 0, got {mus[mus < 0][0]} among them.")
+    _flag(resolve_frequency, "resolve_frequency")
     if "start" in trim_kw:
         raise InputTypeError("`start` is chosen by stability_sweep itself (the previous advance ratio's trim).")
     # a single value where a sequence is expected: a string would be iterated letter by letter
@@ -228,6 +259,10 @@ def soft_vs_stiff(sweep, soft=0.7, stiff=1.4):
     for method in _TRIMS:
         if method not in sweep:
             continue
+        for nz in (soft, stiff):
+            if str(float(nz)) not in sweep[method]:
+                raise InputError(f"the sweep has no rotor with nu_zeta = {float(nz)} ({method} trim): it has "
+                                 f"{', '.join(sweep[method])}; pass `soft` and `stiff` from those.")
         s = sweep[method][str(float(soft))]
         t = sweep[method][str(float(stiff))]
         margin = [b - a for a, b in zip(s["max_real"], t["max_real"])]
