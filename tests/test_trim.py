@@ -179,3 +179,23 @@ def test_rotor_loads_average_converges_across_the_reverse_flow_kinks(backend):
 def test_trim_needs_a_lift_slope():
     with pytest.raises(InputError, match="`c1`"):
         trim(0.2, 1.4, "moment", c1=0.0)
+
+
+def test_a_trial_step_without_a_periodic_solution_is_shortened_not_fatal():
+    """gamma = 15, nu_zeta = 0.3, mu = 0.5 from linear theory: hybr's first step (theta0 0.22 -> 0.44 rad)
+    reaches controls where no periodic solution is found; the trim used to end there with a
+    ConvergenceError although continuation along mu reaches the trim."""
+    direct = trim(0.5, 0.3, "propulsive", gamma=15.0)
+    previous = None
+    for mu in (0.3, 0.35, 0.4, 0.45, 0.5):
+        previous = trim(mu, 0.3, "propulsive", gamma=15.0, start=previous)
+    np.testing.assert_allclose(direct.controls, previous.controls, atol=1e-8)
+    assert direct.residual <= 1e-10
+
+
+def test_trim_failures_advise_the_arguments_trim_has():
+    with pytest.raises(ConvergenceError, match=r"`start=`") as info:
+        trim(0.3, 1.4, max_iter=3)
+    assert "`x0`" not in str(info.value)  # the periodic solver's argument, not trim()'s
+    with pytest.raises(ConvergenceError, match=r"as converged as the periodic solves' own accuracy allows.*larger `tol`"):
+        trim(0.3, 1.4, tol=1e-300)

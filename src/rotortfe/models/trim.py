@@ -55,7 +55,7 @@ from scipy.optimize import brentq, root
 from .. import _validate
 from .._memo import last_psi
 from .._results import ReadOnlyArrays
-from ..errors import ConvergenceError, InputError, InputTypeError
+from ..errors import ConvergenceError, InputError, InputTypeError, NumericalError
 from .aero import reverse_flow_radius, section_loads, section_velocities, span_rule
 from .flaplag import flap_lag
 
@@ -349,6 +349,19 @@ class _Periodic:
         return sol
 
 
+def _as_trim_advice(exc):
+    """The periodic solver's message, its advice translated: trim() takes ``start=``, not ``x0``."""
+    return str(exc).replace("Start from a solution at nearby parameters (`x0`).", "").strip()
+
+
+def _hint(nu_zeta):
+    hint = " Continue from a trim at nearby parameters (`start=`, e.g. stepping mu or nu_zeta towards this point)"
+    if abs(nu_zeta - 1.0) < 0.05:
+        # the 1/rev blade loads drive the lag mode near its resonance: large, sensitive responses
+        hint += f"; nu_zeta = {nu_zeta:g} is near the 1/rev lag resonance, where continuation in nu_zeta helps"
+    return hint + "."
+
+
 def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
          d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0, solidity=0.05, ct_sigma=0.1, f_over_a=0.01,
          hub_height=0.2, x_cg=0.0, y_cg=0.0, n_span=24, inertia="truncated", backend="auto", nt=8, ns=8,
@@ -365,8 +378,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         The paper's propulsive trim (default) or the moment trim (module docstring).
     nu_beta, gamma, a, c0, c1, d0, d1, d2, zeta_beta, zeta_zeta, n_span, inertia
         Blade data, as in :func:`rotortfe.models.flap_lag` (paper values by default).
-    solidity : float, > 0
-        sigma (default 0.05).
+    solidity : float, in (0, 1]
+        sigma = N c / (pi R) (default 0.05).
     ct_sigma : float, > 0
         C_T/sigma (moment trim) = C_W/sigma (propulsive trim), default 0.1.
     f_over_a : float, >= 0
@@ -408,7 +421,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     mu = _validate.real(mu, "mu", minimum=0.0)
     _validate.choice(method, "method", ("moment", "propulsive"))
     _validate.choice(backend, "backend", ("auto", "tfe", "fourier", "shooting"))
-    solidity = _validate.real(solidity, "solidity", minimum=0.0, strict_min=True)
+    # sigma = N c / (pi R): blades that fill the disk have sigma = 1
+    solidity = _validate.real(solidity, "solidity", minimum=0.0, strict_min=True, maximum=1.0)
     ct_sigma = _validate.real(ct_sigma, "ct_sigma", minimum=0.0, strict_min=True)
     f_over_a = _validate.real(f_over_a, "f_over_a", minimum=0.0)
     hub_height = _validate.real(hub_height, "hub_height")
@@ -439,7 +453,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     # linear-theory start (uniform inflow, hinged blade): thrust and zero first harmonics
     th0 = (2 * ct_sigma / c1 + lam_m / 2) * 3 / (1 + 1.5 * mu**2)
     th1s = -(8.0 / 3.0 * mu * th0 - 2 * mu * lam_m) / (1 + 1.5 * mu**2)
-    state = {"count": 0, "last": None, "key": None}
+    state = {"count": 0, "last": None, "key": None, "good": None, "failed": 0, "failure": None}
 
     def loads_of(system, sol):
         # one-entry cache: harmonics and the crossing search of rotor_loads sample q on the same
@@ -513,7 +527,20 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         solve.last, solve.last_controls = start.solution, state["key"]
 
     def residual(x):
-        return equations(x, *evaluate(controls_of(x)))
+        try:
+            r = equations(x, *evaluate(controls_of(x)))
+        except NumericalError as exc:
+            if state["good"] is None:
+                raise  # the start itself: nothing to step back to
+            # No periodic solution found at these trial controls (hybr's first steps from linear
+            # theory can jump far: theta0 0.22 -> 0.44 rad at mu = 0.5, gamma = 15, where Newton
+            # and the settling march both fail).  A residual larger than the last good one makes
+            # hybr's trust region reject the step and halve it, instead of ending the trim.
+            state["failed"] += 1
+            state["failure"] = exc
+            return np.full_like(state["good"], 10.0 * max(1.0, float(np.max(np.abs(state["good"])))))
+        state["good"] = r
+        return r
 
     jacobians = {}
 
@@ -561,18 +588,24 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         # periodic solves' Newton noise (~1e-13) only makes it wander: at mu = 0.3 it
         # used to take 30 more solves after meeting tol, 54 in all at mu = 0.
         x, res, sol = done.x, done.residual, None
-    except ConvergenceError as exc:  # the periodic solver failed inside the trim loop
-        hint = ""
-        if abs(nu_zeta - 1.0) < 0.05 and zeta_zeta == 0.0:
-            # the 1/rev blade loads drive an undamped lag mode at resonance
-            hint = (f" nu_zeta = {nu_zeta:g} is at the 1/rev lag resonance and the lag has no structural "
-                    "damping: give zeta_zeta > 0 (e.g. 0.02) or move nu_zeta.")
-        raise ConvergenceError(f"trim at mu = {mu:g} failed: {exc}{hint}", residual=exc.residual) from exc
+    except NumericalError as exc:  # the periodic solve at the start failed
+        raise ConvergenceError(f"trim at mu = {mu:g} failed at its start: {_as_trim_advice(exc)}{_hint(nu_zeta)}",
+                               residual=getattr(exc, "residual", None)) from exc
     norm = float(np.max(np.abs(res)))
     if not np.isfinite(norm) or norm > tol:
+        failed = ""
+        if state["failed"]:
+            failed = (f"; {state['failed']} trial controls had no periodic solution found, the last: "
+                      f"{_as_trim_advice(state['failure'])}")
+        if sol.success and np.isfinite(norm):  # hybr's step test met: the residual cannot fall further
+            advice = (" The trim is as converged as the periodic solves' own accuracy allows: "
+                      "ask for a larger `tol`.")
+        else:
+            advice = _hint(nu_zeta)
         raise ConvergenceError(
             f"{method} trim did not converge at mu = {mu:g}: max residual {norm:.3e} > tol = {tol:.1e} "
-            f"after {state['count']} periodic solves ({sol.message.strip()})",
+            f"after {state['count']} periodic solves (scipy's hybr stopped: {sol.message.strip()}){failed}"
+            f"{advice}",
             residual=norm,
         )
     system, psol, loads, h0, hc, hs = state["last"]
