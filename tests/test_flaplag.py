@@ -351,3 +351,62 @@ def test_stability_sweep_takes_single_values_for_its_sequences():
 
     one = study.stability_sweep([0.0, 0.05], nu_zeta_values=1.4, trim_methods="moment")
     assert list(one) == ["mu", "moment"] and list(one["moment"]) == ["1.4"]
+
+
+def test_every_dof_gets_one_pair_of_modes_where_coupling_is_strong():
+    """gamma = 15, nu_zeta = 1.5: the lag pair's flap share rises above 1/2 with mu (0.60 at mu = 0.5).
+    Labelling each mode by its largest share put all four modes under "flap" (lag = NaN) and the
+    lag frequency, wound on the largest component, jumped from 1.52 to 0.54 per rev."""
+    from rotortfe.studies import flaplag as study
+
+    a, b = (study.stability(mu, 1.5, gamma=15.0) for mu in (0.4, 0.5))
+    for point in (a, b):
+        assert sorted(m["dof"] for m in point["modes"]) == ["flap", "flap", "lag", "lag"]
+        assert np.isfinite(point["lag"]) and np.isfinite(point["flap"])
+        assert point["max_real"] == max(point["lag"], point["flap"])
+    lag = [[abs(m["frequency"]) for m in p["modes"] if m["dof"] == "lag"] for p in (a, b)]
+    assert lag[0][0] == pytest.approx(lag[1][0], abs=0.05)  # one branch: 1.52 and 1.54 per rev
+    assert min(m["share"] for m in b["modes"] if m["dof"] == "lag") < 0.5  # a continuation, not a dominance
+
+
+def test_classify_modes_assigns_two_modes_per_dof_and_checks_its_input():
+    from rotortfe.studies.flaplag import classify_modes
+
+    # every mode dominated by dof 0, the pair (2, 3) least so: it is the "lag" pair
+    vec = np.array([[1.0, 1.0, 0.6, 0.6], [0.1, 0.1, 0.4, 0.4], [0, 0, 0, 0], [0, 0, 0, 0]], dtype=complex)
+    modes = classify_modes([-1 + 1j, -1 - 1j, -0.1 + 2j, -0.1 - 2j], vec)
+    assert [m["dof"] for m in modes] == ["flap", "flap", "lag", "lag"]
+    assert modes[2]["share"] == pytest.approx(0.4)
+    with pytest.raises(InputError, match=r"`exponents` must have shape \(4,\)"):
+        classify_modes([1, 2], np.eye(4))
+    with pytest.raises(InputError, match="`eigenvectors` must have shape"):
+        classify_modes([1, 2, 3, 4], np.eye(3))
+    with pytest.raises(InputError, match="`names`"):
+        classify_modes([1, 2, 3, 4], np.eye(4), names=("flap",))
+
+
+def test_physically_meaningless_blade_and_study_arguments_are_refused_up_front():
+    from rotortfe.models.trim import trim
+    from rotortfe.studies import flaplag as study
+
+    with pytest.raises(InputError, match=r"`nu_beta` must be >= 1.0"):
+        flap_lag(0.3, 0.05, 0.1, nu_beta=0.5)  # a negative flap spring
+    flap_lag(0.3, 0.05, 0.1, nu_beta=1.0)  # articulated, no hinge offset
+    with pytest.raises(InputError, match=r"`d0` must be >= 0.0"):
+        flap_lag(0.3, 0.05, 0.1, d0=-0.01)
+    with pytest.raises(InputError, match=r"`solidity` must be <= 1.0"):
+        trim(0.3, solidity=2.0)
+    with pytest.raises(rotortfe.errors.InputTypeError, match="`resolve_frequency` must be True or False"):
+        study.stability(0.3, 1.4, resolve_frequency="no")
+    calls = []
+    real = study._stability
+    try:
+        study._stability = lambda *a, **k: calls.append(a) or real(*a, **k)
+        with pytest.raises(InputError, match=r"`mu_values` must be >= 0, got -0.1"):
+            study.stability_sweep([0.3, 0.1, -0.1], nu_zeta_values=(0.7,), trim_methods=("moment",))
+    finally:
+        study._stability = real
+    assert calls == []  # refused before the first trim
+    sweep = {"mu": [0.0], "moment": {"1.0": {"max_real": [0.0], "lag": [0.0]}, "1.4": {"max_real": [0.0], "lag": [0.0]}}}
+    with pytest.raises(InputError, match=r"no rotor with nu_zeta = 0.7 .*it has 1.0, 1.4"):
+        study.soft_vs_stiff(sweep)

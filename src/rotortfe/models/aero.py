@@ -318,7 +318,8 @@ def check_blade(blade):
     """Validate a BladeElement's fields (InputError naming the bad one)."""
     _validate.real(blade.mu, "mu", minimum=0.0)
     _validate.real(blade.inflow, "inflow")
-    for name in ("c0", "c1", "d0", "d1", "d2"):
+    for name in ("c0", "c1", "d1", "d2"):
         _validate.real(getattr(blade, name), name)
+    _validate.real(blade.d0, "d0", minimum=0.0)  # profile drag at zero lift: a negative one is a thrust
     _validate.count(blade.n_span, "n_span", minimum=1)
     return blade

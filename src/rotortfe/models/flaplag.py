@@ -193,8 +193,11 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
         Inflow ratio lambda, positive down through the disk.
     theta0, theta1c, theta1s : float
         Collective and cyclic pitch, rad: theta = theta0 + theta1c cos psi + theta1s sin psi.
-    nu_beta, nu_zeta : float, >= 0
-        Rotating flap and lag frequencies per rev (paper: 1.15; 0.7 soft, 1.4 stiff in-plane).
+    nu_beta : float, >= 1
+        Rotating flap frequency per rev (paper: 1.15; 1 for an articulated blade without
+        hinge offset; below 1 the flap spring would be negative).
+    nu_zeta : float, >= 0
+        Rotating lag frequency per rev (paper: 0.7 soft, 1.4 stiff in-plane).
     gamma : float, > 0
         Lock number (paper: 5.0).
     a : float, > 0
@@ -202,7 +205,8 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
     c0, c1 : float
         C_L = c0 + c1 alpha (paper: 0.0, 5.7).
     d0, d1, d2 : float
-        C_D = d0 + d1 alpha + d2 alpha^2 (paper: 0.01, 0.0; d2 is not in the paper, default 0).
+        C_D = d0 + d1 alpha + d2 alpha^2 (paper: 0.01, 0.0; d2 is not in the paper, default 0);
+        d0 >= 0.
     zeta_beta, zeta_zeta : float, >= 0
         Structural damping ratios (default 0).
     n_span : int, >= 1
@@ -224,15 +228,17 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
     Raises
     ------
     InputError
-        Non-finite or out-of-range arguments (gamma <= 0, a <= 0, nu < 0, mu < 0,
-        damping < 0, n_span < 1, unknown inertia or jacobian).
+        Non-finite or out-of-range arguments (gamma <= 0, a <= 0, nu_beta < 1, nu_zeta < 0,
+        mu < 0, d0 < 0, damping < 0, n_span < 1, unknown inertia or jacobian).
     """
     mu = _validate.real(mu, "mu", minimum=0.0)
     inflow = _validate.real(inflow, "inflow")
     theta0 = _validate.real(theta0, "theta0")
     theta1c = _validate.real(theta1c, "theta1c")
     theta1s = _validate.real(theta1s, "theta1s")
-    nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0)
+    # a rotating blade's flap frequency is at least 1/rev (nu_beta^2 = 1 + offset and spring terms):
+    # below 1 the flap spring is negative (nu_beta = 0.5 gave a coning of 0.285 rad without complaint)
+    nu_beta = _validate.real(nu_beta, "nu_beta", minimum=1.0)
     nu_zeta = _validate.real(nu_zeta, "nu_zeta", minimum=0.0)
     gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     a = _validate.real(a, "a", minimum=0.0, strict_min=True)
