@@ -226,3 +226,36 @@ def test_the_trial_cap_is_reported_as_such(monkeypatch):
     monkeypatch.setattr(adaptive, "_MAX_TRIALS", 12)
     with pytest.raises(rt.errors.ConvergenceError, match=r"no untried discretization with NS in \[4, 24\] and NT <= 1 "):
         rt.periodic(rt.models.flapping(), tol=1e-11, nt_max=1)
+
+
+def _ringing(seed, nd, gyro=2.0):
+    """A gyroscopic, lightly damped ND-DOF system with parametric stiffness: modes ringing at ~6-7/rev."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((nd, nd))
+    M = A @ A.T / nd + np.eye(nd)
+    B = rng.standard_normal((nd, nd))
+    K0 = B @ B.T / nd + np.diag(np.linspace(1, 4, nd))
+    S = rng.standard_normal((nd, nd))
+    C = gyro * (S - S.T) + 0.05 * M
+    K1, K2 = 0.3 * rng.standard_normal((2, nd, nd))
+    f0, f1 = rng.standard_normal((2, nd))
+    return rt.LinearSystem(M, C, lambda p: K0 + np.cos(p)[:, None, None] * K1 + np.sin(2 * p)[:, None, None] * K2,
+                           lambda p: np.outer(np.cos(p), f0) + np.outer(np.sin(p), f1))
+
+
+@pytest.mark.parametrize("seed, nd", [(202, 6), (6, 6), (3, 10)])
+@pytest.mark.parametrize("tol", [1e-4, 1e-6])
+def test_periodic_meets_tol_where_a_single_element_would_not_resolve_the_ringing_modes(seed, nd, tol):
+    """One element spanning ~6 cycles of the fastest mode is pre-asymptotic: the bubble estimate
+    said 8e-5 at (1, 22) for seed 202 while the true error was 2e-3 (tol 1e-4).  A trial is now
+    accepted only if NS - 1 >= pi (cycles per element) + 5."""
+    from rotortfe import adaptive
+    from rotortfe.reference import periodic_error as true_error
+
+    s = _ringing(seed, nd)
+    r = rt.periodic(s, tol=tol)
+    ref = fourier_periodic(s, 96)
+    assert true_error(r, ref) <= tol, (r.trials, true_error(r, ref))
+    cycles = adaptive._oscillation_cycles(s)
+    assert cycles > 5  # the case this is about
+    assert r.ns - 1 >= np.pi * cycles / r.nt + adaptive.PERIODIC_SEARCH["resolve"]

@@ -154,6 +154,22 @@ Limits (documented, measured on fresh random problems, not proven)
   except w = 5 at tol = 1e-2: the pilot (1, 7) meets tol with rcond 1.5, its
   multipliers too coarse to come near 1, and is returned (q0 = -0.087 for a
   problem with no periodic solution).  Problems with rcond >= 0.1 pay nothing.
+* The bubble estimate assumes the element degree is past the pre-asymptotic
+  regime, where the Legendre coefficients of an oscillation exp(i omega psi) on an
+  element of length h start to fall off, at degree ~ omega h / 2.  Lightly damped
+  modes ringing several times per period break that on a single element:
+  a gyroscopic 6-DOF system (modes at 6 /rev) gave estimate 8e-5 at (1, 22) for
+  tol = 1e-4, true error 2e-3; of 9 such systems x 5 tolerances (1e-4 ... 1e-8) 2
+  (ND = 6) and 24 (ND = 10) ended above tol, up to 25x.  So a trial is accepted, and
+  a candidate tried, only if NS - 1 >= pi omega h / 2 pi + ``PERIODIC_SEARCH["resolve"]``
+  (5 degrees), omega the largest |Im lambda| of the state matrix among its lightly
+  damped eigenvalues (|Re lambda| < |Im lambda|, ``_oscillation_cycles``); a cheap
+  norm bound of it (``_cycles_bound``) decides first, and the eigenvalues (8
+  points; 0.16 s for ND = 100) are computed only when the bound is not met.  After
+  it: 0 of 45 above tol in both sets (worst 0.93 and 0.96 of tol), and 0 of 40 on
+  fresh seeds with ND = 4 and 12, gyroscopic factor 1 and 3 (0, 1, 7 and 29 of 40 before).
+  No case of the table above changed (their modes ring slowly).  The price: a
+  lightly damped fast mode that the forcing does not excite is resolved anyway.
 * Smoothness is assumed.  For coefficients with a kink or step *inside* an
   element the Legendre coefficients decay algebraically, the next degrees do
   not carry the error and the estimate can be optimistic by orders of
@@ -242,7 +258,9 @@ _MAX_TRIALS = 12
 #: decay_pilot: the decay per degree (log units) of the estimate assumed from the pilot: its
 #: own fitted decay clamped to this range;
 #: decay: the range of the decay observed between later trials;
-#: h_power: the fraction of the h^k gain of a finer mesh counted on in a prediction.
+#: h_power: the fraction of the h^k gain of a finer mesh counted on in a prediction;
+#: resolve: a trial is accepted (and a candidate tried) only if NS - 1 >= pi omega h / 2 pi + resolve,
+#: omega the fastest lightly damped mode (None: no such test; "Limits" in the module docstring).
 PERIODIC_SEARCH = {
     "pilot": (7, 0.0, 0.0),
     "safety_pilot": 0.1,
@@ -250,13 +268,14 @@ PERIODIC_SEARCH = {
     "decay_pilot": (0.7, 1.0),
     "decay": (0.7, 3.0),
     "h_power": 0.8,
+    "resolve": 5.0,
 }
 #: Floquet: the exponent error converges about twice as fast as the nodal error (end-state
 #: superconvergence), hence the larger decays and h_power.  The decay assumed from the pilot is
 #: a prior, decay_prior = (a, b, lo, hi): a - b omega T / 2 pi clipped to [lo, hi] (slowly
 #: oscillating systems converge faster; measured correlation -0.5).
 FLOQUET_SEARCH = {**PERIODIC_SEARCH, "pilot": (4, 0.0, 1.0), "decay_pilot": (1.2, 1.6), "decay": (1.0, 6.0), "h_power": 1.4,
-                  "decay_prior": (1.6, 0.2, 1.2, 1.6)}
+                  "decay_prior": (1.6, 0.2, 1.2, 1.6), "resolve": None}
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -344,7 +363,7 @@ def _predict(model, nt_new, ns_new, h_power=1.0):
     return log_t + sigma * (ns_new - ns) + h_power * (ns_new - 1) * np.log(nt / nt_new)
 
 
-def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power, nt_step=1):
+def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power, nt_step=1, min_nt=None):
     """The cheapest (NT', NS') not tried, costlier than the last trial, predicted to meet log_target.
 
     Candidates: NT' in nt_step, 2 nt_step, ... <= nt_max, NS' in _NS_MIN..NS_RANGE[1]; ties in cost
@@ -364,6 +383,11 @@ def _next_discretization(log_target, model, nt_max, tried, last_cost, h_power, n
         k = max(1, int(np.ceil(guess / nt_step)), (last_cost // ns_new) // nt_step + 1)
         while k > 1 and (k - 1) * nt_step > last_cost // ns_new and _predict(model, (k - 1) * nt_step, ns_new, h_power) <= log_target:
             k -= 1  # roundoff in the guess
+        if min_nt is not None:  # the elements must resolve the fastest ringing mode
+            least = min_nt(ns_new)
+            if least is None or least > nt_max:
+                continue
+            k = max(k, -(-least // nt_step))
         while k * nt_step <= nt_max and (_predict(model, k * nt_step, ns_new, h_power) > log_target or (k * nt_step, ns_new) in tried):
             k += 1
         if k * nt_step > nt_max:
@@ -435,11 +459,81 @@ def _floquet_prior(cycles):
     return float(np.clip(a - b * cycles, lo, hi))
 
 
+def _oscillation_cycles(system, points=8):
+    """The fastest lightly damped oscillation, in cycles per period: max |Im lambda| T / 2 pi.
+
+    Over the eigenvalues lambda of the state matrix at ``points`` points of the period with
+    |Re lambda| < |Im lambda| (damping ratio below 1/sqrt 2): the modes that ring.  An
+    overdamped fast mode (a light, damped DOF) has no oscillation for the periodic
+    response to carry and is left out.
+    """
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    lam = np.linalg.eigvals(system.state_matrix(psi)).reshape(-1)
+    ringing = np.abs(lam.imag)[np.abs(lam.real) < np.abs(lam.imag)]
+    return float(ringing.max(initial=0.0)) * system.period / (2 * np.pi)
+
+
+def _cycles_bound(system, points=8):
+    """An upper bound of every |eigenvalue| of the state matrix in cycles per period: sqrt(||A||_1 ||A||_inf) T / 2 pi.
+
+    O(ND^2) per point against O(ND^3) for the eigenvalues (ND = 100: 16 eigenvalue
+    problems take ~0.35 s); it is 1.7x (Eq. 49, blade_chain) to 3x (gyroscopic random
+    systems) the true value.
+    """
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    a = np.abs(system.state_matrix(psi))
+    bound = np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max()
+    return float(bound) * system.period / (2 * np.pi)
+
+
+class _ResolutionGuard:
+    """Accept a trial only if its elements resolve the fastest ringing mode (see "Limits").
+
+    First against the cheap upper bound of ``_cycles_bound``; only when that is not
+    met, against the eigenvalues (``_oscillation_cycles``, computed once), which then
+    also restrict the later candidates (``min_nt``).  Problems whose trials the bound
+    already clears pay O(ND^2) once.
+    """
+
+    def __init__(self, system, margin):
+        self.system, self.margin = system, margin
+        self.bound = _least_nt(_cycles_bound(system), margin)
+        self.min_nt = None
+
+    def accepts(self, nt, ns):
+        if _at_least(self.bound, nt, ns):
+            return True
+        if self.min_nt is None:
+            self.min_nt = _least_nt(_oscillation_cycles(self.system), self.margin)
+        return _at_least(self.min_nt, nt, ns)
+
+
+def _at_least(least, nt, ns):
+    n = least(ns)
+    return n is not None and nt >= n
+
+
+def _least_nt(cycles, margin):
+    """NS -> the least NT whose elements resolve ``cycles`` oscillations per period (None: no NT does).
+
+    Resolved: NS - 1 >= pi cycles / NT + margin, i.e. the degree exceeds the half-angle
+    omega h / 2 that an element spans by ``margin`` (see "Limits" in the module docstring).
+    """
+    def least(ns):
+        spare = ns - 1 - margin
+        if spare <= 0:
+            return None
+        return max(1, int(np.ceil(np.pi * cycles / spare - 1e-12)))
+    return least
+
+
 def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1):
     """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`).
 
     Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).
     """
+    margin = params.get("resolve")
+    guard = None if margin is None else _ResolutionGuard(system, margin)
     nt, ns = _pilot(params, tol, cycles or (lambda: _cycles(system)))
     nt *= nt_multiple
     tried = {}
@@ -453,22 +547,22 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
         est, model, log_target = estimate(result)  # log_target: for a prediction at tol
         tried[(nt, ns)] = est
         trials.append((nt, ns, float(est)))
-        if est <= tol:
+        # (an estimate of 0 is a zero response, exact on any mesh)
+        if est <= tol and (est == 0.0 or guard is None or guard.accepts(nt, ns)):
             return result, est, cost, tuple(trials)
         if model is None:
             reason = f"the estimate {est:.1e} gives nothing to refine from (tol = {tol:.1e})"
             break
         fit, safety = _decay(model, trials_models, params)
         trials_models.append(model)
-        nxt = _next_discretization(
-            log_target + np.log(safety) * model[4],
-            fit,
-            nt_max,
-            tried,
-            nt * ns,
-            params["h_power"],
-            nt_multiple,
-        )
+
+        def candidate(min_nt, fit=fit, safety=safety, model=model, last=nt * ns):
+            return _next_discretization(log_target + np.log(safety) * model[4], fit, nt_max, tried, last,
+                                        params["h_power"], nt_multiple, min_nt)
+
+        nxt = candidate(None if guard is None else guard.min_nt)
+        if guard is not None and nxt is not None and not guard.accepts(*nxt):
+            nxt = candidate(guard.min_nt)  # a trial that could not be accepted would be wasted
         if nxt is None:
             reason = (f"no untried discretization with NS in [{_NS_MIN}, {NS_RANGE[1]}] and NT <= {nt_max} "
                       f"(multiples of {nt_multiple}) is predicted to meet tol = {tol:.1e}")
