@@ -453,7 +453,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     # linear-theory start (uniform inflow, hinged blade): thrust and zero first harmonics
     th0 = (2 * ct_sigma / c1 + lam_m / 2) * 3 / (1 + 1.5 * mu**2)
     th1s = -(8.0 / 3.0 * mu * th0 - 2 * mu * lam_m) / (1 + 1.5 * mu**2)
-    state = {"count": 0, "last": None, "key": None, "good": None, "failed": 0, "failure": None}
+    state = {"count": 0, "last": None, "key": None, "good": None, "failed": 0, "failure": None, "penalized": False}
 
     def loads_of(system, sol):
         # one-entry cache: harmonics and the crossing search of rotor_loads sample q on the same
@@ -538,8 +538,10 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
             # hybr's trust region reject the step and halve it, instead of ending the trim.
             state["failed"] += 1
             state["failure"] = exc
+            state["penalized"] = True
             return np.full_like(state["good"], 10.0 * max(1.0, float(np.max(np.abs(state["good"])))))
         state["good"] = r
+        state["penalized"] = False
         return r
 
     jacobians = {}
@@ -591,6 +593,12 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     except NumericalError as exc:  # the periodic solve at the start failed
         raise ConvergenceError(f"trim at mu = {mu:g} failed at its start: {_as_trim_advice(exc)}{_hint(nu_zeta)}",
                                residual=getattr(exc, "residual", None)) from exc
+    if state["penalized"]:  # the re-solve at hybr's final controls failed (from another Newton start)
+        raise ConvergenceError(
+            f"{method} trim did not converge at mu = {mu:g}: no periodic solution was found at the controls "
+            f"where scipy's hybr stopped ({sol.message.strip()}; {state['failed']} trial controls failed so): "
+            f"{_as_trim_advice(state['failure'])}{_hint(nu_zeta)}",
+            residual=getattr(state["failure"], "residual", None))
     norm = float(np.max(np.abs(res)))
     if not np.isfinite(norm) or norm > tol:
         failed = ""
