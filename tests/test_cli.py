@@ -172,3 +172,23 @@ def test_help_describes_the_command_without_markup(capsys):
     out = capsys.readouterr().out
     assert info.value.code == 0
     assert "``" not in out and "parameter checks" not in out and "Tables 1 and 2" in out
+
+
+def test_parameter_messages_say_how_to_pass_the_value_on_papermills_command_line():
+    with pytest.raises(ParameterError, match=r"got the float 4.0 \(write it without a decimal point: -p nt 4\)"):
+        cli.check_count(4.0, "nt")
+    with pytest.raises(ParameterError, match=r"-p passes one value: give a list with -y \"nts: \[2, 4\]\""):
+        cli.check_counts("[2, 4]", "nts")
+    with pytest.raises(ParameterError, match=r"-y \"mu_values: \[0.2\]\""):
+        cli.check_reals(0.2, "mu_values")
+
+
+def test_check_directory_removes_the_results_of_an_earlier_run(tmp_path):
+    old = tmp_path / "out" / "x.json"
+    old.parent.mkdir()
+    old.write_text("{}")
+    keep = tmp_path / "out" / "y.json"
+    keep.write_text("{}")
+    assert cli.check_directory(str(tmp_path / "out"), stale="x.json") == tmp_path / "out"
+    assert not old.exists() and keep.exists()
+    cli.check_directory(str(tmp_path / "out"), stale="x.json")  # nothing to remove: fine

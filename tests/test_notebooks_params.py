@@ -68,6 +68,9 @@ BAD = [
 
 @pytest.mark.parametrize("name, parameter, value", BAD, ids=[f"{n}-{p}" for n, p, _ in BAD])
 def test_bad_parameter_stops_in_the_first_cell_after_parameters(name, parameter, value, tmp_path):
+    stale = tmp_path / "results" / f"{name}.json"  # an earlier run's numbers: a reader would take them
+    stale.parent.mkdir()
+    stale.write_text("{}")
     with pytest.raises(papermill.PapermillExecutionError) as info:
         _execute(name, tmp_path, **{parameter: value})
     err = info.value
@@ -76,7 +79,7 @@ def test_bad_parameter_stops_in_the_first_cell_after_parameters(name, parameter,
         f"{name}: stopped in cell {err.cell_index}, not in the first cell after the parameters")
     assert err.ename == ParameterError.__name__
     assert f"`{parameter}`" in err.evalue, f"the message does not name `{parameter}`: {err.evalue}"
-    assert not (tmp_path / "results" / f"{name}.json").exists()
+    assert not stale.exists(), f"{name}: a failed run left an earlier run's {stale.name}"
 
 
 def test_parameter_error_is_a_value_error():
@@ -105,8 +108,12 @@ def test_help_notebook_lists_every_parameter(name):
             names.update(t.id for t in node.targets if isinstance(t, ast.Name))
         elif isinstance(node, ast.AnnAssign):
             names.add(node.target.id)
-    listed = set(papermill.inspect_notebook(str(NOTEBOOKS / f"{name}.ipynb")))
+    inspected = papermill.inspect_notebook(str(NOTEBOOKS / f"{name}.ipynb"))
+    listed = set(inspected)
     assert names == listed, f"{name}: `papermill --help-notebook` misses {sorted(names - listed)}"
+    # book/rerun.md promises "every parameter with its type": an annotation gives papermill the type
+    untyped = sorted(k for k, v in inspected.items() if v["inferred_type_name"] in ("None", "", None))
+    assert not untyped, f"{name}: `papermill --help-notebook` shows no type for {untyped}"
 
 
 def test_convergence_contract(tmp_path):

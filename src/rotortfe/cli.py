@@ -70,13 +70,26 @@ def check_real(value, name, **bounds):
 
 def check_count(value, name, minimum=1, maximum=None):
     """Return the parameter ``value`` as an int in [minimum, maximum]; else :class:`ParameterError`."""
+    if isinstance(value, float) and value.is_integer():
+        # papermill's -p passes "4.0" as a float: say how to pass an integer there
+        raise ParameterError(f"papermill parameter `{name}`: must be an integer, got the float {value!r} "
+                             f"(write it without a decimal point: -p {name} {int(value)}).")
     return _as_parameter_error(name, _validate.count, value, name, minimum=minimum, maximum=maximum)
+
+
+def _list_hint(name, values):
+    """How to pass a list on papermill's command line (-p passes a string or a number)."""
+    if isinstance(values, (str, bytes, int, float)) and not isinstance(values, bool):
+        example = values if isinstance(values, (str, bytes)) and str(values).startswith("[") else f"[{values}]"
+        return f"; -p passes one value: give a list with -y \"{name}: {example}\""
+    return ""
 
 
 def check_counts(values, name, minimum=1, maximum=None):
     """Return the parameter ``values`` (a non-empty list of counts) as a list of ints."""
     if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
-        raise ParameterError(f"papermill parameter `{name}`: must be a list of integers, got {values!r}.")
+        raise ParameterError(f"papermill parameter `{name}`: must be a list of integers, got {values!r}"
+                             f"{_list_hint(name, values)}.")
     values = list(values)
     if not values:
         raise ParameterError(f"papermill parameter `{name}`: must be a non-empty list of integers.")
@@ -90,7 +103,8 @@ def check_reals(values, name, **bounds):
     empty list raises :class:`ParameterError` naming ``name``.
     """
     if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
-        raise ParameterError(f"papermill parameter `{name}`: must be a list of real numbers, got {values!r}.")
+        raise ParameterError(f"papermill parameter `{name}`: must be a list of real numbers, got {values!r}"
+                             f"{_list_hint(name, values)}.")
     values = list(values)
     if not values:
         raise ParameterError(f"papermill parameter `{name}`: must be a non-empty list of real numbers.")
@@ -102,8 +116,12 @@ def check_choice(value, name, allowed):
     return _as_parameter_error(name, _validate.choice, value, name, allowed)
 
 
-def check_directory(value, name="results_dir"):
-    """Create the output directory ``value`` (a path string) if needed and return it as a Path."""
+def check_directory(value, name="results_dir", stale=None):
+    """Create the output directory ``value`` (a path string) if needed and return it as a Path.
+
+    ``stale``: the name of the results file the notebook writes at its end, removed here so
+    that a run that fails later leaves no earlier run's numbers behind for a reader to take.
+    """
     if not isinstance(value, (str, Path)) or not str(value).strip():
         raise ParameterError(f"papermill parameter `{name}`: must be a directory path, got {value!r}.")
     path = Path(value)
@@ -111,6 +129,8 @@ def check_directory(value, name="results_dir"):
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ParameterError(f"papermill parameter `{name}`: cannot create {str(path)!r}: {exc}") from None
+    if stale is not None:
+        (path / stale).unlink(missing_ok=True)
     return path
 
 
