@@ -276,3 +276,42 @@ def test_a_nonlinear_g_returning_nested_lists_is_differentiated():
     # q'' + 0.1 q' + q = cos psi: q = sin(psi) / 0.1 = 10 sin psi, so q(0) = 0, q'(0) = 10
     np.testing.assert_allclose(r.qdot0, [10.0, 0.0], atol=1e-8)
     np.testing.assert_allclose(r.q0, [0.0, 0.0], atol=1e-8)
+
+
+def _in_units(d, seed=12):
+    """One 4-DOF periodic system written in the units q = D p, D = diag(d): the same physics for any d."""
+    nd = 4
+    rng = np.random.default_rng(seed)
+    A, Sm, B, S = rng.standard_normal((4, nd, nd))
+    M0 = A @ A.T / nd + np.eye(nd) + 0.3 * (Sm - Sm.T)
+    K0 = B @ B.T / nd + np.diag(np.linspace(1, 4, nd))
+    C0 = 0.5 * (S - S.T) + 0.05 * (M0 + M0.T) / 2
+    K1, K2 = 0.3 * rng.standard_normal((2, nd, nd))
+    f0, f1 = rng.standard_normal((2, nd))
+    D = np.diag(d)
+    return rt.LinearSystem(D @ M0 @ D, D @ C0 @ D,
+                           lambda p: D @ (K0 + np.cos(p)[:, None, None] * K1 + np.sin(2 * p)[:, None, None] * K2) @ D,
+                           lambda p: (np.outer(np.cos(p), f0) + np.outer(np.sin(p), f1)) @ D)
+
+
+def test_a_change_of_units_of_the_dofs_costs_no_digits():
+    """D = diag(1e-3, 0.1, 10, 100): the condensation's LU pivoted by the units (6e-9 off at (8, 16)
+    against 3e-13), floquet's eigenvector conditioning saw them (floor 2e-6: floquet(tol=1e-6)
+    refused) and periodic(tol=1e-10) returned a true error of 3e-9."""
+    d = np.array([1e-3, 1e-1, 1e1, 1e2])
+    plain, scaled = _in_units(np.ones(4)), _in_units(d)
+    ref = rt.reference.fourier_periodic(plain, 64)
+    grid = np.linspace(0, 2 * np.pi, 721)
+    qmax = np.abs(ref.q(grid) / d).max()
+
+    def error(r):  # the error periodic(tol=) bounds, in the scaled units
+        vmax = max(np.abs(ref.qdot(grid) / d).max(), qmax)
+        return max(np.abs(r.q_nodes - ref.q(r.psi_nodes) / d).max() / qmax,
+                   np.abs(r.qdot_ends - ref.qdot(r.psi_ends) / d).max() / vmax)
+
+    assert error(rt.periodic(scaled, 8, 16)) < 1e-11
+    assert error(rt.periodic(scaled, tol=1e-10)) <= 1e-10
+    eta = np.sort_complex(rt.floquet(plain, 4, 16).exponents)
+    assert np.abs(np.sort_complex(rt.floquet(scaled, 4, 16).exponents) - eta).max() < 1e-12
+    r = rt.floquet(scaled, tol=1e-6)
+    assert np.abs(np.sort_complex(r.exponents) - np.sort_complex(rt.floquet(plain, 8, 20).exponents)).max() <= 1e-6

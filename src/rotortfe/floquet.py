@@ -15,6 +15,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from . import _validate
@@ -118,13 +119,23 @@ def exponent_roundoff(floquet_result):
       multipliers 0.34 and 1.3e-16, and its decaying exponent (-5.83) came out
       3e-4 to 2.5e-3 off on every mesh tried; its floor is now 0.02.
 
+    Both are taken for Phi balanced as LAPACK's eigenvalue solver balances it
+    (B = S^-1 Phi S, S diagonal, ``scipy.linalg.matrix_balance``): the multipliers are
+    found to the accuracy of B, whose eigenvectors are S^-1 V.  Unbalanced, a change of
+    units of the DOFs (M -> D M D, D = diag(1e-3, 0.1, 10, 100)) raised kappa to 2e5
+    and the floor from 2e-14 to 2e-6, while the exponents agreed with the unscaled
+    system's to 1e-14.
+
     Shape (2ND,), in the order of ``floquet_result.exponents``.
     """
-    V = floquet_result.eigenvectors
+    Phi = floquet_result.transition_matrix
     with np.errstate(all="ignore"):
+        balanced, scale = sla.matrix_balance(Phi, permute=False, separate=True)
+        scale = scale[0]  # (scaling, permutation)
+        V = floquet_result.eigenvectors / scale[:, None]
         W = np.linalg.inv(V)
         kappa = np.linalg.norm(W, axis=1) * np.linalg.norm(V, axis=0)
-        spread = np.linalg.norm(floquet_result.transition_matrix) / np.abs(floquet_result.multipliers)
+        spread = np.linalg.norm(balanced) / np.abs(floquet_result.multipliers)
     kappa = np.nan_to_num(kappa, nan=np.inf, posinf=np.inf)
     spread = np.nan_to_num(spread, nan=np.inf, posinf=np.inf)
     return kappa * (ROUNDOFF + ROUNDOFF_ABSOLUTE * spread) / floquet_result.period

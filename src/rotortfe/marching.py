@@ -109,8 +109,13 @@ def _condense(B, f, M, minv, factors=False, first=0):
             raise _singular(first + np.flatnonzero(singular))
         Y = sla.lu_solve(lu, rhs, check_finite=False)
     else:
+        w = _dof_scales(M)
         try:
-            Y = np.linalg.solve(S, rhs)
+            if w is None:
+                Y = np.linalg.solve(S, rhs)
+            else:  # equilibrated: LU's pivoting and backward error then do not depend on the units
+                w = np.tile(w, m // nd)
+                Y = w[:, None] * np.linalg.solve(w[:, None] * S * w[None, :], w[:, None] * rhs)
         except np.linalg.LinAlgError:
             raise _singular(first + e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
@@ -124,6 +129,29 @@ def _condense(B, f, M, minv, factors=False, first=0):
     if factors:
         return TG[:, :, :n2], TG[:, :, n2], Y, lu
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+#: Spread max/min of |diag M| above which the dense condensation is equilibrated (:func:`_dof_scales`).
+SCALE_SPREAD = 100.0
+
+
+def _dof_scales(M):
+    """Symmetric scaling 1/sqrt|M_ii| of the DOFs when their units differ, else None.
+
+    A change of units q = D p scales M, C, K as D M D and leaves the physics alone, but the
+    element matrices then mix magnitudes: the LU of the interior system pivots by those
+    magnitudes, and a 4-DOF system with D = diag(1e-3, 1e-1, 10, 100) came out 6e-9 off
+    against 3e-13 unscaled (periodic at (8, 16)).  Scaling the rows and columns of every
+    DOF by 1/sqrt|M_ii| (Jacobi) undoes the units.  Only when the diagonal spreads by more
+    than SCALE_SPREAD (systems of like DOFs are solved exactly as before), and only where
+    every M_ii is nonzero.
+    """
+    if M.shape[0] == 1:
+        return None
+    d = np.abs(np.diag(M))
+    if not np.all(d > 0) or d.max() <= SCALE_SPREAD * d.min():
+        return None
+    return 1.0 / np.sqrt(d)
 
 
 def _singular(elements):
