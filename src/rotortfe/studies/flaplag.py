@@ -158,6 +158,12 @@ def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto",
               **trim_kw):
     """Floquet exponents of the flap-lag blade linearized about its trimmed periodic response.
 
+    The default mesh (nt, ns) = (8, 8) gives the paper's rotors (gamma = 5) to ~1e-9; at
+    high advance ratio and Lock number the reverse-flow kinks inside the elements cost
+    digits (gamma = 8, nu_zeta = 0.3, mu = 0.5: exponents 6e-6 and the response 6e-6 off
+    against shooting at (8, 8), 1e-6 and 2e-7 at (16, 12), with a plateau near 1e-8 from
+    (32, 12) on): compare with a finer mesh when more digits matter (the book uses nt = 16).
+
     Returns
     -------
     dict
