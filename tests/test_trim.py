@@ -199,3 +199,11 @@ def test_trim_failures_advise_the_arguments_trim_has():
     assert "`x0`" not in str(info.value)  # the periodic solver's argument, not trim()'s
     with pytest.raises(ConvergenceError, match=r"as converged as the periodic solves' own accuracy allows.*larger `tol`"):
         trim(0.3, 1.4, tol=1e-300)
+
+
+def test_the_periodic_solvers_advice_is_replaced_by_the_trims():
+    from rotortfe.models.trim import _as_trim_advice
+    from rotortfe.nonlinear import NEARBY_START_HINT
+
+    failed = ConvergenceError(f"Newton did not converge: residual 1e-3.  {NEARBY_START_HINT}")
+    assert _as_trim_advice(failed) == "Newton did not converge: residual 1e-3."

@@ -167,6 +167,11 @@ class _Discrete:
         return r
 
 
+#: The advice that ends Newton's failure message (callers with another start argument, like the
+#: trim's ``start=``, replace it: :func:`rotortfe.models.trim.trim`).
+NEARBY_START_HINT = "Start from a solution at nearby parameters (`x0`)."
+
+
 def _check(system, nt, ns, nq, solver):
     if not isinstance(system, NonlinearSystem):
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
@@ -348,7 +353,7 @@ def periodic_nonlinear(
             R, dx, Phi, rcond = newton_step(x)
             return float(np.abs(R).max()), lambda: dx, (Phi, rcond), float(np.linalg.norm(R))
 
-        hint = "Start from a solution at nearby parameters (`x0`)."
+        hint = NEARBY_START_HINT
         try:
             x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale)
         except ConvergenceError as failed:

@@ -350,8 +350,10 @@ class _Periodic:
 
 
 def _as_trim_advice(exc):
-    """The periodic solver's message, its advice translated: trim() takes ``start=``, not ``x0``."""
-    return str(exc).replace("Start from a solution at nearby parameters (`x0`).", "").strip()
+    """The periodic solver's message without its advice (trim() takes ``start=``, not ``x0``; see _hint)."""
+    from ..nonlinear import NEARBY_START_HINT
+
+    return str(exc).replace(NEARBY_START_HINT, "").strip()
 
 
 def _hint(nu_zeta):
