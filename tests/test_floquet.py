@@ -208,3 +208,23 @@ def test_floquet_tol_warns_only_about_the_returned_mesh():
         f = rt.floquet(rt.LinearSystem(1.0, 0.1, 1e6), tol=1e-6)  # six coarse trials warned before
     assert not [w for w in caught if issubclass(w.category, rt.errors.AccuracyWarning)]
     assert abs(f.max_real + 0.05) < 1e-6
+
+
+def _light_damped_dof():
+    """M = diag(1, 1e-6): the light DOF decays at ~1e5 per rad; exact multipliers at most 0.711."""
+    return rt.LinearSystem(np.diag([1.0, 1e-6]), [[0.1, 0.5], [-0.5, 0.1]], [[3.0, 0.5], [0.5, 2.0]])
+
+
+def test_an_instability_on_a_mesh_that_does_not_resolve_a_stiff_decaying_mode_warns():
+    """The time elements are not A-stable for such modes: 16 elements gave max |Lambda| = 186."""
+    s = _light_damped_dof()
+    with pytest.warns(AccuracyWarning, match=r"does not resolve a strongly damped mode .*spurious instability"):
+        coarse = rt.floquet(s, 16, 12)
+    assert not coarse.stable  # the spurious instability the warning is about
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccuracyWarning)
+        fine = rt.floquet(s, 128, 12)  # right (max Re eta -0.0543): stable, so nothing to check
+        unstable = rt.floquet(rt.models.flapping(gamma=11.2, mu=1.6), 8, 12)  # a resolved instability
+    assert fine.stable and fine.max_real == pytest.approx(-0.05432, abs=1e-5)
+    assert not unstable.stable
+    assert not [w for w in caught if "strongly damped mode" in str(w.message)]

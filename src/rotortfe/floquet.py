@@ -25,8 +25,8 @@ from .errors import AccuracyWarning, InputError, NumericalError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
-__all__ = ["FloquetResult", "StabilityBoundary", "exponents_from_multipliers", "floquet", "max_real_exponent",
-           "stability_boundary"]
+__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_stiff_modes", "exponents_from_multipliers",
+           "floquet", "max_real_exponent", "stability_boundary"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -332,6 +332,14 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     Returns
     -------
     FloquetResult
+
+    Warns
+    -----
+    AccuracyWarning
+        Multipliers so far below the largest that their exponents have no correct digit
+        (:func:`floquet_decomposition`); and a multiplier outside the unit circle on a mesh
+        that does not resolve a strongly damped mode (:func:`check_stiff_modes`: possibly a
+        spurious instability).
     """
     if adaptive and tol is None:
         raise _validate.InputTypeError(f"{sorted(adaptive)} only go with `tol` (error control).")
@@ -355,7 +363,43 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     tr = _transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)
     Phi = product(tr.T)
     lam, eta, vec = floquet_decomposition(Phi, system.period)
+    if np.abs(lam).max() > 1.0:  # claimed unstable: is it a stiff mode the elements cannot follow?
+        check_stiff_modes(system, nt)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
+
+
+#: h |Re lambda| above which a decaying mode counts as unresolved by :func:`check_stiff_modes`.
+#: Measured on one element, m q'' + c q' + k q = 0 overdamped: the computed multiplier exceeds
+#: 1 (while the exact one is below) from h c / m ~ 1e3 on (NS = 8 ... 16; ~1e2 for NS = 4) once
+#: h k / c ~ 1 or more; below 1e2 it stays below 1.
+STIFF_RESOLUTION = 50.0
+
+
+def check_stiff_modes(system, nt, points=8):
+    """Warn (AccuracyWarning) when the elements do not resolve a strongly damped mode.
+
+    The time elements are not A-stable for such modes: a light, damped DOF
+    (M = diag(1, 1e-6), lambda ~ -1e5) gave max |Lambda| = 186 on 16 elements where the
+    exact multipliers are at most 0.711, a spurious instability (128 elements were right).
+    :func:`floquet` calls this only for a result with a multiplier outside the unit circle.
+    A cheap bound decides first (sqrt(||A||_1 ||A||_inf) >= |lambda| for the state matrix A at
+    ``points`` azimuths); only above STIFF_RESOLUTION / h are the eigenvalues computed.
+    """
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    A = system.state_matrix(psi)
+    h = system.period / nt
+    a = np.abs(A)
+    if h * float(np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max()) <= STIFF_RESOLUTION:
+        return
+    decay = float(np.max(-np.linalg.eigvals(A).real))
+    if h * decay > STIFF_RESOLUTION:
+        need = int(np.ceil(system.period * decay / STIFF_RESOLUTION))
+        warnings.warn(
+            f"a multiplier lies outside the unit circle, but the mesh does not resolve a strongly damped mode "
+            f"(decay rate {decay:.3g} 1/rad, h |Re lambda| = {h * decay:.3g} on {nt} elements): the time elements "
+            "are not A-stable for such modes and can show a spurious instability there.  Check with a finer "
+            f"mesh before trusting the instability (nt >= {need} resolves the mode; fewer often suffice).",
+            AccuracyWarning, stacklevel=3)
 
 
 def max_real_exponent(system, nt, ns, *, nq=None):
