@@ -259,3 +259,16 @@ def test_periodic_meets_tol_where_a_single_element_would_not_resolve_the_ringing
     cycles = adaptive._oscillation_cycles(s)
     assert cycles > 5  # the case this is about
     assert r.ns - 1 >= np.pi * cycles / r.nt + adaptive.PERIODIC_SEARCH["resolve"]
+
+
+@pytest.mark.parametrize("eps", [1e-6, 1e-8])
+@pytest.mark.parametrize("tol", [1e-4, 1e-6])
+def test_periodic_meets_tol_on_the_end_velocities_of_a_light_dof(eps, tol):
+    """q' = M^-1 P amplifies the end-momentum error of a light DOF: M = diag(1, 1e-8) returned a q' error
+    of 0.78 (relative) for tol = 1e-4 with estimate 2e-8; the end-velocity estimate now catches it."""
+    from rotortfe.reference import periodic_error as true_error
+
+    s = rt.LinearSystem(np.diag([1.0, eps]), [[0.1, 0.5], [-0.5, 0.1]], [[3.0, 0.5], [0.5, 2.0]],
+                        lambda p: np.stack([np.cos(p), np.sin(p)], 1))
+    r = rt.periodic(s, tol=tol)
+    assert true_error(r, fourier_periodic(s, 64)) <= tol, r.trials

@@ -22,7 +22,19 @@ errors between 1e-11 and 1e-3, NT = 1 and 2): true / (max_nodes |e_b| / max|q_h|
 is 0.83 to 2.7 in 98 % of the cases with NT = 1 and 0.91 to 1.4 with NT = 2;
 the worst cases are 4.8 and 3.0 (coarse, pre-asymptotic meshes).  The end velocities q'
 (Eq. 41, superconvergent) are more accurate than the nodal displacements
-once the estimate is below ~1e-3.  The local systems are not counted in
+once the estimate is below ~1e-3 -- except where M^-1 amplifies the error of the
+end momentum: a light DOF (M = diag(1, eps)) returned q' errors up to 78 (relative)
+for tol = 1e-4 at eps = 1e-10, 5.8e-6 for tol = 1e-6 at eps = 1e-8, with estimates of
+2e-8 and 2e-13.  So the change of the end velocities that the bubble correction
+implies through the end momentum (2 M^-1 B(e_b, G_(NS-1)) / max(max|q'|, 2 pi / T max|q|),
+:func:`rotortfe.estimate.bubble_correction` with ``end_velocities``) is computed as
+well.  On smooth problems it estimates the error of a quantity the scheme does not
+return (the true q' errors were 0.1 of it on coarse meshes, down to 1e-5 on fine ones) and it stays near the
+displacement estimate: at most 7.0x it over the 1872 trials of the study sets below
+(median 0.91); above 10x it is taken as the estimate.  The light DOF then meets
+tol for eps = 1e-2 ... 1e-6 and tol = 1e-4 ... 1e-8 (true 1.5e-9 for tol 1e-6 at
+eps = 1e-6, was 5.9e-8); at eps = 1e-8 and 1e-10 the estimate is still 3-6x
+optimistic at some tolerances or the search gives up (ConvergenceError).  The local systems are not counted in
 ``cost`` (they are not trial solves: 2 ND NT unknowns in total, against the
 NS ND NT of the trial).  For the decay used by the prediction, sigma is half
 the log ratio of the bubble coefficients to the last two Legendre
@@ -249,6 +261,7 @@ _EXTRA = 2  # bubbles per element of the periodic estimate
 _S_FLOQUET = 2.0  # floquet estimate = _S_FLOQUET * the dual-weighted estimate (module docstring) ...
 _S_FLOQUET_NT1 = 4.0  # ... and this for a single element, whose raw estimate spreads twice as wide
 _MAX_TRIALS = 12
+_VELOCITY_GATE = 10.0  # end-velocity estimate / displacement estimate above which the former is used
 
 #: Search parameters (module docstring), tuned on the development, fresh and hold-out sets.
 #: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega T / 2 pi)), omega the
@@ -344,8 +357,12 @@ def periodic_estimate(system, result):
     qmax = np.max(np.abs(result.q_nodes))
     if qmax == 0.0:
         return 0.0, -np.inf
-    c, at_nodes = bubble_correction(system, result.element_nodes, extra=_EXTRA)
+    c, at_nodes, dv = bubble_correction(system, result.element_nodes, extra=_EXTRA, end_velocities=True)
     est = _S_PERIODIC * float(np.max(np.abs(at_nodes))) / qmax
+    vmax = max(float(np.max(np.abs(result.qdot_ends))), 2 * np.pi / system.period * qmax)
+    est_v = _S_PERIODIC * float(np.max(np.abs(dv))) / vmax
+    if est_v > _VELOCITY_GATE * est:  # the end velocities lost their superconvergence (module docstring)
+        est = est_v
     last = float(_coefficients(result.element_nodes)[:, -2:].max()) / qmax
     bubble = float(np.max(np.abs(c))) / qmax
     tiny = 1e-300

@@ -87,7 +87,8 @@ class _Bubbles:
     def __init__(self, system, nt, ns, extra):
         nd = system.nd
         self.nq = nq = ns + extra + 1  # exact for the polynomial part of every integrand
-        tau, w, phi, dphi, self.phi_nodes, self.H, self.dH = _bubbles(ns, extra, nq)
+        tau, self.w, self.phi, self.dphi, self.phi_nodes, self.H, self.dH = _bubbles(ns, extra, nq)
+        w, phi, dphi = self.w, self.phi, self.dphi
         h = system.period / nt
         self.jac = jac = 0.5 * h  # dpsi = jac dtau
         self.psi = (h * np.arange(nt)[:, None] + jac * (tau[None, :] + 1.0)).reshape(-1)
@@ -106,6 +107,19 @@ class _Bubbles:
         self.k = extra * nd
         self.A = A.reshape(nt, self.k, self.k)
         self.shape = (nt, extra, nd)
+
+    def end_velocity(self, c):
+        """M^-1 B(e, G_(NS-1)) for the bubble correction e of coefficients c (NT, extra, ND): (NT, ND).
+
+        The end momentum comes from the equation of the end test function G_(NS-1) (Eq. 33);
+        adding e to the discrete solution changes it by B(e, G_(NS-1)), the end velocity by
+        M^-1 times that (Eq. 34).
+        """
+        e = self.phi @ c  # (NT, nq, ND); matmuls, not einsum: ND = 100 took 17 ms with einsum
+        de = (self.dphi @ c) / self.jac
+        load = (self.C @ de[..., None])[..., 0] + (self.K @ e[..., None])[..., 0]
+        dP = (self.w * self.dH[:, -1]) @ (de @ self.M.T) - self.jac * ((self.w * self.H[:, -1]) @ load)
+        return np.linalg.solve(self.M, dP.T).T
 
     def _values(self, element_nodes):
         """q and dq/dpsi at the Gauss points, (NT, nq, ND, ncol), from nodal values (NT, NS, ND, ncol)."""
@@ -129,7 +143,7 @@ class _Bubbles:
         return R.reshape(R.shape[0], self.k, -1)
 
 
-def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
+def bubble_correction(system, element_nodes, *, extra=2, forcing=True, end_velocities=False):
     """Hierarchical-bubble estimate of the error of a discrete solution, element by element.
 
     Parameters
@@ -143,6 +157,10 @@ def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
         Number of bubbles (degrees NS .. NS+extra-1) per element; 2 by default.
     forcing : bool
         Include F(psi) in the residual (False for homogeneous solutions).
+    end_velocities : bool
+        Also return the change of every element's end velocity that the correction
+        implies through the end momentum (Eq. 33 with the bubbles added, Eq. 34):
+        M^-1 B(e_b, G_(NS-1)).
 
     Returns
     -------
@@ -150,6 +168,8 @@ def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
         Bubble coefficients c_(m, d) of the correction per element.
     at_nodes : ndarray, shape (NT, NS, ND)
         The correction at the element nodes (zero at both ends), in the units of q.
+    end_velocity : ndarray, shape (NT, ND)
+        Only with ``end_velocities``: the change of q' at each element's end, in the units of q'.
     """
     period = system_period(system)  # InputTypeError unless a LinearSystem
     del period
@@ -163,7 +183,10 @@ def bubble_correction(system, element_nodes, *, extra=2, forcing=True):
     F = system.forcing(bub.psi).reshape(nt, bub.nq, nd) if forcing and system.has_forcing else None
     R = bub.residual(element_nodes[..., None], F)
     c = np.linalg.solve(bub.A, R).reshape(bub.shape)
-    return c, np.einsum("jm,emd->ejd", bub.phi_nodes, c)
+    at_nodes = np.einsum("jm,emd->ejd", bub.phi_nodes, c)
+    if not end_velocities:
+        return c, at_nodes
+    return c, at_nodes, bub.end_velocity(c)
 
 
 @dataclass(frozen=True)
