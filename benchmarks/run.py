@@ -1,13 +1,13 @@
 """Benchmarks of issue 5: rotortfe against the tools a user would pick today.
 
     python benchmarks/run.py            # full run (the 10^6 splu baseline takes ~30 s, ~9 GB)
-    python benchmarks/run.py --quick    # CI-size smoke run (seconds)
+    python benchmarks/run.py --quick    # CI-size smoke run (seconds; writes no file)
     python benchmarks/run.py --json out.json
 
 Prints one table (our time, the baseline's time in the same run at the same
 accuracy, the ratio, the accuracy each reached against the spectral/tight
-reference) and writes every measurement to a JSON file (default
-benchmarks/results.json).  Times are medians of repeated runs; in rows 1, 2
+reference) and writes every measurement to a JSON file (``--json``; a full run
+of all rows defaults to benchmarks/results.json, the record the README cites).  Times are medians of repeated runs; in rows 1, 2
 and 4 the final timings of ours and the baseline are interleaved
 (:func:`paired_times`), so that drifts of a shared machine's speed hit both.  Rows:
 
@@ -419,7 +419,9 @@ def print_table(results):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="CI-size smoke run")
-    ap.add_argument("--json", default=str(HERE / "results.json"), help="where to write the results")
+    ap.add_argument("--json", default=None,
+                    help="where to write the results (default: benchmarks/results.json for a full run of all rows; "
+                         "a --quick or --rows run writes nothing unless given: it would replace the committed record)")
     ap.add_argument("--rows", default="1,2,3,4,5,6", help="comma-separated rows to run")
     ap.add_argument("--skip-big-splu", action="store_true", help="no splu baseline above 3e5 unknowns")
     ap.add_argument("--threads", type=int, default=1,
@@ -451,8 +453,14 @@ def main(argv=None):
     meta = {"quick": args.quick, "blas_threads": args.threads, "condense_threads": condense_threads(),
             "python": sys.version.split()[0], "numpy": np.__version__,
             "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    Path(args.json).write_text(json.dumps({"meta": meta, "rows": results, "table": table}, indent=1, default=float))
-    print(f"results written to {args.json}")
+    out = args.json
+    if out is None and not args.quick and rows == set(runners):
+        out = str(HERE / "results.json")
+    if out is None:
+        print("results not written (a --quick or partial run; give --json to write them)")
+        return
+    Path(out).write_text(json.dumps({"meta": meta, "rows": results, "table": table}, indent=1, default=float))
+    print(f"results written to {out}")
 
 
 if __name__ == "__main__":

@@ -98,3 +98,14 @@ def test_nonlinear_starts_all_converge_quick():
     finally:
         sys.path.pop(0)
     assert nonlinear_starts.run(limit=8) == (8, 0, 8)
+
+
+def test_a_quick_run_does_not_replace_the_committed_record(tmp_path):
+    """benchmarks/results.json is the record the README cites: a smoke or partial run must not overwrite it."""
+    record = ROOT / "benchmarks" / "results.json"
+    before = record.read_bytes() if record.exists() else None
+    run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--rows", "2"],
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "results not written" in run.stdout
+    assert (record.read_bytes() if record.exists() else None) == before

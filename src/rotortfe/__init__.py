@@ -21,13 +21,23 @@ from .sweep import Record, sweep  # rotortfe.sweep is the function; the module: 
 __version__ = "0.1.0"
 
 
+_LAZY = ("adaptive", "studies")  # imported on first use, so that `import rotortfe` stays lean
+
+
 def __getattr__(name):
-    # rt.studies (the notebooks' data layer) on first use, so that `import rotortfe` stays lean
-    if name == "studies":
+    # rt.studies (the notebooks' data layer) and rt.adaptive (error control, which
+    # periodic(tol=) imports when asked) on first use; a newcomer's rt.adaptive raised
+    # AttributeError until something had imported it
+    if name in _LAZY:
         import importlib
 
-        return importlib.import_module(".studies", __name__)
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    # tab completion and dir(rt) list the lazy subpackages too
+    return sorted(set(globals()) | set(_LAZY))
 
 __all__ = [
     "FloquetResult",

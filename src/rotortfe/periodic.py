@@ -314,6 +314,10 @@ def _choose(method, N):
 def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCOND_MIN, tol=None, **kwargs):
     """Periodic response by imposed periodicity (Eqs. 35-43).
 
+    "The module docstring" below is that of the module rotortfe.periodic (the book's API
+    page; ``help(importlib.import_module("rotortfe.periodic"))``: ``rotortfe.periodic``
+    itself is this function).
+
     Parameters
     ----------
     system : LinearSystem or NonlinearSystem
