@@ -146,3 +146,64 @@ def test_a_dying_worker_of_a_given_pool_is_named():
     assert records[0].value == 10
     for r in records[1:]:
         assert not r.ok and "worker process died" in r.error and "executor is broken" in r.error
+
+
+class _Unpicklable:
+    def __reduce__(self):
+        raise TypeError("not picklable")
+
+
+def unpicklable_value(x):
+    """Module-level test study whose value cannot be pickled back to the caller."""
+    return _Unpicklable() if x == 1 else x
+
+
+def exits_at_one(x):
+    """Module-level test study that calls sys.exit at x = 1 (as an argparse-based script would)."""
+    import sys
+
+    if x == 1:
+        sys.exit("bye")
+    return x
+
+
+def test_a_value_that_cannot_travel_back_is_a_failed_point(dask_client):
+    """A dask worker that could not serialize a result left the sweep waiting for ever."""
+    for executor in (None, dask_client):
+        records = rt.sweep(unpicklable_value, {"x": [0, 1, 2]}, executor=executor, progress=False)
+        assert [r.value for r in records] == [0, None, 2]
+        assert "cannot be pickled back" in records[1].error
+    with cf.ThreadPoolExecutor(2) as pool:  # threads pickle nothing: the value is kept
+        assert isinstance(rt.sweep(unpicklable_value, {"x": [1]}, executor=pool, progress=False)[0].value, _Unpicklable)
+
+
+def test_a_point_that_exits_loses_none_of_the_others():
+    for executor in (None, cf.ThreadPoolExecutor(2)):
+        records = rt.sweep(exits_at_one, {"x": [0, 1, 3]}, executor=executor, progress=False)
+        assert [r.value for r in records] == [0, None, 3]
+        assert records[1].error == "SystemExit: bye"
+
+
+def test_grid_forms_a_user_would_try():
+    import types
+
+    with pytest.raises(InputTypeError, match=r"`grid\['method'\]` must be a sequence of values, got the string"):
+        grid_points({"method": "sparse"})  # was 6 points, one per letter
+    assert grid_points({"method": ["sparse"]}) == [{"method": "sparse"}]
+    assert grid_points(types.MappingProxyType({"a": [1, 2]})) == [{"a": 1}, {"a": 2}]
+    with pytest.raises(InputError, match="`grid` is empty"):
+        rt.sweep(power, {}, progress=False)  # was one call with no arguments
+    with pytest.raises(InputTypeError, match="`progress` must be True or False"):
+        rt.sweep(power, {"base": [1]}, progress="no")
+
+
+def test_records_compare_by_identity_and_hash():
+    a, b = rt.sweep(power, [{"base": 2}, {"base": 2}], executor=cf.ThreadPoolExecutor(1), progress=False)
+    assert a != b and a == a and len({a, b}) == 2  # (with arrays as values == raised ValueError)
+
+
+def test_a_shut_down_executor_is_named():
+    pool = cf.ThreadPoolExecutor(1)
+    pool.shutdown()
+    with pytest.raises(InputError, match="`executor` cannot run anything"):
+        rt.sweep(power, {"base": [1]}, executor=pool, progress=False)

@@ -17,10 +17,12 @@ stays pinned to one thread after the sweep.
 """
 
 import concurrent.futures as cf
+import functools
 import itertools
 import os
 import pickle
 import traceback as _traceback
+from collections.abc import Mapping
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
@@ -32,14 +34,17 @@ from .errors import InputError, InputTypeError
 __all__ = ["Record", "grid_points", "sweep"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Record:
     """One evaluated grid point.
+
+    Records compare and hash by identity (``eq=False``): a value holding arrays has no
+    single truth value for ``==``, and the params dict is not hashable.
 
     Attributes
     ----------
     params : dict
-        The keyword arguments of the call.
+        The keyword arguments of the call (a copy of the grid point).
     value : Any
         ``func(**params)``, or None if it raised.
     error : str or None
@@ -66,11 +71,17 @@ def grid_points(grid):
     product, the last name varying fastest) or an iterable of mappings (the
     points themselves, in that order).
     """
-    if isinstance(grid, dict):
+    if isinstance(grid, Mapping):
         names = list(grid)
+        if not names:
+            return []  # no parameters, no points (sweep refuses an empty grid)
         for name in names:
             if not isinstance(name, str):
                 raise InputTypeError(f"`grid` keys must be parameter names (str), got {name!r}.")
+            if isinstance(grid[name], (str, bytes)):
+                # a string is a sequence of letters: {"method": "sparse"} made 6 points
+                raise InputTypeError(f"`grid[{name!r}]` must be a sequence of values, got the string "
+                                     f"{grid[name]!r}; for one value give [{grid[name]!r}].")
         try:
             values = [list(grid[name]) for name in names]
         except TypeError:
@@ -98,28 +109,43 @@ def _pin_blas():
         _PINNED = True
 
 
-def _call(func, params):
-    """Worker side: evaluate one point; exceptions become (None, error, traceback)."""
+def _call(func, params, pickled=True):
+    """Worker side: evaluate one point; exceptions become (None, error, traceback).
+
+    Any exception but KeyboardInterrupt: a point that calls sys.exit (argparse does) raised
+    SystemExit through the sweep and every result was lost.  With ``pickled`` (the result
+    travels back to another process) the value is pickled here first: a dask worker that
+    cannot serialize a result leaves its future pending for ever.
+    """
     _pin_blas()
     try:
-        return func(**params), None, None
-    except Exception as exc:  # noqa: BLE001 - any failure of a point is recorded, not raised
+        value = func(**params)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - any failure of a point is recorded, not raised
         return None, f"{type(exc).__name__}: {exc}", _traceback.format_exc()
+    if pickled:
+        try:
+            pickle.dumps(value)
+        except Exception as exc:  # noqa: BLE001 - pickling can fail in many ways
+            return (None, f"{type(exc).__name__}: the value of this point cannot be pickled back to the caller: "
+                    f"{exc}", _traceback.format_exc())
+    return value, None, None
 
 
 def _check_picklable(func, points):
     name = getattr(func, "__qualname__", repr(func))
     if "<lambda>" in name or "<locals>" in name:
         raise InputTypeError(
-            f"`func` must be an importable, picklable function defined at module level (workers "
-            f"import it by name); got {name!r}. Move it to a module and import it."
+            f"`func` must be an importable, picklable function defined at module level (it is "
+            f"pickled to the worker processes); got {name!r}. Move it to a module and import it."
         )
     try:
         pickle.dumps(func)
     except Exception as exc:  # noqa: BLE001 - pickling can fail in many ways
         raise InputTypeError(
-            f"`func` must be an importable, picklable function defined at module level (workers "
-            f"import it by name); pickling {name!r} failed: {exc}"
+            f"`func` must be an importable, picklable function defined at module level (it is "
+            f"pickled to the worker processes); pickling {name!r} failed: {exc}"
         ) from None
     for p in points:
         try:
@@ -155,7 +181,12 @@ def _outcome(fut):
 
 def _run_given(pool, func, points, record):
     """Evaluate every point on the user's executor (which is not ours to replace if it breaks)."""
-    futures = {pool.submit(_call, func, p): i for i, p in enumerate(points)}
+    call = functools.partial(_call, pickled=not isinstance(pool, cf.ThreadPoolExecutor))
+    try:
+        first = pool.submit(call, func, points[0])
+    except RuntimeError as exc:  # "cannot schedule new futures after shutdown"
+        raise InputError(f"`executor` cannot run anything: {exc}.") from None
+    futures = {first: 0, **{pool.submit(call, func, p): i for i, p in enumerate(points[1:], start=1)}}
     for fut in cf.as_completed(futures):
         if isinstance(fut.exception(), BrokenProcessPool):
             record(futures[fut], None, f"{_DIED} while this point or another one was running or queued; "
@@ -172,7 +203,10 @@ def _run_owned(func, points, record):
     They are rerun one at a time on a fresh pool: one that kills its worker alone is the
     culprit, recorded with the error; the others get their values.
     """
-    workers = os.cpu_count() or 1
+    try:
+        workers = len(os.sched_getaffinity(0))  # the CPUs this process may use (a container's share)
+    except AttributeError:  # not on Linux
+        workers = os.cpu_count() or 1
     todo = list(range(len(points)))[::-1]  # popped from the end: grid order
     suspects = []
     in_flight = {}
@@ -247,6 +281,8 @@ def sweep(func, grid, executor=None, progress=True):
     """
     if not callable(func):
         raise InputTypeError(f"`func` must be callable, got {type(func).__name__}.")
+    if not isinstance(progress, bool):
+        raise InputTypeError(f"`progress` must be True or False, got {progress!r}.")
     points = grid_points(grid)
     if not points:
         raise InputError("`grid` is empty: give at least one point.")
