@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from .. import _validate
+from ..errors import InputError
 from ..marching import march
 from ..models.flapping import flapping
 from ..models.synthetic import blade_chain
@@ -52,6 +53,8 @@ def work_precision(system=None, repeat=3):
         'solve_ivp shooting', 'Fourier collocation'.
     """
     system = flapping() if system is None else system
+    if getattr(system, "nd", 1) != 1:
+        raise InputError(f"work_precision compares 1-DOF systems (Eq. 49 by default), got ND = {system.nd}.")
     ref = fourier_periodic(system)
     grid = np.linspace(0.0, system.period, 512, endpoint=False)
     scale = (float(np.max(np.abs(ref.q(grid)))), float(np.max(np.abs(ref.qdot(grid)))))
@@ -84,6 +87,8 @@ def scaling(nts=(10, 30, 100, 300, 1000), nd=10, ns=10, sparse_max=300, repeat=1
         ``nt``, ``unknowns`` (N = NS ND NT), ``structured`` and ``sparse`` seconds (NaN
         above ``sparse_max`` elements), ``agreement`` max relative difference of q0.
     """
+    if isinstance(nts, (str, bytes)) or not hasattr(nts, "__iter__"):
+        raise InputError(f"`nts` must be a sequence of element counts, got {nts!r}.")
     system = blade_chain(nd)
     res = {"nt": [], "unknowns": [], "structured": [], "sparse": [], "agreement": []}
     for nt in nts:
@@ -102,9 +107,16 @@ def scaling(nts=(10, 30, 100, 300, 1000), nd=10, ns=10, sparse_max=300, repeat=1
 
 
 def growth_exponent(x, t):
-    """Least-squares slope of log t against log x (the growth exponent)."""
-    x, t = np.asarray(x, float), np.asarray(t, float)
+    """Least-squares slope of log t against log x (the growth exponent); x > 0, t > 0 where finite."""
+    x = _validate.array(x, "x", shape=(None,))
+    t = np.asarray(t, float)
+    if t.shape != x.shape:
+        raise InputError(f"`x` and `t` must have the same length, got {x.size} and {t.size}.")
+    if np.any(x <= 0):
+        raise InputError(f"`x` must be > 0 (sizes), got {x[x <= 0][0]}.")
     ok = np.isfinite(t) & (t > 0)
+    if np.unique(x[ok]).size < 2:  # (polyfit's SVD failed with LAPACK's "DLASCL parameter 4 illegal")
+        raise InputError(f"a growth exponent needs positive times at two sizes or more, got {int(ok.sum())} point(s).")
     return float(np.polyfit(np.log(x[ok]), np.log(t[ok]), 1)[0])
 
 
@@ -126,7 +138,11 @@ def estimate_effectivity(system, nts=(1, 2, 4), ns_range=(5, 20)):
     from ..estimate import exponent_errors, transition_correction
     from ..floquet import floquet
 
+    if isinstance(ns_range, (str, bytes)) or len(ns_range) != 2:
+        raise InputError(f"`ns_range` must be a pair (lo, hi) of shape-function counts, got {ns_range!r}.")
     lo, hi = (_validate.count(n, "ns_range", minimum=2) for n in ns_range)
+    if hi < lo:
+        raise InputError(f"`ns_range` must have lo <= hi, got {tuple(ns_range)}.")
     ref = fourier_periodic(system)
     Phi = transition_matrix_ivp(system)
     eta = np.log(np.linalg.eigvals(Phi).astype(complex)) / system.period
@@ -139,6 +155,6 @@ def estimate_effectivity(system, nts=(1, 2, 4), ns_range=(5, 20)):
             factor = _S_FLOQUET_NT1 if nt == 1 else _S_FLOQUET
             f_est = factor * float(np.max(exponent_errors(f, transition_correction(system, nt, ns))))
             out.append({"nt": nt, "ns": ns, "periodic_true": periodic_error(r, ref),
-                        "periodic_estimate": periodic_estimate(system, r)[0],
+                        "periodic_estimate": float(periodic_estimate(system, r)[0]),
                         "floquet_true": exponent_error(f.exponents, eta), "floquet_estimate": f_est})
     return out

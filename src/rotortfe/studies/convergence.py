@@ -13,6 +13,7 @@ from importlib import resources
 import numpy as np
 
 from .. import _validate
+from ..errors import InputError, InputTypeError
 from ..marching import march
 from ..models.flapping import flapping
 from ..periodic import periodic
@@ -97,9 +98,16 @@ def convergence_table(
     _validate.choice(mode, "mode", _MODES)
     repeats = _validate.count(repeats, "repeats", minimum=1)
     system = flapping() if system is None else system
+    if getattr(system, "nd", 1) != 1:
+        # the paper's errors are of beta(2 pi) and beta'(2 pi): the velocity column compared q'
+        # of DOF 0 with q of DOF 1 for a 2-DOF system (108.9 % for 5.2 %)
+        raise InputError(f"convergence_table is for a 1-DOF system (the paper's Eq. 49), got ND = {system.nd}.")
+    for name, counts in (("nts", nts), ("nss", nss)):
+        if isinstance(counts, (str, bytes)) or not hasattr(counts, "__iter__"):
+            raise InputTypeError(f"`{name}` must be a sequence of integers, got {counts!r}.")
     if exact is None:
         exact = exact_end_state(system, reference)
-    exact = np.asarray(exact, dtype=float)
+    exact = _validate.array(exact, "exact", shape=(2,))
     rows = []
     cases = [(nt, ns) for nt in nts for ns in nss]
     if progress:
@@ -132,7 +140,9 @@ def compare_with_paper(rows, table):
     Returns a list of dicts with NT, NS, ours and paper's errors and their ratios
     (ours / paper) for displacement and velocity, and the paper's CPU time.
     """
-    paper = {(r["NT"], r["NS"]): r for r in paper_tables()[table]}
+    tables = paper_tables()
+    _validate.choice(table, "table", tuple(k for k in tables if k.startswith("table")))
+    paper = {(r["NT"], r["NS"]): r for r in tables[table]}
     out = []
     for r in rows:
         p = paper.get((r["NT"], r["NS"]))

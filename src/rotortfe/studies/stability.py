@@ -5,6 +5,7 @@ from functools import partial
 import numpy as np
 
 from .. import _validate
+from ..errors import InputError
 from ..floquet import floquet, max_real_exponent, stability_boundary
 from ..models.flapping import flapping
 
@@ -34,6 +35,10 @@ def flapping_exponents(mus, gamma=11.2, nt=8, ns=12):
         descending real part (imag modulo 1), ``max_real`` (n,).
     """
     mus = _validate.array(np.atleast_1d(mus), "mus", shape=(None,))
+    if mus.size == 0:
+        raise InputError("`mus` must hold at least one advance ratio.")
+    if np.any(mus < 0):  # (flapping() would name its own `mu`)
+        raise InputError(f"`mus` must be >= 0, got {mus[mus < 0][0]} among them.")
     gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     eta = np.array([floquet(_system(mu, gamma), nt, ns).exponents for mu in mus])
     return {"mu": mus, "real": eta.real, "imag": eta.imag, "max_real": eta.real[:, 0]}

@@ -1,0 +1,59 @@
+"""Argument checks of the studies helpers (rotortfe.studies): a bad argument is named at once.
+
+Found by a helper's probe: each raised a raw numpy/Python error, or ran every point of a grid
+through the process pool before coming back as NaN, or (convergence_table of a 2-DOF system)
+returned a wrong number silently.
+"""
+
+import numpy as np
+import pytest
+
+import rotortfe as rt
+from rotortfe.errors import InputError, InputTypeError
+from rotortfe.models.synthetic import blade_chain
+from rotortfe.studies import beyond, convergence, stability, stability_map
+
+
+@pytest.mark.parametrize("call, error, message", [
+    # the velocity column compared q' of DOF 0 with q of DOF 1 (108.9 % for a true 5.2 %)
+    (lambda: convergence.convergence_table("periodic", blade_chain(2), nts=(2,), nss=(4,), repeats=1),
+     InputError, "1-DOF system .*ND = 2"),
+    (lambda: convergence.convergence_table("periodic", nts=2, repeats=1), InputTypeError, "`nts` must be a sequence"),
+    (lambda: convergence.convergence_table("periodic", nts=(2,), nss=(4,), exact=[1.0], repeats=1),
+     InputError, r"`exact` must have shape \(2,\)"),
+    (lambda: convergence.compare_with_paper([], "table3"), InputError, "`table` must be one of 'table1_marching'"),
+    (lambda: stability_map.stability_map([0.1], [5.0], nt=0), InputError, "`nt` must be >= 1"),
+    (lambda: stability_map.stability_map([[0.1]], [5.0]), InputError, r"`mus` must have shape \(n,\)"),
+    (lambda: stability_map.stability_map("a", [5.0]), InputTypeError, "`mus` must be array_like of numbers"),
+    (lambda: stability_map.stability_map([], [5.0]), InputError, "`mus` and `gammas` must each hold"),
+    (lambda: stability_map.stability_map([0.1], [-1.0]), InputError, "`gammas` must be > 0"),
+    (lambda: stability.flapping_exponents([]), InputError, "`mus` must hold at least one"),
+    (lambda: stability.flapping_exponents([-0.1]), InputError, "`mus` must be >= 0"),
+    (lambda: beyond.growth_exponent([1], [1]), InputError, "two sizes or more"),
+    (lambda: beyond.growth_exponent([1, 2], [1]), InputError, "same length"),
+    (lambda: beyond.growth_exponent([0, 2], [1, 2]), InputError, "`x` must be > 0"),
+    (lambda: beyond.estimate_effectivity(rt.models.flapping(), ns_range=(8, 6)), InputError, "lo <= hi"),
+    (lambda: beyond.estimate_effectivity(rt.models.flapping(), ns_range=(5, 6, 7)), InputError, "a pair"),
+    (lambda: beyond.work_precision(blade_chain(2)), InputError, "1-DOF systems"),
+    (lambda: beyond.scaling(nts=10), InputError, "`nts` must be a sequence"),
+])
+def test_bad_study_arguments_are_named(call, error, message):
+    with pytest.raises(error, match=message):
+        call()
+
+
+def test_a_scalar_grid_of_the_stability_map_is_one_point():
+    out = stability_map.stability_map(0.0, 5.0)  # hover: max Re eta = -gamma/16
+    assert out["max_real"].shape == (1, 1)
+    assert out["max_real"][0, 0] == pytest.approx(-5.0 / 16, abs=1e-9)
+    assert growth_is_float(beyond.growth_exponent([10, 100], [1.0, 10.0]))
+
+
+def growth_is_float(x):
+    return isinstance(x, float) and x == pytest.approx(1.0)
+
+
+def test_estimate_effectivity_returns_plain_floats():
+    rows = beyond.estimate_effectivity(rt.models.flapping(), nts=(1,), ns_range=(6, 6))
+    assert all(type(v) is float for k, v in rows[0].items() if k not in ("nt", "ns"))
+    assert np.isfinite(rows[0]["periodic_estimate"])
