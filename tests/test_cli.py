@@ -133,7 +133,11 @@ def test_bad_arguments_are_usage_errors(argv, message, capsys):
 @pytest.mark.parametrize(
     "content, message",
     [("not json", "is not valid JSON"), ("[1, 2]", "must hold a JSON object"),
-     ('{"table1_marching": [{"NT": 2}]}', "lists of rows with NT and NS")],
+     ('{"table1_marching": [{"NT": 2}]}', "lists of rows with NT and NS"),
+     # found only after the whole computation (a TypeError), or printed '-' everywhere
+     ('{"table1_marching": [{"NT": 2, "NS": 2, "displacement_error_percent": "abc"}]}', "and numbers (or null)"),
+     ('{"table1_marching": [{"NT": 2, "NS": 2, "velocity_error_percent": [1]}]}', "and numbers (or null)"),
+     ("{}", "(at least one)")],
 )
 def test_bad_paper_file_is_a_usage_error(tmp_path, content, message, capsys):
     path = tmp_path / "paper.json"

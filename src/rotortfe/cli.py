@@ -363,15 +363,23 @@ def _paper_tables_file(text):
         raise argparse.ArgumentTypeError(f"cannot read {text!r}: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise argparse.ArgumentTypeError(f"{text!r} is not valid JSON: {exc}") from None
-    rows_ok = isinstance(paper, dict) and all(
+    def number(value):  # a JSON number (bool is an int in Python, not in JSON) or absent
+        return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+    fields = ("displacement_error_percent", "velocity_error_percent", "cpu_time_s")
+    rows_ok = isinstance(paper, dict) and any(key in paper for key, _ in TABLE_KEYS) and all(
         isinstance(paper.get(key, []), list)
-        and all(isinstance(r, dict) and "NT" in r and "NS" in r for r in paper.get(key, []))
+        and all(isinstance(r, dict) and "NT" in r and "NS" in r and all(number(r.get(f)) for f in fields)
+                for r in paper.get(key, []))
         for key, _ in TABLE_KEYS
     )
     if not rows_ok:
+        # checked here, before the tables are computed: a text error value crashed the
+        # formatting with a TypeError after the whole computation, and {} printed '-' everywhere
         keys = " and ".join(key for key, _ in TABLE_KEYS)
         raise argparse.ArgumentTypeError(
-            f"{text!r} must hold a JSON object whose {keys} are lists of rows with NT and NS"
+            f"{text!r} must hold a JSON object with {keys} (at least one): lists of rows with NT and NS, "
+            f"and numbers (or null) for {', '.join(fields)}"
         )
     return paper
 
