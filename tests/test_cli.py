@@ -196,3 +196,22 @@ def test_check_directory_removes_the_results_of_an_earlier_run(tmp_path):
     assert cli.check_directory(str(tmp_path / "out"), stale="x.json") == tmp_path / "out"
     assert not old.exists() and keep.exists()
     cli.check_directory(str(tmp_path / "out"), stale="x.json")  # nothing to remove: fine
+
+
+def test_small_command_line_conveniences(tmp_path, capsys):
+    import subprocess
+    import sys
+
+    from rotortfe import __version__
+
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.strip() == f"rotortfe {__version__}"
+    run = subprocess.run([sys.executable, "-m", "rotortfe", "--version"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and run.stdout.strip() == f"rotortfe {__version__}"  # python -m rotortfe
+    with pytest.raises(SystemExit) as info:
+        cli.main(["book", "--no-execute", "--no-build"])
+    assert info.value.code == 2 and "leave nothing to do" in capsys.readouterr().err
+    root = _repo(tmp_path, {"good": ["x = 1"]})
+    runs = cli.run_notebooks(root, names=["notebooks/good.ipynb"], progress=False, timeout=120)
+    assert [r.name for r in runs] == ["good"] and runs[0].ok

@@ -179,7 +179,7 @@ def _describe_failure(exc):
     cell = getattr(exc, "cell_index", None)
     ename = getattr(exc, "ename", type(exc).__name__)
     evalue = getattr(exc, "evalue", str(exc))
-    where = f"cell {cell}" if cell is not None else "before execution"
+    where = f"cell {cell} (counted from 0)" if cell is not None else "before execution"
     return f"{where}: {ename}: {evalue}"
 
 
@@ -208,6 +208,8 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
     sources = notebook_order((root / "notebooks").glob("*.ipynb"))
     if names:
         known = {p.stem: p for p in sources}
+        # "convergence", "convergence.ipynb" and "notebooks/convergence.ipynb" name one notebook
+        names = [Path(n).stem if n.endswith(".ipynb") else n for n in names]
         missing = sorted(set(names) - set(known))
         if missing:
             raise InputError(f"unknown notebook(s) {missing}; available: {sorted(known)}.")
@@ -266,6 +268,8 @@ def _report(runs):
 
 def _cmd_book(args):
     root = find_root(args.root)
+    if args.no_execute and args.no_build:
+        raise InputError("--no-execute and --no-build together leave nothing to do.")
     code = 0
     if not args.no_execute:
         runs = run_notebooks(root, names=args.notebooks, timeout=args.timeout, progress=not args.no_progress)
@@ -321,7 +325,7 @@ def _cmd_tables(args):
     from .studies import convergence
 
     paper = convergence.paper_tables() if args.paper is None else args.paper  # parsed by _paper_tables_file
-    ours = convergence.tables(repeats=args.repeats, progress=True)
+    ours = convergence.tables(repeats=args.repeats, progress=not args.no_progress)
     print("Eq. (49) with the paper's values; errors in % of the exact periodic state at psi = 2 pi;"
           " ratio = ours / paper; CPU s = our median of", args.repeats, "runs (paper's in parentheses).")
     print(format_tables(ours, paper))
@@ -389,7 +393,10 @@ def main(argv=None):
 
     Bad arguments exit with code 2 and a one-line usage error, as argparse does.
     """
+    from . import __version__
+
     parser = argparse.ArgumentParser(prog="rotortfe", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"rotortfe {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     book = sub.add_parser("book", help="execute the notebooks into book/ and build the HTML book")
@@ -406,6 +413,7 @@ def main(argv=None):
                         help="a tables.json with the paper's values to compare with")
     tables.add_argument("--repeats", type=_positive_int, default=5,
                         help="timing runs per case (median), default 5")
+    tables.add_argument("--no-progress", action="store_true", help="no progress bar")
     tables.set_defaults(func=_cmd_tables, parser=tables)
 
     args = parser.parse_args(argv)
