@@ -258,3 +258,21 @@ def test_an_overflowing_march_raises_without_numpy_warnings():
         warnings.simplefilter("error")  # numpy's overflow RuntimeWarnings came first
         with pytest.raises(rt.errors.NumericalError, match="overflowed in revolution"):
             rt.march(rt.LinearSystem(1.0, -5.0, 1.0), [1.0], [0.0], nt=8, ns=8, revolutions=200)
+
+
+def test_a_march_that_grows_on_a_mesh_that_does_not_resolve_a_stiff_mode_warns():
+    """M = diag(1, 1e-6), lightly damped: 8 elements reached |q| = 6e6 in 5 revolutions (exact: 0.18)."""
+    import warnings
+
+    from rotortfe.errors import AccuracyWarning
+
+    s = rt.LinearSystem(np.diag([1.0, 1e-6]), [[0.1, 0.5], [-0.5, 0.1]], [[3.0, 0.5], [0.5, 2.0]])
+    with pytest.warns(AccuracyWarning, match="does not resolve a strongly damped mode") as caught:
+        rt.march(s, [1.0, 0.0], [0.0, 0.0], 8, 12, revolutions=5)
+    assert caught[0].filename == __file__  # points at the caller's line
+    with warnings.catch_warnings(record=True) as other:
+        warnings.simplefilter("always")
+        fine = rt.march(s, [1.0, 0.0], [0.0, 0.0], 128, 12, revolutions=5)
+        rt.march(rt.models.flapping(gamma=11.2, mu=1.6), [0.0], [0.0], 8, 12, revolutions=3)  # resolved growth
+    assert np.abs(fine.q_end).max() < 0.2
+    assert not [w for w in other if "strongly damped" in str(w.message)]

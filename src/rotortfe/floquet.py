@@ -375,7 +375,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
 STIFF_RESOLUTION = 50.0
 
 
-def check_stiff_modes(system, nt, points=8):
+def check_stiff_modes(system, nt, points=8, stacklevel=3):
     """Warn (AccuracyWarning) when the elements do not resolve a strongly damped mode.
 
     The time elements are not A-stable for such modes: a light, damped DOF
@@ -384,6 +384,7 @@ def check_stiff_modes(system, nt, points=8):
     :func:`floquet` calls this only for a result with a multiplier outside the unit circle.
     A cheap bound decides first (sqrt(||A||_1 ||A||_inf) >= |lambda| for the state matrix A at
     ``points`` azimuths); only above STIFF_RESOLUTION / h are the eigenvalues computed.
+    ``stacklevel`` as for ``warnings.warn`` (the default points at the caller of :func:`floquet`).
     """
     psi = np.linspace(0.0, system.period, points, endpoint=False)
     A = system.state_matrix(psi)
@@ -399,7 +400,7 @@ def check_stiff_modes(system, nt, points=8):
             f"(decay rate {decay:.3g} 1/rad, h |Re lambda| = {h * decay:.3g} on {nt} elements): the time elements "
             "are not A-stable for such modes and can show a spurious instability there.  Check with a finer "
             f"mesh before trusting the instability (nt >= {need} resolves the mode; fewer often suffice).",
-            AccuracyWarning, stacklevel=3)
+            AccuracyWarning, stacklevel=stacklevel)
 
 
 def max_real_exponent(system, nt, ns, *, nq=None):

@@ -154,6 +154,23 @@ def _dof_scales(M):
     return 1.0 / np.sqrt(d)
 
 
+def _warn_if_unresolved_stiff_growth(system, T, nt):
+    """march(): the AccuracyWarning of :func:`rotortfe.floquet.check_stiff_modes` for a growing march.
+
+    A light, damped DOF (M = diag(1, 1e-6)) marched from (1, 0) reached 6e6 in 5 revolutions on 8
+    elements where the exact solution decays to 0.18, without a word.  Only when Phi_h (the product
+    of the element maps over one period) has a multiplier outside the unit circle is the stiff-mode
+    test of floquet run: a stable march pays the product and its eigenvalues (~30 us for Eq. 49 on
+    4 elements; the state-matrix bound first cost ~150 us).
+    """
+    from .floquet import check_stiff_modes
+
+    with np.errstate(all="ignore"):
+        rho = np.abs(np.linalg.eigvals(product(T))).max()
+    if not np.isfinite(rho) or rho > 1.0:
+        check_stiff_modes(system, nt, stacklevel=4)  # (the caller of march)
+
+
 def _singular(elements):
     return SingularMatrixError(
         f"the element equations (Eq. 32) are singular in element(s) {list(elements)[:5]}; "
@@ -605,6 +622,7 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         if rev >= max_revolutions:
             break
         previous_change = change
+    _warn_if_unresolved_stiff_growth(system, tr.T, nt)
     starts = np.array(states[:-1])  # (NT*R, 2ND)
     Yr = np.tile(tr.Y, (rev, 1, 1))
     p = np.einsum("eij,ej->ei", Yr[:, :, : 2 * nd], starts) + Yr[:, :, 2 * nd]
