@@ -272,3 +272,16 @@ def test_periodic_meets_tol_on_the_end_velocities_of_a_light_dof(eps, tol):
                         lambda p: np.stack([np.cos(p), np.sin(p)], 1))
     r = rt.periodic(s, tol=tol)
     assert true_error(r, fourier_periodic(s, 64)) <= tol, r.trials
+
+
+@pytest.mark.parametrize("k", [1e4, 1e6])
+def test_a_stiff_spring_the_forcing_does_not_excite_is_not_resolved_for_nothing(k):
+    """Constant coefficients: the response holds the forcing's harmonics alone.  The resolution test of
+    the ringing modes would have taken (18, 24) and (175, 24) (costs 439 and 4207) where (2, 18) and (2, 21)
+    meet tol."""
+    from rotortfe.reference import periodic_error as true_error
+
+    s = rt.LinearSystem(1.0, 0.1, k, lambda p: np.cos(p)[:, None])
+    r = rt.periodic(s, tol=1e-8)
+    assert true_error(r, fourier_periodic(s, 16)) <= 1e-8
+    assert r.cost <= 100, r.trials

@@ -180,8 +180,12 @@ Limits (documented, measured on fresh random problems, not proven)
   points; 0.16 s for ND = 100) are computed only when the bound is not met.  After
   it: 0 of 45 above tol in both sets (worst 0.93 and 0.96 of tol), and 0 of 40 on
   fresh seeds with ND = 4 and 12, gyroscopic factor 1 and 3 (0, 1, 7 and 29 of 40 before).
-  No case of the table above changed (their modes ring slowly).  The price: a
-  lightly damped fast mode that the forcing does not excite is resolved anyway.
+  No case of the table above changed (their modes ring slowly).  The test is
+  made only for periodic C or K: with constant coefficients the response holds the
+  forcing's harmonics alone (q'' + 0.1 q' + 1e6 q = cos psi at tol 1e-8: (2, 21), true
+  error 4e-11, where resolving the 1000 /rev ringing would take (175, 24)).  The price
+  that remains: a lightly damped fast mode of a periodic system that the harmonics do
+  not reach is resolved anyway.
 * Smoothness is assumed.  For coefficients with a kink or step *inside* an
   element the Legendre coefficients decay algebraically, the next degrees do
   not carry the error and the estimate can be optimistic by orders of
@@ -550,7 +554,11 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
     Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).
     """
     margin = params.get("resolve")
-    guard = None if margin is None else _ResolutionGuard(system, margin)
+    # Only periodic coefficients pass energy to harmonics the forcing does not have: with constant
+    # C and K the response holds the forcing's harmonics alone, which the estimate sees, and a
+    # stiff spring ringing at 1000 /rev would cost 85x for nothing (q'' + 0.1 q' + 1e6 q = cos psi,
+    # tol 1e-8: (2, 21) is right to 4e-11; resolving the ringing took (175, 24)).
+    guard = None if margin is None or system.is_constant else _ResolutionGuard(system, margin)
     nt, ns = _pilot(params, tol, cycles or (lambda: _cycles(system)))
     nt *= nt_multiple
     tried = {}
