@@ -242,7 +242,7 @@ from .estimate import (
     resonance_amplification,
     transition_correction,
 )
-from .floquet import FloquetResult, floquet_decomposition
+from .floquet import FloquetResult, eigenvalue_bound, floquet_decomposition
 from .periodic import _METHODS, RCOND_MIN, RESONANCE_CHECK, PeriodicResult, periodic_linear
 from .systems import LinearSystem
 
@@ -495,16 +495,8 @@ def _oscillation_cycles(system, points=8):
 
 
 def _cycles_bound(system, points=8):
-    """An upper bound of every |eigenvalue| of the state matrix in cycles per period: sqrt(||A||_1 ||A||_inf) T / 2 pi.
-
-    O(ND^2) per point against O(ND^3) for the eigenvalues (ND = 100: 16 eigenvalue
-    problems take ~0.35 s); it is 1.7x (Eq. 49, blade_chain) to 3x (gyroscopic random
-    systems) the true value.
-    """
-    psi = np.linspace(0.0, system.period, points, endpoint=False)
-    a = np.abs(system.state_matrix(psi))
-    bound = np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max()
-    return float(bound) * system.period / (2 * np.pi)
+    """An upper bound of every |eigenvalue| of the state matrix in cycles per period (:func:`rotortfe.floquet.eigenvalue_bound`)."""
+    return eigenvalue_bound(system, points) * system.period / (2 * np.pi)
 
 
 class _ResolutionGuard:

@@ -25,8 +25,8 @@ from .errors import AccuracyWarning, InputError, NumericalError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
-__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_stiff_modes", "exponents_from_multipliers",
-           "floquet", "max_real_exponent", "stability_boundary"]
+__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_stiff_modes", "eigenvalue_bound",
+           "exponents_from_multipliers", "floquet", "max_real_exponent", "stability_boundary"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -375,6 +375,18 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
 STIFF_RESOLUTION = 50.0
 
 
+def eigenvalue_bound(system, points=8):
+    """An upper bound of |lambda| of the state matrix A(psi) over the period: max sqrt(||A||_1 ||A||_inf), 1/rad.
+
+    At ``points`` azimuths; O(ND^2) each against O(ND^3) for the eigenvalues (ND = 100: 8
+    eigenvalue problems take ~0.16 s).  It is 1.7x (Eq. 49, blade_chain) to 3x (gyroscopic
+    random systems) the largest |lambda|.
+    """
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    a = np.abs(system.state_matrix(psi))
+    return float(np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max())
+
+
 def check_stiff_modes(system, nt, points=8, stacklevel=3):
     """Warn (AccuracyWarning) when the elements do not resolve a strongly damped mode.
 
@@ -382,17 +394,15 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3):
     (M = diag(1, 1e-6), lambda ~ -1e5) gave max |Lambda| = 186 on 16 elements where the
     exact multipliers are at most 0.711, a spurious instability (128 elements were right).
     :func:`floquet` calls this only for a result with a multiplier outside the unit circle.
-    A cheap bound decides first (sqrt(||A||_1 ||A||_inf) >= |lambda| for the state matrix A at
-    ``points`` azimuths); only above STIFF_RESOLUTION / h are the eigenvalues computed.
+    A cheap bound decides first (:func:`eigenvalue_bound`); only above STIFF_RESOLUTION / h are
+    the eigenvalues computed.
     ``stacklevel`` as for ``warnings.warn`` (the default points at the caller of :func:`floquet`).
     """
-    psi = np.linspace(0.0, system.period, points, endpoint=False)
-    A = system.state_matrix(psi)
     h = system.period / nt
-    a = np.abs(A)
-    if h * float(np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max()) <= STIFF_RESOLUTION:
+    if h * eigenvalue_bound(system, points) <= STIFF_RESOLUTION:
         return
-    decay = float(np.max(-np.linalg.eigvals(A).real))
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    decay = float(np.max(-np.linalg.eigvals(system.state_matrix(psi)).real))
     if h * decay > STIFF_RESOLUTION:
         need = int(np.ceil(system.period * decay / STIFF_RESOLUTION))
         warnings.warn(
