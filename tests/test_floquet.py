@@ -218,7 +218,8 @@ def _light_damped_dof():
 def test_an_instability_on_a_mesh_that_does_not_resolve_a_stiff_decaying_mode_warns():
     """The time elements are not A-stable for such modes: 16 elements gave max |Lambda| = 186."""
     s = _light_damped_dof()
-    with pytest.warns(AccuracyWarning, match=r"does not resolve a strongly damped mode .*spurious instability"):
+    with pytest.warns(AccuracyWarning, match=r"does not resolve a strongly damped mode .*spurious instability"
+                                              r".*nt >= \d+ resolves the mode"):  # the README's claim
         coarse = rt.floquet(s, 16, 12)
     assert not coarse.stable  # the spurious instability the warning is about
     with warnings.catch_warnings(record=True) as caught:

@@ -25,6 +25,13 @@ def count(value, name, minimum=1, maximum=None):
     return value
 
 
+def flag(value, name):
+    """Return ``value`` as a bool if it is one (numpy's included); a string like 'no' is no flag."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputTypeError(f"`{name}` must be True or False, got {value!r}.")
+    return bool(value)
+
+
 def real(value, name, minimum=None, maximum=None, strict_min=False, strict_max=False):
     """Return ``value`` as a finite float within the given bounds."""
     is_scalar_array = isinstance(value, np.ndarray) and value.ndim == 0 and np.isrealobj(value)

@@ -242,7 +242,7 @@ from .estimate import (
     resonance_amplification,
     transition_correction,
 )
-from .floquet import FloquetResult, eigenvalue_bound, floquet_decomposition
+from .floquet import FloquetResult, eigenvalue_bound, floquet_decomposition, state_eigenvalues
 from .periodic import _METHODS, RCOND_MIN, RESONANCE_CHECK, PeriodicResult, periodic_linear
 from .systems import LinearSystem
 
@@ -458,8 +458,7 @@ def _cycles(system):
     16 samples (fewer change the pilot of 22 of the 116 study problems); computed once per
     search (ND = 100: 16 eigenvalue problems of 200 x 200, 0.2 s, against 31 ms for a Floquet solve).
     """
-    psi = np.linspace(0.0, system.period, 16, endpoint=False)
-    return float(np.max(np.abs(np.linalg.eigvals(system.state_matrix(psi))))) * system.period / (2 * np.pi)
+    return float(np.max(np.abs(state_eigenvalues(system, 16)))) * system.period / (2 * np.pi)
 
 
 def _pilot(params, tol, cycles):
@@ -488,8 +487,7 @@ def _oscillation_cycles(system, points=8):
     overdamped fast mode (a light, damped DOF) has no oscillation for the periodic
     response to carry and is left out.
     """
-    psi = np.linspace(0.0, system.period, points, endpoint=False)
-    lam = np.linalg.eigvals(system.state_matrix(psi)).reshape(-1)
+    lam = state_eigenvalues(system, points)
     ringing = np.abs(lam.imag)[np.abs(lam.real) < np.abs(lam.imag)]
     return float(ringing.max(initial=0.0)) * system.period / (2 * np.pi)
 

@@ -26,7 +26,7 @@ from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
 __all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_stiff_modes", "eigenvalue_bound",
-           "exponents_from_multipliers", "floquet", "max_real_exponent", "stability_boundary"]
+           "exponents_from_multipliers", "floquet", "max_real_exponent", "stability_boundary", "state_eigenvalues"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -387,6 +387,12 @@ def eigenvalue_bound(system, points=8):
     return float(np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max())
 
 
+def state_eigenvalues(system, points=8):
+    """The eigenvalues of the state matrix A(psi) at ``points`` azimuths of the period, flattened (1/rad)."""
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    return np.linalg.eigvals(system.state_matrix(psi)).reshape(-1)
+
+
 def check_stiff_modes(system, nt, points=8, stacklevel=3):
     """Warn (AccuracyWarning) when the elements do not resolve a strongly damped mode.
 
@@ -401,8 +407,7 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3):
     h = system.period / nt
     if h * eigenvalue_bound(system, points) <= STIFF_RESOLUTION:
         return
-    psi = np.linspace(0.0, system.period, points, endpoint=False)
-    decay = float(np.max(-np.linalg.eigvals(system.state_matrix(psi)).real))
+    decay = float(np.max(-state_eigenvalues(system, points).real))
     if h * decay > STIFF_RESOLUTION:
         need = int(np.ceil(system.period * decay / STIFF_RESOLUTION))
         warnings.warn(

@@ -29,6 +29,7 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+from . import _validate
 from .errors import InputError, InputTypeError
 
 __all__ = ["Record", "grid_points", "sweep"]
@@ -183,10 +184,9 @@ def _run_given(pool, func, points, record):
     """Evaluate every point on the user's executor (which is not ours to replace if it breaks)."""
     call = functools.partial(_call, pickled=not isinstance(pool, cf.ThreadPoolExecutor))
     try:
-        first = pool.submit(call, func, points[0])
+        futures = {pool.submit(call, func, p): i for i, p in enumerate(points)}
     except RuntimeError as exc:  # "cannot schedule new futures after shutdown"
         raise InputError(f"`executor` cannot run anything: {exc}.") from None
-    futures = {first: 0, **{pool.submit(call, func, p): i for i, p in enumerate(points[1:], start=1)}}
     for fut in cf.as_completed(futures):
         if isinstance(fut.exception(), BrokenProcessPool):
             record(futures[fut], None, f"{_DIED} while this point or another one was running or queued; "
@@ -281,8 +281,7 @@ def sweep(func, grid, executor=None, progress=True):
     """
     if not callable(func):
         raise InputTypeError(f"`func` must be callable, got {type(func).__name__}.")
-    if not isinstance(progress, bool):
-        raise InputTypeError(f"`progress` must be True or False, got {progress!r}.")
+    progress = _validate.flag(progress, "progress")
     points = grid_points(grid)
     if not points:
         raise InputError("`grid` is empty: give at least one point.")

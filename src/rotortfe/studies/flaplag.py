@@ -176,16 +176,10 @@ def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto",
     return _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **trim_kw)[0]
 
 
-def _flag(value, name):
-    if not isinstance(value, (bool, np.bool_)):  # resolve_frequency='no' was taken as true
-        raise InputTypeError(f"`{name}` must be True or False, got {value!r}.")
-    return bool(value)
-
-
 def _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **trim_kw):
     """:func:`stability`'s dict and the Trim it linearized about."""
     _validate.choice(trim_method, "trim_method", _TRIMS)
-    resolve_frequency = _flag(resolve_frequency, "resolve_frequency")
+    resolve_frequency = _validate.flag(resolve_frequency, "resolve_frequency")  # ('no' was taken as true)
     tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
     lin = linearized(tr.system, tr.solution)
     fl = floquet(lin, nt, ns)
@@ -227,7 +221,7 @@ def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propuls
     mus = _validate.array(np.atleast_1d(mu_values), "mu_values", shape=(None,))
     if np.any(mus < 0):  # checked before the first trim, not when the sweep reaches it
         raise InputError(f"`mu_values` must be >= 0, got {mus[mus < 0][0]} among them.")
-    _flag(resolve_frequency, "resolve_frequency")
+    _validate.flag(resolve_frequency, "resolve_frequency")
     if "start" in trim_kw:
         raise InputTypeError("`start` is chosen by stability_sweep itself (the previous advance ratio's trim).")
     # a single value where a sequence is expected: a string would be iterated letter by letter
