@@ -28,9 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.linalg import get_lapack_funcs
 
-from . import _validate
+from . import _lapack, _validate
 from ._blas import limit_blas
 from ._results import ReadOnlyArrays
 from .basis import element_basis
@@ -238,18 +237,11 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -V[:, 0]  # q_a terms
     rT[nd:n2, :, :, 0] = -M.T[:, None, :]  # -G_0(0) P_start, P_start = M q'_a
     rT[n2] = -f.reshape(n, ns, nd).transpose(0, 2, 1)
-    if factors:
-        gbtrf, gbtrs = get_lapack_funcs(("gbtrf", "gbtrs"), (abT,))
-        lu, piv, info = gbtrf(abT.T, kl, ku, overwrite_ab=True)
-        if info > 0:
-            raise _singular([first + (info - 1) // mp])
-        x, info = gbtrs(lu, kl, ku, rT.reshape(nc, N).T, piv, overwrite_b=True)
-        band = BandFactors(lu, piv, kl, ku, n, nd, ns)
-    else:
-        (gbsv,) = get_lapack_funcs(("gbsv",), (abT,))
-        _, _, x, info = gbsv(kl, ku, abT.T, rT.reshape(nc, N).T, overwrite_ab=True, overwrite_b=True)
-        if info > 0:
-            raise _singular([first + (info - 1) // mp])
+    # gbtrf + gbtrs is what gbsv does; these release the GIL, so chunks condense in parallel (_lapack)
+    lu, piv, info = _lapack.gbtrf(abT.T, kl, ku)
+    if info > 0:
+        raise _singular([first + (info - 1) // mp])
+    x = _lapack.gbtrs(lu, kl, ku, rT.reshape(nc, N).T, piv)
     X = x.T.reshape(nc, n, nd, ns)
     TG = np.empty((n, n2, nc))
     TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
@@ -261,7 +253,7 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
         np.matmul(minv, P, out=TG[:, nd:])
     Y = X[:, :, :, :n1].transpose(1, 3, 2, 0).reshape(n, n1 * nd, nc) if nodal else None
     if factors:
-        return TG[:, :, :n2], TG[:, :, n2], Y, band
+        return TG[:, :, :n2], TG[:, :, n2], Y, BandFactors(lu, piv, kl, ku, n, nd, ns)
     return TG[:, :, :n2], TG[:, :, n2], Y
 
 
@@ -283,12 +275,10 @@ class BandFactors:
     ns: int
 
     def solve_transposed(self, c):
-        (gbtrs,) = get_lapack_funcs(("gbtrs",), (self.lu,))
         k = c.shape[-1]
         N = self.n * self.nd * self.ns
-        x, info = gbtrs(self.lu, self.kl, self.ku, np.asfortranarray(c.reshape(N, k)), self.piv, trans=1)
-        if info != 0:
-            raise NumericalError(f"gbtrs failed (info = {info}).")
+        x = _lapack.gbtrs(self.lu, self.kl, self.ku, np.array(c.reshape(N, k), dtype=float, order="F"), self.piv,
+                          transpose=True)
         return x.reshape(self.n, self.nd, self.ns, k)
 
 
@@ -462,8 +452,9 @@ def _transfer_chunked(system, nt, ns, nq, forcing=True, chunk_bytes=CHUNK_BYTES,
             store(e0, e1, _condense_elements(system, eb, h, np.arange(e0, e1), *args))
         return Transfer(T, g, Y, None)
     # The chunks are independent (each element couples to the others only through its end
-    # state), and numpy's batched LAPACK and matmul release the GIL: condense them on worker
-    # threads.  The system's coefficients are evaluated here, in the calling thread, so user
+    # state), and numpy's batched LAPACK and matmul release the GIL, as does the band LU of
+    # rotortfe._lapack (scipy's gbsv did not: banded chunks ran one at a time): condense them on
+    # worker threads.  The system's coefficients are evaluated here, in the calling thread, so user
     # callables never run concurrently; at most `threads` chunks are in flight (memory).
     pending = collections.deque()
 
