@@ -97,6 +97,18 @@ def rel(a, b):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(b)))
 
 
+def tolerances(loosest, tightest):
+    """Tolerances 5, 3, 2, 1 x 10^k from ``loosest`` down to ``tightest`` (both powers of ten or 3 x one).
+
+    Steps of 1.5-2x: a baseline given decades only was timed at up to 10x the tolerance it
+    needed (row 1 took rtol 1e-9, the first of its list, where 2e-9 already met 1e-10: 6.4
+    against 6.7 ms).
+    """
+    k_hi, k_lo = int(np.floor(np.log10(loosest) + 1e-9)), int(np.floor(np.log10(tightest) + 1e-9))
+    grid = [m * 10.0**k for k in range(k_hi, k_lo - 1, -1) for m in (5, 3, 2, 1)]
+    return tuple(float(f"{t:.0e}") for t in grid if tightest * (1 - 1e-9) <= t <= loosest * (1 + 1e-9))
+
+
 def loosest_baseline(rtols, run, error, target, **timing):
     """The baseline at the loosest tolerance (first in ``rtols``) whose error meets ``target``.
 
@@ -135,7 +147,7 @@ def row_periodic(quick, target=1e-10):
     best = min(ours, key=lambda o: o["seconds"])
     rhs = baselines.eq49_rhs()
     base = loosest_baseline(
-        (1e-9, 3e-10, 1e-10, 3e-11, 1e-11, 3e-12, 1e-12),
+        tolerances(1e-7, 1e-12),
         lambda rtol: baselines.eq49_shooting(rtol, rhs),
         lambda x: np.max(np.abs(x - x_ref) / scale),
         target, repeat=3 if quick else 7,
@@ -165,7 +177,7 @@ def row_floquet(quick, target=1e-12):
     best = min(ours, key=lambda o: o["seconds"])
     rhs = baselines.eq49_rhs()[0]
     base = loosest_baseline(
-        (1e-11, 3e-12, 1e-12, 3e-13, 1e-13, 3e-14),
+        tolerances(1e-9, 3e-14),
         lambda rtol: baselines.eq49_transition(rtol, rhs),
         lambda Phi: rel(Phi, Phi_ref),
         target, repeat=3 if quick else 7,
@@ -282,7 +294,7 @@ def row_floquet_chain(quick):
         return Phi, floquet_decomposition(Phi, system.period)
 
     base = loosest_baseline(
-        (1e-9, 1e-10, 1e-11, 1e-12), ivp_floquet, lambda out: rel(out[0], ref), target, repeat=3, min_seconds=0,
+        tolerances(1e-8, 1e-12), ivp_floquet, lambda out: rel(out[0], ref), target, repeat=3, min_seconds=0,
     )
     paired(ours, base, lambda: rt.floquet(system, ours["nt"], ours["ns"]), lambda: ivp_floquet(base["rtol"]),
            repeat=3 if quick else 5, min_seconds=0)
