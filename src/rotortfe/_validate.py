@@ -1,5 +1,6 @@
 """Argument checks shared by the public entry points (one place, one wording)."""
 
+import math
 import numbers
 
 import numpy as np
@@ -38,7 +39,7 @@ def real(value, name, minimum=None, maximum=None, strict_min=False, strict_max=F
     if isinstance(value, bool) or not (isinstance(value, numbers.Real) or is_scalar_array):
         raise InputTypeError(f"`{name}` must be a real number, got {type(value).__name__} {value!r}.")
     value = float(value)
-    if not np.isfinite(value):
+    if not math.isfinite(value):  # (math, not numpy: ~1 us less on a Python float, on every call)
         raise InputError(f"`{name}` must be finite, got {value}.")
     if minimum is not None and (value < minimum or (strict_min and value == minimum)):
         op = ">" if strict_min else ">="

@@ -36,6 +36,7 @@ def _nodes_cached(ns):
 
 
 @lru_cache(maxsize=None)
+@lru_cache(maxsize=256)
 def node_fractions(ns):
     """Where the nodes 0 .. NS-2 of an element lie, as fractions of its length in [0, 1).  Shape (NS-1,), read-only.
 
@@ -146,6 +147,8 @@ class ElementBasis:
         Gauss-Legendre points and weights on [-1, 1].
     H, dH : ndarray, shape (NQ, NS)
         Shape functions and d/dtau at the Gauss points.
+    fractions : ndarray, shape (NQ,)
+        The Gauss points as fractions of the element length, (tau + 1) / 2 in (0, 1).
     """
 
     ns: int
@@ -154,6 +157,7 @@ class ElementBasis:
     weights: np.ndarray
     H: np.ndarray
     dH: np.ndarray
+    fractions: np.ndarray
 
 
 @lru_cache(maxsize=256)
@@ -171,6 +175,7 @@ def element_basis(ns, nq=None):
     nq = ns if nq is None else _validate.count(nq, "nq", minimum=1)
     tau, w = gauss_points(nq)
     H, dH = shape_functions(tau, ns)
-    for a in (tau, w, H, dH):
+    fractions = 0.5 * (tau + 1.0)
+    for a in (tau, w, H, dH, fractions):
         a.setflags(write=False)
-    return ElementBasis(ns, nq, tau, w, H, dH)
+    return ElementBasis(ns, nq, tau, w, H, dH, fractions)

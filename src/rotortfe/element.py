@@ -246,7 +246,7 @@ def blocks_at(system, eb, h, elements, forcing=True):
 def coefficients_at(system, eb, h, elements, forcing=True):
     """C, K (n, NQ, ND, ND) at the Gauss points of the elements ``elements`` (n,), and f (n, NS*ND)."""
     n, nq, nd = len(elements), eb.nq, system.nd
-    psi = (h * np.asarray(elements, dtype=float)[:, None] + 0.5 * h * (eb.tau[None, :] + 1.0)).reshape(-1)
+    psi = (h * (np.asarray(elements, dtype=float)[:, None] + eb.fractions)).reshape(-1)
     C = system.damping(psi).reshape(n, nq, nd, nd)
     K = system.stiffness(psi).reshape(n, nq, nd, nd)
     if forcing and system.has_forcing:

@@ -11,6 +11,8 @@ T = 2 pi, i.e. the frequency in the rotating frame is ambiguous by integer
 multiples of the rotor speed): use the eigenvectors to tell modes apart.
 """
 
+import cmath
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -218,10 +220,12 @@ def periodicity_rcond(Phi, inverse=None, period=None):
         rcond = float(np.min(d / np.maximum(1.0, lam)))
     else:
         Phi = np.asarray(Phi)
-        if not np.isfinite(Phi).all():
-            return 0.0
         if Phi.shape == (2, 2):
-            rcond = _rcond_2x2(Phi)
+            rcond = _rcond_2x2(Phi)  # (0 for a non-finite Phi: tested below only then)
+            if rcond == 0.0 and not np.isfinite(Phi).all():
+                return 0.0
+        elif not np.isfinite(Phi).all():
+            return 0.0
         else:
             lam = np.linalg.eigvals(Phi)
             rcond = float(np.min(np.abs(1.0 - lam) / np.maximum(1.0, np.abs(lam))))
@@ -259,13 +263,17 @@ def _rcond_2x2(Phi):
     sqrt(eps) at a double multiplier, which undamped resonance is).
     """
     (p00, p01), (p10, p11) = Phi.tolist()  # Python floats: numpy scalar arithmetic costs ~4 us here
+    if not (math.isfinite(p00) and math.isfinite(p01) and math.isfinite(p10) and math.isfinite(p11)):
+        return 0.0
     a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
     half = 0.5 * (a + d)
     det = a * d - b * c
-    root = np.sqrt(complex(half * half - det))
+    root = cmath.sqrt(half * half - det)
     big = half + root if abs(half + root) >= abs(half - root) else half - root
-    mu = (big, det / big) if big != 0 else (0.0, 0.0)
-    return float(min(abs(m) / max(1.0, abs(1.0 - m)) for m in mu))
+    if big == 0:
+        return 0.0
+    small = det / big
+    return float(min(abs(big) / max(1.0, abs(1.0 - big)), abs(small) / max(1.0, abs(1.0 - small))))
 
 
 #: A multiplier below this times max|Phi_ij| (about 4.5 eps) has few or no correct digits left:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg.lapack import dgesv as _gesv
 
 from . import _lapack, _validate
 from ._blas import limit_blas
@@ -111,10 +112,10 @@ def _condense(B, f, M, minv, factors=False, first=0):
         w = _dof_scales(M)
         try:
             if w is None:
-                Y = np.linalg.solve(S, rhs)
+                Y = _solve_stack(S, rhs)
             else:  # equilibrated: LU's pivoting and backward error then do not depend on the units
                 w = np.tile(w, m // nd)
-                Y = w[:, None] * np.linalg.solve(w[:, None] * S * w[None, :], w[:, None] * rhs)
+                Y = w[:, None] * _solve_stack(w[:, None] * S * w[None, :], w[:, None] * rhs)
         except np.linalg.LinAlgError:
             raise _singular(first + e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
@@ -128,6 +129,21 @@ def _condense(B, f, M, minv, factors=False, first=0):
     if factors:
         return TG[:, :, :n2], TG[:, :, n2], Y, lu
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+def _solve_stack(S, rhs):
+    """np.linalg.solve of a stack (n, m, m), (n, m, k); one matrix by LAPACK's gesv directly.
+
+    A single element (the paper's meshes of one or a few long elements) pays numpy's
+    stacked-solve set-up, ~6 of its ~11 us on a 22-square system, for nothing.
+    Raises LinAlgError for an exactly singular matrix, as np.linalg.solve does.
+    """
+    if S.shape[0] != 1:
+        return np.linalg.solve(S, rhs)
+    _, _, x, info = _gesv(S[0], rhs[0])
+    if info > 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return x[None]
 
 
 #: Spread max/min of |diag M| above which the dense condensation is equilibrated (:func:`_dof_scales`).

@@ -264,6 +264,8 @@ class LinearSystem:
         :func:`rotortfe.floquet` and the references call it; the result is cached on the
         system.
         """
+        if self.__dict__.get("_periodic_checked"):  # (before building the list: ~2 us a call)
+            return
         _check_periodic(self, [(name, "", coefficient) for name, coefficient, fixed in (
             ("C", self.damping, self._c.is_constant), ("K", self.stiffness, self._k.is_constant),
             ("F", self.forcing, self._f.is_constant)) if not fixed])  # a constant is periodic

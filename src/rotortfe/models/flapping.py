@@ -63,24 +63,27 @@ def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_be
     nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0, strict_min=True)
     g8 = gamma / 8.0
     inflow = 1.46 * np.sqrt(nu_beta) * lambda_i
+    # the equation's Fourier coefficients, multiplied out once: F = f0 + (f1 + f2 sin psi) sin psi
+    # - f3 cos psi evaluates in 8 array operations instead of 14 (C, K likewise; the solvers
+    # call these on every solve, and at the paper's small meshes they are ~20 % of it)
+    c0, c1 = g8, g8 * 4.0 / 3.0 * mu
+    k1, k2 = g8 * 4.0 / 3.0 * mu, g8 * mu**2  # K = 1 + k1 cos psi + k2 sin 2 psi
+    f0 = g8 * (theta + 4.0 / 3.0 * lambda_in)
+    f1 = g8 * (8.0 / 3.0 * mu * theta + 2.0 * mu * lambda_in)
+    f2 = g8 * 2.0 * mu**2 * theta
+    f3 = g8 * inflow
 
     def damping(psi):
         psi = np.asarray(psi, dtype=float)
-        return (g8 * (1.0 + 4.0 / 3.0 * mu * np.sin(psi)))[:, None, None]
+        return (c0 + c1 * np.sin(psi))[:, None, None]
 
     def stiffness(psi):
         psi = np.asarray(psi, dtype=float)
-        return (1.0 + g8 * (4.0 / 3.0 * mu * np.cos(psi) + mu**2 * np.sin(2.0 * psi)))[:, None, None]
+        return (1.0 + np.cos(psi) * (k1 + 2.0 * k2 * np.sin(psi)))[:, None, None]  # sin 2psi = 2 sin psi cos psi
 
     def forcing(psi):
         psi = np.asarray(psi, dtype=float)
         s = np.sin(psi)
-        bracket = (
-            theta * (1.0 + 8.0 / 3.0 * mu * s + 2.0 * mu**2 * s**2)
-            + 4.0 / 3.0 * lambda_in
-            - inflow * np.cos(psi)
-            + 2.0 * mu * lambda_in * s
-        )
-        return (g8 * bracket)[:, None]
+        return (f0 + s * (f1 + f2 * s) - f3 * np.cos(psi))[:, None]
 
     return LinearSystem(M=np.eye(1), C=damping, K=stiffness, F=forcing, period=2 * np.pi)
