@@ -276,3 +276,24 @@ def test_a_march_that_grows_on_a_mesh_that_does_not_resolve_a_stiff_mode_warns()
         rt.march(rt.models.flapping(gamma=11.2, mu=1.6), [0.0], [0.0], 8, 12, revolutions=3)  # resolved growth
     assert np.abs(fine.q_end).max() < 0.2
     assert not [w for w in other if "strongly damped" in str(w.message)]
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_singular_interior_equations_name_their_element_on_either_solve_path(n):
+    # one element goes to LAPACK's gesv directly, a stack to np.linalg.solve (_solve_stack)
+    import rotortfe.marching as marching
+    from rotortfe.errors import SingularMatrixError
+
+    ns = 5
+    B = np.tile(np.eye(ns)[None] + 0.1, (n, 1, 1))
+    B[n - 1, : ns - 1, 1:] = 0.0  # the interior matrix S of the last element is zero
+    with pytest.raises(SingularMatrixError, match=rf"element\(s\) \[{n - 1 + 7}\]"):
+        marching._condense(B, np.zeros((n, ns)), np.eye(1), np.eye(1), first=7)
+
+
+def test_single_element_solve_matches_the_stacked_solve():
+    import rotortfe.marching as marching
+
+    rng = np.random.default_rng(3)
+    S, rhs = rng.standard_normal((1, 22, 22)), rng.standard_normal((1, 22, 3))
+    np.testing.assert_allclose(marching._solve_stack(S, rhs), np.linalg.solve(S, rhs), rtol=1e-12, atol=1e-13)

@@ -162,6 +162,16 @@ def test_periodicity_rcond_measures_the_distance_of_multipliers_from_one():
     np.testing.assert_allclose(periodicity_rcond(lam, inverse=np.linalg.inv(np.eye(2) - lam)), 0.5, rtol=1e-12)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_periodicity_rcond_of_a_non_finite_transition_matrix_is_zero(bad):
+    from rotortfe.floquet import periodicity_rcond
+
+    for shape in ((2, 2), (4, 4)):  # the closed form of one DOF and the general eigenvalue path
+        Phi = 0.5 * np.eye(shape[0])
+        Phi[0, -1] = bad
+        assert periodicity_rcond(Phi, period=2 * np.pi) == 0.0
+
+
 def test_periodicity_rcond_sees_a_defective_multiplier_at_one():
     from rotortfe.floquet import DEFECTIVE_GATE, periodicity_rcond
 
