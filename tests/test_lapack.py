@@ -87,3 +87,20 @@ def test_threads_get_the_same_answers():
         w.join()
     for a, b in zip(serial, threaded):
         assert np.array_equal(a, b)
+
+
+def test_banded_condensation_is_the_same_through_the_fallback(monkeypatch):
+    # the floquet and periodic routes of a narrow-coupled chain run the band LU (and floquet(tol=)'s
+    # transposed solves); scipy's f2py wrappers, used when the pointers cannot be bound, agree bit for bit
+    import rotortfe as rt
+    from rotortfe import marching
+
+    system = rt.models.blade_chain(20)
+    assert marching.banded_pays(8, 20, 1, 1)  # (so that this test exercises the band route)
+    bound = rt.periodic(system, 6, 8), rt.floquet(system, tol=1e-6)
+    monkeypatch.setattr(_lapack, "_BOUND", None)
+    fallback = rt.periodic(system, 6, 8), rt.floquet(system, tol=1e-6)
+    assert np.array_equal(bound[0].q_nodes, fallback[0].q_nodes)
+    assert np.array_equal(bound[0].qdot_ends, fallback[0].qdot_ends)
+    assert np.array_equal(bound[1].exponents, fallback[1].exponents)
+    assert bound[1].error_estimate == fallback[1].error_estimate
