@@ -1,5 +1,7 @@
 """Imposed-periodicity mode (Eqs. 35-43)."""
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -290,3 +292,29 @@ def test_resonance_amplification_separates_resolved_from_unresolved():
     assert disc < 1e-12 and 1e-9 < floor < 1e-6  # resolved; roundoff / (pi c) ~ 3e-8
     disc, floor = resonance_amplification(rt.models.flapping(), 8, 12)
     assert disc < 1e-12 and floor < 1e-12  # far from resonance (rcond 0.87)
+
+
+@pytest.mark.parametrize("k, nt, ns", [(-1e4, 64, 8), (-3e4, 128, 6)])
+def test_strongly_growing_modes_do_not_fake_a_resonance(k, nt, ns):
+    # Phi_h reaches 1e287 (and overflows for k = -3e4): the uniqueness test gave rcond = NaN with a
+    # false resonance warning, and NoUniquePeriodicSolution(rcond = 0) for the overflow
+    s = rt.LinearSystem(1.0, 0.0, k, F=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", rt.errors.AccuracyWarning)
+        r = rt.periodic(s, nt, ns)
+    assert r.q0[0] == pytest.approx(1.0 / k, rel=1e-10)
+    assert 0.0 < r.rcond <= 2.0
+    assert not np.isnan(r.det_I_minus_Phi)
+
+
+def test_closed_form_rcond_and_det_of_huge_transition_matrices_are_not_nan():
+    import importlib
+
+    from rotortfe.floquet import _rcond_2x2
+
+    periodic_module = importlib.import_module("rotortfe.periodic")
+    huge = np.array([[1.7e285, 1.7e283], [1.7e287, 1.7e285]])
+    assert _rcond_2x2(huge) == pytest.approx(1.0, abs=1e-12)  # |1 - Lambda| / |Lambda| of the growing mode
+    assert _rcond_2x2(np.diag([1.7e308, 0.5])) == pytest.approx(0.5)
+    assert periodic_module._det_I_minus(np.array([[1e200, 1e200], [1e200, 1e200]])) == 0.0  # (exactly: -2e200 + 1)
+    assert periodic_module._det_I_minus(np.diag([1e200, 1e200])) == np.inf

@@ -266,6 +266,12 @@ def _rcond_2x2(Phi):
     if not (math.isfinite(p00) and math.isfinite(p01) and math.isfinite(p10) and math.isfinite(p11)):
         return 0.0
     a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
+    # Phi of a strongly growing mode reaches 1e287 (q'' = 1e4 q on 64 elements): half^2 and a d
+    # overflow and the roots came out NaN.  The roots scale with D, so they are found on D / 2^e
+    # (exact) and scaled back; only for such entries, so that other systems keep their bits.
+    e = math.frexp(max(abs(a), abs(b), abs(c), abs(d)))[1] if max(abs(a), abs(b), abs(c), abs(d)) > 1e150 else 0
+    if e:
+        a, b, c, d = math.ldexp(a, -e), math.ldexp(b, -e), math.ldexp(c, -e), math.ldexp(d, -e)
     half = 0.5 * (a + d)
     det = a * d - b * c
     root = cmath.sqrt(half * half - det)
@@ -273,6 +279,9 @@ def _rcond_2x2(Phi):
     if big == 0:
         return 0.0
     small = det / big
+    if e:  # (two factors: 2^e itself overflows for e = 1024)
+        big = big * math.ldexp(1.0, e // 2) * math.ldexp(1.0, e - e // 2)
+        small = small * math.ldexp(1.0, e // 2) * math.ldexp(1.0, e - e // 2)
     return float(min(abs(big) / max(1.0, abs(1.0 - big)), abs(small) / max(1.0, abs(1.0 - small))))
 
 

@@ -55,6 +55,7 @@ Not caught: a mesh so coarse that rcond itself is above 0.1 (the resonance above
 at (1, 6): rcond 1.2).
 """
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -474,7 +475,14 @@ def _I_minus_2x2(Phi):
     """
     (p00, p01), (p10, p11) = Phi.tolist()
     a, b, c, d = 1.0 - p00, -p01, -p10, 1.0 - p11
-    return a, b, c, d, a * d - b * c
+    det = a * d - b * c
+    if math.isnan(det) and all(map(math.isfinite, (a, b, c, d))):
+        # a d and b c overflowed (entries ~1e287 of a strongly growing mode: inf - inf); on the
+        # entries scaled by 2^-e the determinant is finite, and scaled back it is +-inf or finite
+        e = math.frexp(max(abs(a), abs(b), abs(c), abs(d)))[1]
+        a2, b2, c2, d2 = (math.ldexp(v, -e) for v in (a, b, c, d))
+        det = (a2 * d2 - b2 * c2) * math.ldexp(1.0, e) * math.ldexp(1.0, e)  # (float products overflow to inf)
+    return a, b, c, d, det
 
 
 def _solve_I_minus_2x2(Phi, x):
@@ -524,7 +532,8 @@ def solve_transfer(tr, rcond_min, period=None):
     aug[:, :n, :n] = T
     aug[:, :n, n] = g
     aug[:, n, n] = 1.0
-    whole = product(aug)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflowed Phi_h is handled below
+        whole = product(aug)
     Phi = whole[:n, :n]
     x = whole[:n, n]
     if n == 2:
@@ -534,9 +543,11 @@ def solve_transfer(tr, rcond_min, period=None):
             s = np.linalg.solve(np.eye(n) - Phi, x)
         except np.linalg.LinAlgError:
             s = None
-    if s is None:
+    if s is None or not np.isfinite(Phi).all():
         # I - Phi_h exactly singular in floating point: a true resonance, or modes growing so
-        # much that Phi_h's product lost its small multipliers; the assembled route decides
+        # much that Phi_h's product lost its small multipliers (or overflowed: q'' = 3e4 q on
+        # 128 elements, Phi_h ~ e^1088, where the uniqueness test on Phi_h said "resonance");
+        # the assembled route decides, from (I - Phi_h)^-1
         raise _ShootingFailed
     rcond = _uniqueness(Phi, rcond_min, period=period)
     if nt == 1 and np.isfinite(s).all():
