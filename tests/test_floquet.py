@@ -229,3 +229,11 @@ def test_an_instability_on_a_mesh_that_does_not_resolve_a_stiff_decaying_mode_wa
     assert fine.stable and fine.max_real == pytest.approx(-0.05432, abs=1e-5)
     assert not unstable.stable
     assert not [w for w in caught if "strongly damped mode" in str(w.message)]
+
+
+def test_multipliers_and_eigenvectors_are_complex_even_when_all_are_real():
+    # an overdamped oscillator: both multipliers real (eig then returns float64)
+    r = rt.floquet(rt.LinearSystem(1.0, 5.0, 1.0), 8, 10)
+    assert np.all(np.imag(r.multipliers) == 0)
+    assert r.multipliers.dtype == complex and r.eigenvectors.dtype == complex and r.exponents.dtype == complex
+    assert rt.reference.floquet_ivp(rt.LinearSystem(1.0, 5.0, 1.0)).multipliers.dtype == complex

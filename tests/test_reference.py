@@ -383,3 +383,15 @@ def test_exact_hover_exponents_compare_with_floquet_as_documented():
     principal = exponents_from_multipliers(np.exp(2 * np.pi * exact), 2 * np.pi)
     eta = floquet(flapping(gamma=5.0, mu=0.0), 8, 12).exponents
     assert exponent_error(eta, principal) < 1e-12
+
+
+def test_periodic_ivp_refuses_a_growth_that_buries_the_other_modes():
+    # q'' + 0.05 q' - 49 q = 1 (growth 1e19 per period): single shooting returned q0 = -0.00255
+    # where it is -1/49, without a word
+    from rotortfe.errors import NumericalError
+
+    with pytest.raises(NumericalError, match=r"grow by 1\.\de\+19 over one period"):
+        periodic_ivp(LinearSystem(1.0, 0.05, -49.0, F=1.0))
+    # a moderate growth (2.9e5) is still resolved
+    r = periodic_ivp(LinearSystem(1.0, 0.05, -4.0, F=1.0))
+    assert r.q0[0] == pytest.approx(-0.25, rel=1e-9)

@@ -311,6 +311,8 @@ def floquet_decomposition(Phi, period):
             "double precision within one period (multipliers above ~1e308); the exponents cannot be computed."
         )
     lam, vec = np.linalg.eig(Phi)
+    # (eig returns float64 when every eigenvalue is real: the documented dtype must not depend on the data)
+    lam, vec = lam.astype(complex, copy=False), vec.astype(complex, copy=False)
     eta = exponents_from_multipliers(lam, period)
     order = exponent_order(eta)
     lam, eta, vec = lam[order], eta[order], vec[:, order]

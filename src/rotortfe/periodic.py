@@ -49,8 +49,10 @@ away from resonance) the error of the multipliers is estimated
 condensation), and a response whose multiplier error exceeds
 ``RESONANCE_WARN`` (0.1) times |1 - Lambda| comes with an
 :class:`~rotortfe.errors.AccuracyWarning`: all three meshes above warn (estimated
-ratio 1.0); the lightly damped c = 1e-9 oscillator does not from (4, 8) on (ratio
-1e-4, its response right to 1e-4), nor does Eq. (49) (rcond 0.87, never checked).
+ratio 1.0).  The lightly damped q'' + 1e-9 q' + 4q = cos 2 psi (q = sin(2 psi) / 2e-9) warns
+at (4, 8) (ratio 0.56: q0 = -2.3e9, q0' = 6.8e8 against 0 and 1e9) and no longer from (4, 10) on
+(ratio 1.3e-4, q0' right to 5e-8; q0 = -2.6e5, 2.6e-4 of the amplitude), nor does Eq. (49)
+(rcond 0.87, never checked).
 Not caught: a mesh so coarse that rcond itself is above 0.1 (the resonance above
 at (1, 6): rcond 1.2).
 """
@@ -171,12 +173,16 @@ class PeriodicResult(ReadOnlyArrays):
     transition_matrix : ndarray, shape (2ND, 2ND)
         The discrete transition matrix Phi_h over one period (homogeneous part).
     rcond : float
-        Reciprocal 1-norm condition number of I - Phi_h.
+        How well I - Phi_h determines the periodic state, measured mode by mode:
+        min_k |1 - Lambda_k| / max(1, |Lambda_k|) over the discrete multipliers, in [0, 2]
+        (:func:`rotortfe.floquet.periodicity_rcond`; not the 1-norm condition number,
+        which undamped resonance and strongly growing modes fool).  Small near resonance.
     det_I_minus_Phi : float
         det(I - Phi_h).
     nt, ns, nq : int
     method : str
-        The route that solved it: 'dense', 'sparse' or 'structured'.
+        The route that solved it: 'dense', 'sparse' or 'structured' ('lm' for a
+        NonlinearSystem solved with ``solver='lm'``).
     """
 
     q0: np.ndarray
@@ -328,7 +334,10 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     nq : int, optional
         Gauss points per element (default NS).
     method : {'auto', 'dense', 'sparse', 'structured'}
-        Solution route (module docstring); 'auto' picks by size.
+        Solution route (module docstring).  'auto' takes 'structured', measured the fastest
+        at every size (with the assembled 'sparse' route as its fallback when single
+        shooting cannot decide, module docstring); 'dense' and 'sparse' assemble the
+        global matrix, for checks and as baselines.
     rcond_min : float
         Threshold of the uniqueness test on I - Phi_h (module docstring).
     tol : float, optional

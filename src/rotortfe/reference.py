@@ -36,6 +36,7 @@ from .floquet import FloquetModes, exponent_order, floquet_decomposition, period
 from .systems import LinearSystem
 
 __all__ = [
+    "IVP_GROWTH_LIMIT",
     "IVP_SINGULARITY_FACTOR",
     "QDOT_FLOOR",
     "RCOND_THRESHOLD",
@@ -63,6 +64,12 @@ RCOND_THRESHOLD = 1e-12
 #: zero (a scale-invariant rcond of I - Phi cannot see that: at an undamped
 #: resonance I - Phi is pure integration noise, of any rcond).
 IVP_SINGULARITY_FACTOR = 1e3
+
+#: periodic_ivp raises NumericalError when max|Lambda_k| * rtol exceeds this: single shooting
+#: integrates the forced solution over the whole period, so a mode that grows by max|Lambda| buries
+#: the others under rtol * max|Lambda| of integration error (q'' + 0.05 q' - 49 q = 1, growth 1e19:
+#: q0 = -0.00255 where it is -1/49 = -0.0204, returned without a word).
+IVP_GROWTH_LIMIT = 1e-6
 
 # The doubling sequence tried by fourier_periodic(n_harmonics=None).
 _HARMONICS = (8, 16, 32, 64, 128, 256)
@@ -250,6 +257,10 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     NoUniquePeriodicSolution
         When min_k |1 - Lambda_k| / max(1, |Lambda_k|) is below
         ``IVP_SINGULARITY_FACTOR * rtol`` (e.g. an undamped resonance).
+    NumericalError
+        When max_k |Lambda_k| * rtol exceeds ``IVP_GROWTH_LIMIT`` (1e-6): single shooting
+        then cannot resolve the decaying modes under the growing one (strongly unstable
+        systems; use :func:`fourier_periodic`).
 
     Notes
     -----
@@ -276,6 +287,15 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     forced[n] = True
     end = _integrate(system, x0, forced, rtol, atol).y[:, -1].reshape(n, n + 1)
     phi, yp = end[:, :n], end[:, n]
+    growth = float(np.abs(np.linalg.eigvals(phi)).max()) if np.isfinite(phi).all() else np.inf
+    lost = growth * max(rtol, np.finfo(float).eps)
+    if not lost <= IVP_GROWTH_LIMIT or not np.isfinite(yp).all():  # (not <=: also NaN)
+        raise NumericalError(
+            f"single shooting cannot give this periodic solution: the homogeneous solutions grow by "
+            f"{growth:.1e} over one period, which amplifies the integration error (rtol = {rtol:.0e}) to "
+            f"~{lost:.1e} of the periodic state (limit IVP_GROWTH_LIMIT = {IVP_GROWTH_LIMIT:.0e}). Use "
+            "fourier_periodic or rotortfe.periodic, which do not march over the period."
+        )
     i_phi = np.eye(n) - phi
     # mode by mode (rotortfe.floquet.periodicity_rcond): sigma_min / |Phi| would call a
     # strongly growing but non-resonant system singular
@@ -288,7 +308,12 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
             rcond=rcond,
             threshold=threshold,
         )
-    y0 = np.linalg.solve(i_phi, yp)
+    try:
+        y0 = np.linalg.solve(i_phi, yp)
+    except np.linalg.LinAlgError:  # exactly singular in floating point, whatever the threshold
+        raise NoUniquePeriodicSolution(
+            "I - Phi(T, 0) is exactly singular in floating point: the system has no unique periodic solution.",
+            rcond=0.0, threshold=threshold) from None
     sol = _integrate(system, y0[:, None], np.ones(1, dtype=bool), rtol, atol, dense_output=True)
     residual = float(np.max(np.abs(sol.y[:, -1] - y0)))
     return IVPPeriodicResult(
