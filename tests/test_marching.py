@@ -297,3 +297,8 @@ def test_single_element_solve_matches_the_stacked_solve():
     rng = np.random.default_rng(3)
     S, rhs = rng.standard_normal((1, 22, 22)), rng.standard_normal((1, 22, 3))
     np.testing.assert_allclose(marching._solve_stack(S, rhs), np.linalg.solve(S, rhs), rtol=1e-12, atol=1e-13)
+
+
+def test_until_periodic_must_be_a_flag():
+    with pytest.raises(rt.errors.InputTypeError, match="`until_periodic` must be True or False"):
+        rt.march(rt.models.flapping(), [0.0], [0.0], 4, 6, until_periodic="no")

@@ -238,3 +238,16 @@ def test_a_march_that_does_not_settle_is_reported():
     with pytest.raises(ConvergenceError, match="did not settle onto a periodic orbit either"):
         with np.errstate(all="ignore"):
             rt.periodic(s, 2, 8)  # too coarse to march this strongly nonlinear blade
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    ({"tol": "a"}, rt.errors.InputTypeError, "`tol` must be a real number"),
+    ({"tol": -1.0}, rt.errors.InputError, "`tol` must be > 0"),
+    ({"tol": float("nan")}, rt.errors.InputError, "`tol` must be finite"),
+    ({"max_iterations": 2.5}, rt.errors.InputTypeError, "`max_iterations` must be an integer"),
+    ({"max_iterations": 0}, rt.errors.InputError, "`max_iterations` must be >= 1"),
+])
+def test_nonlinear_march_checks_its_newton_options(kwargs, exc, match):
+    # they were raw TypeErrors, or (tol = -1, nan) a ConvergenceError for a converged step
+    with pytest.raises(exc, match=match):
+        rt.march(duffing(), [0.1], [0.0], 4, 6, **kwargs)

@@ -599,6 +599,7 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     check_memory(nt, ns, nd, (ns * nd) ** 2 + 4 * nd * nd + (ns - 1) * nd * (2 * nd + 1))  # B, T, Y of every element
     revolutions = _validate.count(revolutions, "revolutions", minimum=1)
     max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions)
+    until_periodic = _validate.flag(until_periodic, "until_periodic")  # ('no' ran 20 revolutions)
     nd = system.nd
     s = _state(q0, qdot0, nd)
     tr = element_transfer(system, nt, ns, nq)
