@@ -237,3 +237,9 @@ def test_multipliers_and_eigenvectors_are_complex_even_when_all_are_real():
     assert np.all(np.imag(r.multipliers) == 0)
     assert r.multipliers.dtype == complex and r.eigenvectors.dtype == complex and r.exponents.dtype == complex
     assert rt.reference.floquet_ivp(rt.LinearSystem(1.0, 5.0, 1.0)).multipliers.dtype == complex
+
+
+def test_stability_boundary_that_runs_out_of_iterations_raises_convergence_error():
+    # scipy's bare RuntimeError ("Failed to converge after 2 iterations") came through
+    with pytest.raises(rt.errors.ConvergenceError, match="maxiter = 2"):
+        rt.stability_boundary(lambda mu: rt.models.flapping(gamma=11.2, mu=mu), (1.0, 2.0), nt=8, ns=12, maxiter=2)

@@ -77,7 +77,7 @@ def test_until_periodic_reaches_the_periodic_solution():
         (([0.0], [0.0], 0, 4), {}, InputError, "`nt` must be >= 1"),
         (([0.0], [0.0], 2, 1), {}, InputError, "`ns` must be >= 2"),
         (([0.0], [0.0], 2.0, 4), {}, InputTypeError, "`nt` must be an integer"),
-        (([0.0], [0.0], 2, 4), {"nq": 0}, InputError, "`nq` must be >= 1"),
+        (([0.0], [0.0], 2, 4), {"nq": 0}, InputError, "`nq` must be >= ns - 1 = 3"),
         (([0.0, 1.0], [0.0], 2, 4), {}, InputError, r"`q0` must have shape \(1,\)"),
         (([0.0], [np.nan], 2, 4), {}, InputError, "`qdot0` must be finite"),
         (([0.0], [0.0], 2, 4), {"revolutions": 0}, InputError, "`revolutions` must be >= 1"),

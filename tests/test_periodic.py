@@ -129,7 +129,7 @@ def test_det_and_transition_matrix_reported(flap):
         (dict(nt=0, ns=4), InputError, "`nt` must be >= 1"),
         (dict(nt=2, ns=1), InputError, "`ns` must be >= 2"),
         (dict(nt=2, ns=4.5), InputTypeError, "`ns` must be an integer"),
-        (dict(nt=2, ns=4, nq=0), InputError, "`nq` must be >= 1"),
+        (dict(nt=2, ns=4, nq=0), InputError, "`nq` must be >= ns - 1 = 3"),
         (dict(nt=4, ns=8, nq=4), InputError, "`nq` must be >= ns - 1 = 7"),
         (dict(nt=4, ns=8, nq=2, method="dense"), InputError, "under-integrate the inertia"),
         (dict(nt=2, ns=4, method="lu"), InputError, "`method` must be one of"),
@@ -318,3 +318,32 @@ def test_closed_form_rcond_and_det_of_huge_transition_matrices_are_not_nan():
     assert _rcond_2x2(np.diag([1.7e308, 0.5])) == pytest.approx(0.5)
     assert periodic_module._det_I_minus(np.array([[1e200, 1e200], [1e200, 1e200]])) == 0.0  # (exactly: -2e200 + 1)
     assert periodic_module._det_I_minus(np.diag([1e200, 1e200])) == np.inf
+
+
+@pytest.mark.parametrize("nd", [1, 2, 3])
+def test_condensed_and_assembled_routes_agree_on_every_small_mesh(nd):
+    # numpy 2.4's np.negative(x, out=strided) is wrong for an input stride of 64 bytes: the
+    # condensation of one DOF on one element of NS = 8 (Eq. 49 at (1, 8)) was 7.5e-3 off
+    from rotortfe.models.synthetic import random_system
+
+    systems = [rt.models.flapping()] if nd == 1 else []
+    systems += [s for s in (random_system(seed) for seed in range(40)) if s.nd == nd][:2]
+    assert systems
+    for s in systems:
+        for nt in (1, 2, 3):
+            for ns in range(2, 17):
+                a = rt.periodic(s, nt, ns)
+                b = rt.periodic(s, nt, ns, method="sparse")
+                scale = np.abs(b.q_nodes).max()
+                assert np.abs(a.q_nodes - b.q_nodes).max() <= 1e-10 * scale, (nd, nt, ns)
+                assert np.abs(a.qdot_ends - b.qdot_ends).max() <= 1e-10 * np.abs(b.qdot_ends).max(), (nd, nt, ns)
+
+
+def test_one_element_chunks_give_the_same_element_maps():
+    from rotortfe.marching import transfer_chunked
+
+    s = rt.models.flapping()
+    for ns in (4, 8, 12):
+        whole, single = transfer_chunked(s, 4, ns), transfer_chunked(s, 4, ns, chunk_bytes=1)
+        np.testing.assert_allclose(single.T, whole.T, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(single.g, whole.g, rtol=0, atol=1e-13)

@@ -81,3 +81,45 @@ def test_results_stay_read_only_through_pickle_and_copies(name, result):
             assert np.array_equal(value, getattr(result, key)), (name, key)
             with pytest.raises(ValueError, match="read-only"):
                 value[...] = 0
+
+
+def test_repr_leaves_out_fields_declared_repr_false():
+    r = rt.periodic(rt.models.flapping(), 4, 8)
+    assert "element_nodes" not in repr(r) and "q_nodes" in repr(r)
+
+
+def test_element_matrices_and_march_residual_histories_are_read_only():
+    from rotortfe.element import element_matrices
+
+    em = element_matrices(rt.models.flapping(), 4, 6)
+    assert not em.B.flags.writeable and not em.f.flags.writeable
+    g = lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None]  # noqa: E731
+    m = rt.march(rt.NonlinearSystem([[1.0]], g), [0.1], [0.0], 4, 6)
+    assert m.residual_history and all(not h.flags.writeable for h in m.residual_history)
+
+
+@pytest.mark.parametrize("value, exc", [("a", rt.errors.InputTypeError), (float("nan"), rt.errors.InputError),
+                                        (-1.0, rt.errors.InputError)])
+def test_qdot_end_tol_is_checked(value, exc):
+    r = rt.periodic(rt.models.flapping(), 4, 8)
+    with pytest.raises(exc, match="`end_tol`"):
+        r.qdot([0.1], end_tol=value)
+
+
+def test_messages_name_the_argument_given():
+    g = lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None]  # noqa: E731
+    with pytest.raises(rt.errors.InputError, match="`newton_tol` must be > 0"):
+        rt.periodic(rt.NonlinearSystem([[1.0]], g), 8, 12, newton_tol=0)
+    with pytest.raises(rt.errors.InputError, match="`n_fourier` must be >= 3"):
+        rt.models.trim(0.3, n_fourier=0, backend="fourier")
+    with pytest.raises(rt.errors.InputError, match="`nq` must be >= ns - 1 = 7"):
+        rt.periodic(rt.models.flapping(), 4, 8, nq=0)
+
+
+def test_shooting_result_refuses_a_non_finite_psi():
+    from rotortfe.reference_nonlinear import periodic_shooting
+
+    g = lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None]  # noqa: E731
+    sol = periodic_shooting(rt.NonlinearSystem([[1.0]], g))
+    with pytest.raises(rt.errors.InputError, match="`psi`"):
+        sol.q(np.nan)

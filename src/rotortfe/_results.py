@@ -21,11 +21,12 @@ class ReadOnlyArrays:
 
     __slots__ = ()
 
-    def _field_names(self):
-        cls = type(self)
-        names = _FIELD_NAMES.get(cls)
+    def _field_names(self, shown=False):
+        """The dataclass field names (``shown``: only those with repr=True)."""
+        key = (type(self), shown)
+        names = _FIELD_NAMES.get(key)
         if names is None:
-            names = _FIELD_NAMES[cls] = tuple(f.name for f in fields(cls))
+            names = _FIELD_NAMES[key] = tuple(f.name for f in fields(type(self)) if f.repr or not shown)
         return names
 
     def __post_init__(self):
@@ -60,7 +61,7 @@ class ReadOnlyArrays:
         Subclasses are declared with ``@dataclass(repr=False)`` so that this one serves.
         """
         parts = []
-        for name in self._field_names():
+        for name in self._field_names(shown=True):  # (a field(repr=False) was printed all the same)
             if name.startswith("_"):
                 continue  # private fields (e.g. the solve_ivp solution of a shooting result)
             value = getattr(self, name)

@@ -141,12 +141,18 @@ class ElementBasis:
 
     Attributes
     ----------
-    ns, nq : int
-        Number of shape functions and of quadrature points.
-    tau, weights : ndarray, shape (NQ,)
-        Gauss-Legendre points and weights on [-1, 1].
-    H, dH : ndarray, shape (NQ, NS)
-        Shape functions and d/dtau at the Gauss points.
+    ns : int
+        Number of shape functions.
+    nq : int
+        Number of quadrature points.
+    tau : ndarray, shape (NQ,)
+        Gauss-Legendre points on [-1, 1].
+    weights : ndarray, shape (NQ,)
+        Their Gauss-Legendre weights.
+    H : ndarray, shape (NQ, NS)
+        Shape functions at the Gauss points.
+    dH : ndarray, shape (NQ, NS)
+        Their derivatives d/dtau at the Gauss points.
     fractions : ndarray, shape (NQ,)
         The Gauss points as fractions of the element length, (tau + 1) / 2 in (0, 1).
     """

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import _validate
 from ._resources import physical_memory, require_memory
+from ._results import ReadOnlyArrays
 from .basis import element_basis
 from .systems import LinearSystem
 
@@ -50,8 +51,8 @@ def check_counts(nt, ns, nq):
     ns = _validate.count(ns, "ns", minimum=2)
     if nq is None:
         return nt, ns, ns
-    nq = _validate.count(nq, "nq", minimum=1)
-    if nq < ns - 1:
+    nq = _validate.count(nq, "nq", minimum=-(2**62))  # the type here; the range, with its reason, below
+    if nq < max(1, ns - 1):
         raise _validate.InputError(
             f"`nq` must be >= ns - 1 = {ns - 1} Gauss points, got {nq}: fewer under-integrate the "
             f"inertia term int v' M q' (polynomial degree 2 ns - 4 = {2 * ns - 4})."
@@ -84,9 +85,9 @@ def element_grid(period, nt, tau):
     return start[:, None] + 0.5 * h * (np.asarray(tau)[None, :] + 1.0), h
 
 
-@dataclass(frozen=True)
-class ElementMatrices:
-    """The discrete bilinear and linear forms of every element.
+@dataclass(frozen=True, eq=False, repr=False)
+class ElementMatrices(ReadOnlyArrays):
+    """The discrete bilinear and linear forms of every element (arrays read-only, as every result's).
 
     Attributes
     ----------
@@ -98,7 +99,14 @@ class ElementMatrices:
         Start of each element (rad).
     h : float
         Element length (rad), uniform: period / NT.
-    nt, ns, nq, nd : int
+    nt : int
+        Time elements per period.
+    ns : int
+        Shape functions (nodes) per element.
+    nq : int
+        Gauss points per element.
+    nd : int
+        Degrees of freedom ND.
     """
 
     B: np.ndarray
@@ -165,7 +173,7 @@ def element_blocks(eb, h, M, C, K):
     np.multiply(K.reshape(nt, nq, nd * nd).transpose(1, 0, 2), jac, out=CK[nq:])
     X = (W.T @ CK.reshape(2 * nq, nt * nd * nd)).reshape(ns, ns, nt, nd, nd)
     B = np.empty((nt, ns, nd, ns, nd))
-    np.negative(X.transpose(2, 0, 3, 1, 4), out=B)
+    np.multiply(X.transpose(2, 0, 3, 1, 4), -1.0, out=B)  # (not np.negative(out=): see marching._condense)
     B += (S / jac)[None, :, None, :, None] * M[None, None, :, None, :]  # inertia (same every element)
     return B.reshape(nt, ns * nd, ns * nd)
 
@@ -216,7 +224,7 @@ def pattern_blocks(eb, h, M, C, K, rows, cols):
     CK[:nq] = C[:, :, rows, cols].transpose(1, 0, 2)
     np.multiply(K[:, :, rows, cols].transpose(1, 0, 2), jac, out=CK[nq:])
     V = (W.T @ CK.reshape(2 * nq, nt * npat)).reshape(ns, ns, nt, npat)
-    np.negative(V, out=V)
+    np.multiply(V, -1.0, out=V)  # (not np.negative(out=): see marching._condense)
     V += (S / jac)[:, :, None, None] * M[rows, cols][None, None, None, :]  # inertia, as in element_blocks
     return V
 

@@ -205,7 +205,12 @@ class TransitionCorrection:
         The element transfer matrices T_e.
     element_corrections : ndarray, shape (NT, 2ND, 2ND)
         Estimates of T_e(exact) - T_e for an exact start state.
-    nt, ns, nq : int
+    nt : int
+        Time elements per period.
+    ns : int
+        Shape functions (nodes) per element.
+    nq : int
+        Gauss points per element.
     """
 
     transition_matrix: np.ndarray

@@ -23,7 +23,7 @@ from scipy.optimize import brentq
 from . import _validate
 from ._results import ReadOnlyArrays
 from .element import check_counts, check_memory
-from .errors import AccuracyWarning, InputError, NumericalError
+from .errors import AccuracyWarning, ConvergenceError, InputError, NumericalError
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
@@ -333,7 +333,11 @@ def floquet_decomposition(Phi, period):
 
 
 def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
-    """Transition matrix, multipliers and exponents of the homogeneous system (F ignored).
+    """Transition matrix, multipliers and exponents of the homogeneous system.
+
+    F is not used, but like C and K it must have period ``system.period``: the check of
+    :meth:`rotortfe.systems.LinearSystem.check_periodic` covers the whole system (use
+    ``system.homogeneous()`` for a system whose forcing has another period).
 
     Parameters
     ----------
@@ -464,8 +468,13 @@ class StabilityBoundary:
     bracket : tuple of float
         The bracket searched.
     max_real_at_bracket : tuple of float
-        max Re eta at the two ends (opposite signs).
-    iterations, function_calls : int
+        max Re eta at the two ends.  The search is on max Re eta less its roundoff floor
+        (:func:`stability_boundary`), which has opposite signs there; max Re eta itself can
+        be +-1e-15 on the stable side of an undamped system.
+    iterations : int
+        Iterations of Brent's method.
+    function_calls : int
+        Floquet analyses, the two at the bracket ends included.
     """
 
     value: float
@@ -495,11 +504,13 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
         ``make_system(x) -> LinearSystem`` for a scalar parameter x (e.g.
         ``lambda mu: rotortfe.models.flapping(gamma=11.2, mu=mu)``).
     bracket : (float, float)
-        Interval on whose ends max Re eta has opposite signs.
+        Interval on whose ends max Re eta (less its roundoff floor) has opposite signs.
     nt, ns, nq : int
         Discretization of :func:`floquet`.
     xtol, rtol : float
         Tolerances of :func:`scipy.optimize.brentq`.
+    maxiter : int
+        Iteration limit of Brent's method.
 
     Returns
     -------
@@ -507,8 +518,10 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
 
     Raises
     ------
-    ValueError
-        If max Re eta has the same sign at both ends of the bracket.
+    InputError
+        (a ValueError) If max Re eta has the same sign at both ends of the bracket.
+    ConvergenceError
+        If Brent's method has not converged in ``maxiter`` iterations.
     """
     if not callable(make_system):
         raise _validate.InputTypeError("`make_system` must be a callable x -> LinearSystem.")
@@ -539,5 +552,12 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
         )
     # the root of max Re eta minus its roundoff floor: for an undamped system (max Re eta = 0 to
     # roundoff on the stable side) the root of max Re eta itself would be any sign change of the noise
-    x, info = brentq(lambda x: growth(x)[1], a, b, xtol=xtol, rtol=rtol, maxiter=maxiter, full_output=True)
+    x, info = brentq(lambda x: growth(x)[1], a, b, xtol=xtol, rtol=rtol, maxiter=maxiter, full_output=True,
+                     disp=False)
+    if not info.converged:  # (disp=True raised scipy's bare RuntimeError)
+        raise ConvergenceError(
+            f"the stability boundary did not converge in maxiter = {maxiter} iterations of Brent's method "
+            f"(last value {float(x)!r} after {info.function_calls + 2} Floquet analyses); raise `maxiter` or "
+            "loosen `xtol`, `rtol`."
+        )
     return StabilityBoundary(float(x), (a, b), (fa, fb), info.iterations, info.function_calls + 2)

@@ -96,10 +96,13 @@ def _condense(B, f, M, minv, factors=False, first=0):
     n2 = 2 * nd
     S = B[:, :m, nd:]  # rows: test functions vanishing at the end; cols: unknown nodes
     rhs = np.empty((nt, m, n2 + 1))
-    np.negative(B[:, :m, :nd], out=rhs[:, :, :nd])  # start displacement p_0 = q_a
+    # (np.multiply by -1, not np.negative(..., out=): numpy 2.4's negative writes wrong values
+    # for an input stride of 64 bytes into a strided out, which B[:, :m, :nd] is for NS ND = 8:
+    # Eq. 49 at (NT, NS) = (1, 8) came out 7.5e-3 off; tests/test_periodic.py scans the meshes)
+    np.multiply(B[:, :m, :nd], -1.0, out=rhs[:, :, :nd])  # start displacement p_0 = q_a
     rhs[:, nd:, nd:n2] = 0.0
-    np.negative(M, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
-    np.negative(f[:, :m], out=rhs[:, :, n2])
+    np.multiply(M, -1.0, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
+    np.multiply(f[:, :m], -1.0, out=rhs[:, :, n2])
     if factors:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", sla.LinAlgWarning)  # a zero pivot is reported below
@@ -512,9 +515,11 @@ class MarchResult(ReadOnlyArrays):
 
     Attributes
     ----------
-    q_end, qdot_end : ndarray, shape (ND,)
-        State at the end of the march; ``qdot_end`` is M^-1 times the end
-        momentum (Eq. 34), not the derivative of the shape functions.
+    q_end : ndarray, shape (ND,)
+        Displacement at the end of the march.
+    qdot_end : ndarray, shape (ND,)
+        Velocity there: M^-1 times the end momentum (Eq. 34), not the derivative
+        of the shape functions.
     psi : ndarray, shape (NT*R*(NS-1) + 1,)
         Nodal times over the R marched revolutions (rad).
     q : ndarray, shape (NT*R*(NS-1) + 1, ND)
@@ -525,7 +530,12 @@ class MarchResult(ReadOnlyArrays):
         Number of periods marched (R).
     end_history : ndarray, shape (R, 2ND)
         State (q, q') at the end of every revolution (for the paper's Table 1 procedure).
-    nt, ns, nq : int
+    nt : int
+        Time elements per period.
+    ns : int
+        Shape functions (nodes) per element.
+    nq : int
+        Gauss points per element.
     """
 
     q_end: np.ndarray

@@ -28,7 +28,7 @@ from .element import ElementMatrices, check_counts, check_memory, element_blocks
 from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
-from .systems import LinearSystem, NonlinearSystem
+from .systems import LinearSystem, NonlinearSystem, _locked
 
 __all__ = [
     "periodic_nonlinear",
@@ -613,7 +613,8 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
     return NonlinearMarchResult(
         q_end=q, qdot_end=v, psi=psi, q=np.array(all_nodes), psi_ends=h * np.arange(nt * revolutions + 1),
         qdot_ends=ends_v, revolutions=revolutions, end_history=end_history, nt=nt, ns=ns, nq=nq,
-        solver=solver, iterations=np.array(iters), residual_history=tuple(hist),
+        solver=solver, iterations=np.array(iters),
+        residual_history=tuple(_locked(h) for h in hist),  # (read-only copies: the tuple's arrays too)
     )
 
 

@@ -162,8 +162,10 @@ class PeriodicResult(ReadOnlyArrays):
 
     Attributes
     ----------
-    q0, qdot0 : ndarray, shape (ND,)
-        Periodic state at psi = 0 = T; ``qdot0`` from the end momentum (Eq. 41).
+    q0 : ndarray, shape (ND,)
+        Periodic displacement at psi = 0 = T.
+    qdot0 : ndarray, shape (ND,)
+        Periodic velocity at psi = 0 = T, from the end momentum (Eq. 41).
     psi_nodes : ndarray, shape (NT*(NS-1),)
         Nodal times in [0, T) (rad).
     q_nodes : ndarray, shape (NT*(NS-1), ND)
@@ -179,7 +181,12 @@ class PeriodicResult(ReadOnlyArrays):
         which undamped resonance and strongly growing modes fool).  Small near resonance.
     det_I_minus_Phi : float
         det(I - Phi_h).
-    nt, ns, nq : int
+    nt : int
+        Time elements per period.
+    ns : int
+        Shape functions (nodes) per element.
+    nq : int
+        Gauss points per element.
     method : str
         The route that solved it: 'dense', 'sparse' or 'structured' ('lm' for a
         NonlinearSystem solved with ``solver='lm'``).
@@ -230,6 +237,7 @@ class PeriodicResult(ReadOnlyArrays):
         reduction modulo the period leaves about eps |psi| / h of roundoff in tau
         (psi = 2 pi 1e6 missed the end by 1.4e-9).
         """
+        end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
         psi, e, tau, h = self._locate(psi)
         _, dH = tabulated(tau, self.ns)
         out = np.einsum("nj,njd->nd", dH, self.element_nodes[e]) * (2.0 / h)
@@ -391,8 +399,9 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
                 f"unexpected keyword argument(s) {unknown} for a NonlinearSystem; "
                 f"allowed: {sorted(_NONLINEAR_OPTIONS)}."
             )
-        if "newton_tol" in kwargs:
-            kwargs["tol"] = kwargs.pop("newton_tol")
+        if "newton_tol" in kwargs:  # checked under its own name (it was reported as `tol`)
+            kwargs["tol"] = _validate.real(kwargs.pop("newton_tol"), "newton_tol", minimum=0.0, strict_min=True,
+                                           maximum=1.0)
         # method and rcond_min serve the linear solve of every Newton step
         return periodic_nonlinear(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if kwargs:

@@ -65,11 +65,12 @@ RCOND_THRESHOLD = 1e-12
 #: resonance I - Phi is pure integration noise, of any rcond).
 IVP_SINGULARITY_FACTOR = 1e3
 
-#: periodic_ivp raises NumericalError when max|Lambda_k| * rtol exceeds this: single shooting
-#: integrates the forced solution over the whole period, so a mode that grows by max|Lambda| buries
-#: the others under rtol * max|Lambda| of integration error (q'' + 0.05 q' - 49 q = 1, growth 1e19:
-#: q0 = -0.00255 where it is -1/49 = -0.0204, returned without a word).
-IVP_GROWTH_LIMIT = 1e-6
+#: periodic_ivp raises NumericalError when a mode grows over the period (max|Lambda_k| > 1) and
+#: max|Lambda_k| * rtol exceeds this: single shooting integrates the forced solution over the whole
+#: period, so a mode that grows by max|Lambda| buries the others under rtol * max|Lambda| of
+#: integration error (q'' + 0.05 q' - 49 q = 1, growth 1e19: q0 = -0.00255 where it is -1/49 =
+#: -0.0204, returned without a word).  Below the limit the result is accurate to about that product.
+IVP_GROWTH_LIMIT = 1e-3
 
 # The doubling sequence tried by fourier_periodic(n_harmonics=None).
 _HARMONICS = (8, 16, 32, 64, 128, 256)
@@ -183,8 +184,10 @@ class IVPPeriodicResult(ReadOnlyArrays):
 
     Attributes
     ----------
-    q0, qdot0 : ndarray, shape (ND,)
-        Periodic state at psi = 0 (= psi = T).
+    q0 : ndarray, shape (ND,)
+        Periodic displacement at psi = 0 (= psi = T).
+    qdot0 : ndarray, shape (ND,)
+        Periodic velocity at psi = 0 (= psi = T).
     transition_matrix : ndarray, shape (2ND, 2ND)
         Phi(T, 0) for the state (q, q').
     det_I_minus_Phi : float
@@ -196,7 +199,9 @@ class IVPPeriodicResult(ReadOnlyArrays):
     periodicity_residual : float
         max |x(T) - x(0)| of the final dense integration started from the
         periodic state (a direct check of the result, same units as q, q').
-    rtol, atol : float
+    rtol : float
+        Tolerances of DOP853.
+    atol : float
         Tolerances of DOP853.
     """
 
@@ -258,9 +263,10 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
         When min_k |1 - Lambda_k| / max(1, |Lambda_k|) is below
         ``IVP_SINGULARITY_FACTOR * rtol`` (e.g. an undamped resonance).
     NumericalError
-        When max_k |Lambda_k| * rtol exceeds ``IVP_GROWTH_LIMIT`` (1e-6): single shooting
-        then cannot resolve the decaying modes under the growing one (strongly unstable
-        systems; use :func:`fourier_periodic`).
+        When a mode grows (max_k |Lambda_k| > 1) and max_k |Lambda_k| * rtol exceeds
+        ``IVP_GROWTH_LIMIT`` (1e-3): single shooting then cannot resolve the other modes
+        under the growing one (strongly unstable systems; use :func:`fourier_periodic`).
+        Below it the result is accurate to about rtol * max(1, max_k |Lambda_k|).
 
     Notes
     -----
@@ -289,7 +295,7 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     phi, yp = end[:, :n], end[:, n]
     growth = float(np.abs(np.linalg.eigvals(phi)).max()) if np.isfinite(phi).all() else np.inf
     lost = growth * max(rtol, np.finfo(float).eps)
-    if not lost <= IVP_GROWTH_LIMIT or not np.isfinite(yp).all():  # (not <=: also NaN)
+    if (growth > 1.0 and not lost <= IVP_GROWTH_LIMIT) or not np.isfinite(yp).all():  # (not <=: also NaN)
         raise NumericalError(
             f"single shooting cannot give this periodic solution: the homogeneous solutions grow by "
             f"{growth:.1e} over one period, which amplifies the integration error (rtol = {rtol:.0e}) to "
@@ -452,8 +458,10 @@ class FourierPeriodicResult(ReadOnlyArrays):
 
     Attributes
     ----------
-    q0, qdot0 : ndarray, shape (ND,)
-        Periodic state at psi = 0 (= psi = T).
+    q0 : ndarray, shape (ND,)
+        Periodic displacement at psi = 0 (= psi = T).
+    qdot0 : ndarray, shape (ND,)
+        Periodic velocity at psi = 0 (= psi = T).
     coefficients : ndarray, shape (H + 1, ND), complex
         One-sided Fourier coefficients c_k, k = 0..H:
         q(psi) = Re sum_k c_k exp(i k w psi), w = 2 pi / T; c_k = a_k - i b_k

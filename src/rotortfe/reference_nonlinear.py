@@ -108,9 +108,10 @@ class ShootingResult(ReadOnlyArrays):
         Periodic state (q, q') at psi = 0.
     transition_matrix : ndarray, shape (2 ND, 2 ND)
         Monodromy matrix of the linearized system about the orbit.
-    multipliers, exponents : ndarray, shape (2 ND,), complex
-        Eigenvalues Lambda of the transition matrix and eta = ln(Lambda)/T, sorted by
-        descending real part.
+    multipliers : ndarray, shape (2 ND,), complex
+        Eigenvalues Lambda of the transition matrix, in the order of ``exponents``.
+    exponents : ndarray, shape (2 ND,), complex
+        eta = ln(Lambda)/T, sorted by descending real part.
     eigenvectors : ndarray, shape (2 ND, 2 ND), complex
         Columns, in the order of ``exponents``.
     iterations : int
@@ -134,7 +135,7 @@ class ShootingResult(ReadOnlyArrays):
 
     def state(self, psi):
         """x(psi) = (q, q') on the orbit, shape (n, 2 ND); psi is taken modulo the period."""
-        psi = np.atleast_1d(np.asarray(psi, dtype=float))
+        psi = _validate.array(np.atleast_1d(psi), "psi")  # (finite: psi = nan returned NaN)
         period = self._sol.t[-1]
         return self._sol.sol(np.mod(psi, period))[: 2 * self.nd].T
 
@@ -228,8 +229,10 @@ class FourierResult(ReadOnlyArrays):
     ----------
     psi : ndarray, shape (N,)
         Collocation points psi_k = k T / N.
-    q_nodes, qdot_nodes : ndarray, shape (N, ND)
-        Solution and its derivative at the points.
+    q_nodes : ndarray, shape (N, ND)
+        Solution at the points.
+    qdot_nodes : ndarray, shape (N, ND)
+        Its derivative at the points.
     iterations : int
     residual_history : tuple of float
         Max-norm of the collocation residual before each Newton step and at the end.
@@ -272,8 +275,9 @@ def periodic_fourier(system, n_points=63, guess=None, *, tol=1e-11, max_iter=30)
     Parameters
     ----------
     system : NonlinearSystem
-    n_points : int, odd, >= 3
-        Collocation points over one period.
+    n_points : int, >= 3
+        Collocation points over the period; an even count is raised to the next odd one
+        (an odd count avoids the Nyquist mode, whose derivative is ambiguous).
     guess : callable psi -> (n, ND), or array (N, ND), optional
         Starting q (default zeros).
     tol : float

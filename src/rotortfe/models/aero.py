@@ -92,9 +92,15 @@ class BladeElement:
         Advance ratio in the hub plane (nondimensional, >= 0).
     inflow : float
         Inflow ratio lambda through the disk, positive down (nondimensional).
-    c0, c1 : float
+    c0 : float
         Lift coefficient C_L = c0 + c1 alpha (c1 per rad).
-    d0, d1, d2 : float
+    c1 : float
+        Lift coefficient C_L = c0 + c1 alpha (c1 per rad).
+    d0 : float
+        Drag coefficient C_D = d0 + d1 alpha + d2 alpha^2.
+    d1 : float
+        Drag coefficient C_D = d0 + d1 alpha + d2 alpha^2.
+    d2 : float
         Drag coefficient C_D = d0 + d1 alpha + d2 alpha^2.
     n_span : int
         Gauss-Legendre points on each of the two span pieces.

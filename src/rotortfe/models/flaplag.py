@@ -50,16 +50,24 @@ class FlapLag:
     ----------
     blade : BladeElement
         Flight condition (mu, inflow) and section aerodynamics.
-    theta0, theta1c, theta1s : float
+    theta0 : float
         Pitch theta(psi) = theta0 + theta1c cos psi + theta1s sin psi, rad.
-    nu_beta, nu_zeta : float
-        Rotating flap and lag frequencies per rev.
+    theta1c : float
+        Pitch theta(psi) = theta0 + theta1c cos psi + theta1s sin psi, rad.
+    theta1s : float
+        Pitch theta(psi) = theta0 + theta1c cos psi + theta1s sin psi, rad.
+    nu_beta : float
+        Rotating flap frequency per rev.
+    nu_zeta : float
+        Rotating lag frequency per rev.
     gamma : float
         Lock number.
     a : float
         Lift-curve slope in the Lock number (gamma / 2a scales the moments).
-    zeta_beta, zeta_zeta : float
-        Structural damping ratios (fraction of critical).
+    zeta_beta : float
+        Structural damping ratio of the flap mode (fraction of critical).
+    zeta_zeta : float
+        Structural damping ratio of the lag mode (fraction of critical).
     inertia : {'truncated', 'full'}
         Second-order inertia terms of Eq. (8), or the complete Lagrange terms.
     """

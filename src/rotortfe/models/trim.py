@@ -231,7 +231,11 @@ class Trim(ReadOnlyArrays):
         Advance ratio (hub plane).
     method : str
         'moment' or 'propulsive'.
-    theta0, theta1c, theta1s : float
+    theta0 : float
+        Controls, rad (theta = theta0 + theta1c cos psi + theta1s sin psi).
+    theta1c : float
+        Controls, rad (theta = theta0 + theta1c cos psi + theta1s sin psi).
+    theta1s : float
         Controls, rad (theta = theta0 + theta1c cos psi + theta1s sin psi).
     inflow : float
         Inflow ratio lambda (positive down).
@@ -239,9 +243,23 @@ class Trim(ReadOnlyArrays):
         Shaft (disk) forward tilt, rad.
     phi_s : float
         Shaft roll toward the advancing side, rad (0 for the moment trim).
-    beta0, beta1c, beta1s, zeta0, zeta1c, zeta1s : float
+    beta0 : float
         Harmonics of the periodic response, rad.
-    ct_sigma, ch_sigma, cy_sigma : float
+    beta1c : float
+        Harmonics of the periodic response, rad.
+    beta1s : float
+        Harmonics of the periodic response, rad.
+    zeta0 : float
+        Harmonics of the periodic response, rad.
+    zeta1c : float
+        Harmonics of the periodic response, rad.
+    zeta1s : float
+        Harmonics of the periodic response, rad.
+    ct_sigma : float
+        Rotor force coefficients over solidity at trim.
+    ch_sigma : float
+        Rotor force coefficients over solidity at trim.
+    cy_sigma : float
         Rotor force coefficients over solidity at trim.
     system : NonlinearSystem
         The flap-lag system at the trimmed controls.
@@ -434,6 +452,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     max_iter = _validate.count(max_iter, "max_iter")
     nt = _validate.count(nt, "nt")
     ns = _validate.count(ns, "ns", minimum=2)
+    n_fourier = _validate.count(n_fourier, "n_fourier", minimum=3)  # (was reported as `n_points`)
     if backend == "auto":
         backend = "tfe" if _has_tfe() else "fourier"
     if backend == "tfe" and not _has_tfe():

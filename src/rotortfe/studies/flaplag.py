@@ -246,14 +246,25 @@ def stability_sweep(mu_values, nu_zeta_values=(0.7, 1.4), trim_methods=("propuls
 
 
 def soft_vs_stiff(sweep, soft=0.7, stiff=1.4):
-    """Compare the lag damping of the soft and stiff in-plane rotors on a sweep.
+    """Compare the soft and stiff in-plane rotors of a stability sweep, mu by mu.
+
+    Parameters
+    ----------
+    sweep : dict
+        The result of :func:`stability_sweep`: trim method -> str(nu_zeta) -> per-mu lists.
+    soft, stiff : float
+        The lag frequencies (per rev) of the two rotors compared.
 
     Returns
     -------
-    dict keyed by trim method: ``soft_lag``, ``stiff_lag`` (lists over mu),
-    ``margin`` = stiff_lag - soft_lag (positive: soft is more damped),
-    ``soft_more_stable`` (bool: the soft rotor's largest Re eta is below the stiff
-    rotor's at every mu), ``min_margin``.
+    dict
+        Keyed by trim method; each value a dict with
+
+        - ``soft_lag``, ``stiff_lag``: the lag modes' Re eta, lists over mu;
+        - ``soft_max_real``, ``stiff_max_real``: the largest Re eta of each rotor;
+        - ``margin``: stiff_max_real - soft_max_real at every mu (positive: the soft
+          rotor is the more stable one);
+        - ``min_margin``: its minimum, and ``soft_more_stable``: whether it is positive.
     """
     out = {}
     for method in _TRIMS:
