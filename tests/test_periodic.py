@@ -347,3 +347,13 @@ def test_one_element_chunks_give_the_same_element_maps():
         whole, single = transfer_chunked(s, 4, ns), transfer_chunked(s, 4, ns, chunk_bytes=1)
         np.testing.assert_allclose(single.T, whole.T, rtol=0, atol=1e-13)
         np.testing.assert_allclose(single.g, whole.g, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("c", [-3.0, -6.0, -10.0])
+def test_one_element_whose_map_buries_a_mode_goes_to_the_assembled_route(c):
+    # q'' + c q' + q = cos psi + 0.5: on (1, 30) the single element map (|T| up to 1e27) loses the
+    # slower mode; q0 was 0.617 (c = -6), and 1.4e11 with the closure check skipped at NT = 1
+    s = rt.LinearSystem(1.0, c, 1.0, lambda p: (np.cos(p) + 0.5)[:, None])
+    r = rt.periodic(s, 1, 30)
+    ref = rt.reference.fourier_periodic(s)
+    assert np.abs(r.q(np.linspace(0, 2 * np.pi, 50)) - ref.q(np.linspace(0, 2 * np.pi, 50))).max() < 1e-8

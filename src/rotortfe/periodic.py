@@ -568,15 +568,15 @@ def solve_transfer(tr, rcond_min, period=None):
         # the assembled route decides, from (I - Phi_h)^-1
         raise _ShootingFailed
     rcond = _uniqueness(Phi, rcond_min, period=period)
-    if nt == 1 and np.isfinite(s).all():
-        # one element: nothing is re-marched (its nodes need s_0 only, and the end state is
-        # s_0 by periodicity), so there is no closure to check
-        starts = np.stack([s, s])
-    else:
-        starts = _affine_march(T, g, s)
-        scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
-        if not np.isfinite(scale) or np.abs(starts[-1] - s).max() > CLOSURE_TOL * max(scale, 1e-300):
-            starts = _chain_lu(T, g)
+    starts = _affine_march(T, g, s)
+    scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
+    if not np.isfinite(scale) or np.abs(starts[-1] - s).max() > CLOSURE_TOL * max(scale, 1e-300):
+        if nt == 1:
+            # one element's map T holds the growing mode only (q'' - 6 q' + q = cos psi + 0.5 on
+            # (1, 30): |T| ~ 1e16 buries the other mode, q0 = 0.617 where it is 0.5), and the
+            # chain of one end state is that same system: the assembled route solves all nodes
+            raise _ShootingFailed
+        starts = _chain_lu(T, g)
     ns1 = tr.Y.shape[1] // nd
     p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
     p = p.reshape(nt, ns1, nd)
