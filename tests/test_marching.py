@@ -302,3 +302,18 @@ def test_single_element_solve_matches_the_stacked_solve():
 def test_until_periodic_must_be_a_flag():
     with pytest.raises(rt.errors.InputTypeError, match="`until_periodic` must be True or False"):
         rt.march(rt.models.flapping(), [0.0], [0.0], 4, 6, until_periodic="no")
+
+
+def test_one_condensation_thread_is_bit_identical_to_two_on_a_split_problem(monkeypatch):
+    # above PARALLEL_FLOPS the elements form chunks; with one thread BLAS kept its own threads and
+    # the sums came out 1.3e-14 apart (blade_chain(10) at (200, 9))
+    import rotortfe.marching as marching
+
+    s = rt.models.blade_chain(10)
+    assert 200 * marching._condense_flops(9, 10) > marching.PARALLEL_FLOPS
+    out = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("ROTORTFE_THREADS", threads)
+        out[threads] = rt.periodic(s, 200, 9)
+    assert np.array_equal(out["1"].q_nodes, out["2"].q_nodes)
+    assert np.array_equal(out["1"].qdot_ends, out["2"].qdot_ends)

@@ -466,9 +466,13 @@ def _transfer_chunked(system, nt, ns, nq, forcing=True, chunk_bytes=CHUNK_BYTES,
     starts = range(0, nt, chunk)
     threads = min(condense_threads(), len(starts))
     if threads == 1:
-        for e0 in starts:  # chunks only bound the memory; each is one vectorized pass
-            e1 = min(nt, e0 + chunk)
-            store(e0, e1, _condense_elements(system, eb, h, np.arange(e0, e1), *args))
+        # BLAS on one thread as on the worker threads below: with its own threads the sums came out
+        # in another order (1.3e-14 between ROTORTFE_THREADS=1 and 2), and the result is to be
+        # bit-identical for any thread count
+        with limit_blas(1):
+            for e0 in starts:  # chunks only bound the memory; each is one vectorized pass
+                e1 = min(nt, e0 + chunk)
+                store(e0, e1, _condense_elements(system, eb, h, np.arange(e0, e1), *args))
         return Transfer(T, g, Y, None)
     # The chunks are independent (each element couples to the others only through its end
     # state), and numpy's batched LAPACK and matmul release the GIL, as does the band LU of
