@@ -357,3 +357,15 @@ def test_one_element_whose_map_buries_a_mode_goes_to_the_assembled_route(c):
     r = rt.periodic(s, 1, 30)
     ref = rt.reference.fourier_periodic(s)
     assert np.abs(r.q(np.linspace(0, 2 * np.pi, 50)) - ref.q(np.linspace(0, 2 * np.pi, 50))).max() < 1e-8
+
+
+@pytest.mark.parametrize("system, mesh", [((1.0, 0.1, 1e-10, 1e300), (4, 6)), ((1.0, 0.1, 1.0, 1e308), (1, 6))])
+def test_an_overflowing_response_raises_instead_of_returning_inf_or_nan(system, mesh):
+    with pytest.raises(rt.errors.NumericalError, match="overflows double"):
+        rt.periodic(rt.LinearSystem(*system), *mesh)
+
+
+def test_singular_element_message_lists_plain_integers():
+    s = rt.LinearSystem(1.0, 0.0, -6.0 / (2 * np.pi) ** 2, 1.0)  # one linear element: interior pivot 0
+    with pytest.raises(rt.errors.SingularMatrixError, match=r"element\(s\) \[0\];"):
+        rt.periodic(s, 1, 2)

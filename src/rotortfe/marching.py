@@ -191,7 +191,7 @@ def _warn_if_unresolved_stiff_growth(system, T, nt):
 
 def _singular(elements):
     return SingularMatrixError(
-        f"the element equations (Eq. 32) are singular in element(s) {list(elements)[:5]}; "
+        f"the element equations (Eq. 32) are singular in element(s) {[int(e) for e in elements][:5]}; "
         "refine the mesh (larger nt) or check C, K."
     )
 

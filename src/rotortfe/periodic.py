@@ -71,7 +71,7 @@ from ._results import ReadOnlyArrays
 from .basis import node_fractions, tabulated
 from ._resources import physical_memory, require_memory
 from .element import check_counts, check_memory, element_matrices
-from .errors import AccuracyWarning, NoUniquePeriodicSolution
+from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
 from .floquet import periodicity_rcond
 from .marching import _transfer_chunked, product, transfer_from_matrices
@@ -438,6 +438,13 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
     if route != "structured":
         em = element_matrices(system, nt, ns, nq)
         p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
+    if not (np.isfinite(p).all() and np.isfinite(u).all()):
+        # (K = 1e-10 with F = 1e300: the response 1e310 overflows; q0 came back inf, q_nodes NaN)
+        raise NumericalError(
+            "the periodic response is not finite: it (or an intermediate of the solve) overflows double "
+            "precision (about 1e308); "
+            "rescale the equations (units of q, F)."
+        )
     return package(system, nt, ns, nq, p, u, Phi, rcond, route)
 
 
