@@ -317,3 +317,25 @@ def test_one_condensation_thread_is_bit_identical_to_two_on_a_split_problem(monk
         out[threads] = rt.periodic(s, 200, 9)
     assert np.array_equal(out["1"].q_nodes, out["2"].q_nodes)
     assert np.array_equal(out["1"].qdot_ends, out["2"].qdot_ends)
+
+
+def test_banded_condensation_is_equilibrated_like_the_dense_one():
+    # a blade chain with its DOFs in units 1e-3 and 1e3: the banded route lost 5 digits (6.7e-8
+    # against 7e-13 for the dense condensation), the exponents 4 (1.3e-10)
+    import rotortfe.marching as marching
+
+    base = rt.models.blade_chain(20)
+    assert marching.banded_pays(10, 20, 1, 1)
+    D = np.tile([1e-3, 1e3], 10)
+    s = rt.LinearSystem(np.diag(D * D), lambda p: D[:, None] * base.damping(p) * D,
+                        lambda p: D[:, None] * base.stiffness(p) * D, lambda p: base.forcing(p) * D)
+    ref = rt.periodic(base, 8, 10, method="sparse")
+    for banded in (True, False):
+        tr = marching.transfer_chunked(s, 8, 10, banded=banded)
+        tr0 = marching.transfer_chunked(base, 8, 10, banded=banded)
+        # T of the scaled system is S^-1 T0 S with S = diag(D, D) (states in the new units)
+        S = np.concatenate([D, D])
+        np.testing.assert_allclose(tr.T * S[None, :, None] / S[None, None, :], tr0.T, rtol=0, atol=1e-11)
+    r = rt.periodic(s, 8, 10)
+    assert np.abs(r.q_nodes * D - ref.q_nodes).max() < 1e-11 * np.abs(ref.q_nodes).max()
+    np.testing.assert_allclose(rt.floquet(s, 8, 10).exponents, rt.floquet(base, 8, 10).exponents, rtol=0, atol=1e-13)

@@ -231,6 +231,11 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     With ``factors=True`` the band is factored by gbtrf and solved by gbtrs (the
     same LAPACK steps as gbsv) and (T, g, Y, BandFactors) is returned, for the
     transposed solves of :func:`rotortfe.estimate.transition_correction`.
+
+    DOFs in units that differ (:func:`_dof_scales`) are equilibrated as in :func:`_condense`:
+    the system W A W (W x') = W b with W the DOF scales, x = W x'.  (Without it a blade chain
+    of 40 DOFs in units 1e-2 and 1e2 came out 1.2e-9 off, 5e-8 for 1e-3 and 1e3, against
+    ~1e-12 by the dense condensation.)
     """
     ns, _, n, npat = V.shape
     nd = M.shape[0]
@@ -242,26 +247,31 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     ku = (max(0, int(np.max(cols - rows))) + 1) * ns - 1
     ldab = 2 * kl + ku + 1
     e = (np.arange(n) * mp)[None, :, None]
+    w = _dof_scales(M)
     # band storage ab[kl + ku + R - U, U] = A[R, U], built transposed so that ab is Fortran-ordered
     abT = np.zeros((N, ldab))
     i = np.arange(ns)[:, None, None, None]
     s = np.arange(n1)[None, :, None, None]
     R = e[None] + rows * ns + i  # equation (DOF rows[p], test function i)
     U = e[None] + cols * ns + s  # unknown (DOF cols[p], node s + 1)
-    abT.flat[U * ldab + (kl + ku) + R - U] = V[:, 1:]
+    abT.flat[U * ldab + (kl + ku) + R - U] = V[:, 1:] if w is None else V[:, 1:] * (w[rows] * w[cols])
     Uend = (np.arange(n)[:, None] * mp + np.arange(nd)[None, :] * ns + n1).ravel()  # P_end, row G_(NS-1)
-    abT[Uend, kl + ku] = -1.0
+    abT[Uend, kl + ku] = -1.0 if w is None else np.tile(-w * w, n)
     rT = np.zeros((nc, n, nd, ns))  # right-hand sides, transposed: rT[c, e, d, i]
     Ri = np.arange(ns)[:, None, None]
     rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -V[:, 0]  # q_a terms
     rT[nd:n2, :, :, 0] = -M.T[:, None, :]  # -G_0(0) P_start, P_start = M q'_a
     rT[n2] = -f.reshape(n, ns, nd).transpose(0, 2, 1)
+    if w is not None:
+        rT *= w[None, None, :, None]  # the equations of DOF d
     # gbtrf + gbtrs is what gbsv does; these release the GIL, so chunks condense in parallel (_lapack)
     lu, piv, info = _lapack.gbtrf(abT.T, kl, ku)
     if info > 0:
         raise _singular([first + (info - 1) // mp])
     x = _lapack.gbtrs(lu, kl, ku, rT.reshape(nc, N).T, piv)
     X = x.T.reshape(nc, n, nd, ns)
+    if w is not None:
+        X = X * w[None, None, :, None]  # the unknowns of DOF d
     TG = np.empty((n, n2, nc))
     TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
     P = X[:, :, :, n1].transpose(1, 2, 0)  # end momentum; end velocity M^-1 P (Eq. 34)
@@ -272,7 +282,7 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
         np.matmul(minv, P, out=TG[:, nd:])
     Y = X[:, :, :, :n1].transpose(1, 3, 2, 0).reshape(n, n1 * nd, nc) if nodal else None
     if factors:
-        return TG[:, :, :n2], TG[:, :, n2], Y, BandFactors(lu, piv, kl, ku, n, nd, ns)
+        return TG[:, :, :n2], TG[:, :, n2], Y, BandFactors(lu, piv, kl, ku, n, nd, ns, w)
     return TG[:, :, :n2], TG[:, :, n2], Y
 
 
@@ -292,12 +302,17 @@ class BandFactors:
     n: int
     nd: int
     ns: int
+    w: np.ndarray = None  # the DOF scales of an equilibrated band (factors of W A W), or None
 
     def solve_transposed(self, c):
         k = c.shape[-1]
         N = self.n * self.nd * self.ns
+        if self.w is not None:  # A^T x = c  <=>  (W A W)^T (W^-1 x) = W c
+            c = c * self.w[None, :, None, None]
         x = _lapack.gbtrs(self.lu, self.kl, self.ku, np.array(c.reshape(N, k), dtype=float, order="F"), self.piv,
                           transpose=True)
+        if self.w is not None:
+            return x.reshape(self.n, self.nd, self.ns, k) * self.w[None, :, None, None]
         return x.reshape(self.n, self.nd, self.ns, k)
 
 
