@@ -369,3 +369,16 @@ def test_singular_element_message_lists_plain_integers():
     s = rt.LinearSystem(1.0, 0.0, -6.0 / (2 * np.pi) ** 2, 1.0)  # one linear element: interior pivot 0
     with pytest.raises(rt.errors.SingularMatrixError, match=r"element\(s\) \[0\];"):
         rt.periodic(s, 1, 2)
+
+
+def test_the_sparse_fallback_keeps_the_element_maps_transition_matrix():
+    # q'' - 10 q' + q = 1 on (20, 10) falls back to the sparse route, whose Phi_h recovered from
+    # (I - Phi_h)^-1 had multipliers 1.9 and 2.3e14 for 1.03e27 and ~0
+    s = rt.LinearSystem(1.0, -10.0, 1.0, 1.0)
+    r = rt.periodic(s, 20, 10)
+    assert r.method == "sparse"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rt.errors.AccuracyWarning)  # (its decaying multiplier is at roundoff)
+        f = rt.floquet(s, 20, 10)
+    np.testing.assert_array_equal(r.transition_matrix, f.transition_matrix)
+    assert r.q0[0] == pytest.approx(1.0, rel=1e-10)

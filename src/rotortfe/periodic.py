@@ -173,14 +173,22 @@ class PeriodicResult(ReadOnlyArrays):
     psi_ends : ndarray, shape (NT+1,)
         Element ends 0, h, ..., T; ``qdot_ends`` (NT+1, ND) the end velocities.
     transition_matrix : ndarray, shape (2ND, 2ND)
-        The discrete transition matrix Phi_h over one period (homogeneous part).
+        The discrete transition matrix Phi_h over one period (homogeneous part): the product
+        of the element maps on the structured route (also when it falls back to the sparse
+        one); recovered from (I - Phi_h)^-1 on the 'dense' and 'sparse' routes asked for by
+        name, which loses the large entries of a strongly growing mode (q'' - 10 q' + q = 1
+        on (20, 10): eigenvalues 1.9 and 2.3e14 against 1.03e27 and ~0).  In either case the
+        multipliers of modes below ~1e-16 of the largest are lost to roundoff
+        (:func:`rotortfe.floquet` warns about them).
     rcond : float
         How well I - Phi_h determines the periodic state, measured mode by mode:
         min_k |1 - Lambda_k| / max(1, |Lambda_k|) over the discrete multipliers, in [0, 2]
         (:func:`rotortfe.floquet.periodicity_rcond`; not the 1-norm condition number,
         which undamped resonance and strongly growing modes fool).  Small near resonance.
     det_I_minus_Phi : float
-        det(I - Phi_h).
+        det(I - Phi_h), from the entries of ``transition_matrix``: all cancellation once they
+        pass ~1e8 (a growing mode: q'' - 20 q' + q = 1 gives 4e90 for -2.7e54), as is any
+        function of the small multipliers of such a Phi_h; ``rcond`` stays meaningful.
     nt : int
         Time elements per period.
     ns : int
@@ -430,14 +438,19 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
         require_memory(8 * N * N, f"the dense route's global matrix of {N} unknowns would", "nt",
                        largest=int(np.sqrt(memory / 8.0)) // (ns * nd), memory=memory,
                        hint="method='structured' (the default) needs memory linear in nt")
+    product_Phi = None
     if route == "structured":  # chunked condensation: never all element matrices at once
         try:
             p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min, system.period)
-        except _ShootingFailed:
-            route = "sparse"
+        except _ShootingFailed as exc:
+            route, product_Phi = "sparse", exc.Phi
     if route != "structured":
         em = element_matrices(system, nt, ns, nq)
         p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
+        if product_Phi is not None and np.isfinite(product_Phi).all():
+            # the assembled route recovers Phi_h from (I - Phi_h)^-1, which loses its large entries
+            # when a mode grows (q'' - 10 q' + q = 1: eig 1.9 and 2.3e14 against 1e27 and ~0)
+            Phi = product_Phi
     if not (np.isfinite(p).all() and np.isfinite(u).all()):
         # (K = 1e-10 with F = 1e300: the response 1e310 overflows; q0 came back inf, q_nodes NaN)
         raise NumericalError(
@@ -489,7 +502,15 @@ def _chain_lu(T, g):
 
 
 class _ShootingFailed(Exception):
-    """Single shooting cannot decide the structured route; periodic() re-solves it assembled."""
+    """Single shooting cannot decide the structured route; periodic() re-solves it assembled.
+
+    ``Phi``: the product of the element maps (accurate entry by entry, also where its small
+    multipliers are lost), which the result keeps as its transition matrix when finite.
+    """
+
+    def __init__(self, Phi=None):
+        super().__init__()
+        self.Phi = Phi
 
 
 def _I_minus_2x2(Phi):
@@ -573,7 +594,7 @@ def solve_transfer(tr, rcond_min, period=None):
         # much that Phi_h's product lost its small multipliers (or overflowed: q'' = 3e4 q on
         # 128 elements, Phi_h ~ e^1088, where the uniqueness test on Phi_h said "resonance");
         # the assembled route decides, from (I - Phi_h)^-1
-        raise _ShootingFailed
+        raise _ShootingFailed(Phi)
     rcond = _uniqueness(Phi, rcond_min, period=period)
     starts = _affine_march(T, g, s)
     scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
@@ -582,7 +603,7 @@ def solve_transfer(tr, rcond_min, period=None):
             # one element's map T holds the growing mode only (q'' - 6 q' + q = cos psi + 0.5 on
             # (1, 30): |T| ~ 1e16 buries the other mode, q0 = 0.617 where it is 0.5), and the
             # chain of one end state is that same system: the assembled route solves all nodes
-            raise _ShootingFailed
+            raise _ShootingFailed(Phi)
         starts = _chain_lu(T, g)
     ns1 = tr.Y.shape[1] // nd
     p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
