@@ -103,9 +103,14 @@ sphinx:
     napoleon_custom_sections:
       - [Extra attributes, Attributes]
     html_show_sourcelink: false
+    # (this dict replaces the one jupyter-book builds from the html: block above, so the options
+    # of that block that live in it are repeated here: without them the footer text and the
+    # intro's entry in the navigation were silently lost)
     html_theme_options:
       use_download_button: false
       use_fullscreen_button: false
       use_repository_button: false
       use_issues_button: false
       use_edit_page_button: false
+      home_page_in_toc: true
+      extra_footer: "<p>Rendered from the notebooks executed by papermill; readable offline.</p>"

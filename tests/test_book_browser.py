@@ -175,3 +175,12 @@ def test_screenshot(page, server, tmp_path):
 
     pixels = matplotlib.image.imread(target)
     assert float(np.std(pixels)) > 0.01, f"the screenshot of {page} is blank"
+
+
+def test_the_html_options_of_config_reach_the_pages():
+    # sphinx.config.html_theme_options replaces the dict jupyter-book builds from `html:`, which
+    # silently dropped the footer text and the intro's entry in the navigation
+    page = (HTML / "book" / "convergence.html").read_text()
+    assert "Rendered from the notebooks executed by papermill" in page
+    chapters = re.findall(r'<li class="toctree-l1[^>]*>\s*<a[^>]*href="([^"]+)"', page)
+    assert chapters and chapters[0] == "intro.html", chapters[:3]  # the intro heads the chapter list

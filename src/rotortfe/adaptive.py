@@ -115,14 +115,16 @@ blade_chain nd=2)                      (1 of 72 > 2)    (0 of 72 > 2)
 fresh (11: 8 random, Eq. 49 x2,        1.46 / 2.06      1.57 / 2.38
 blade_chain nd=3)                      (2 of 88)        (1 of 88)
 hold-out (26: 20 random, Eq. 49 x4,    1.52 / 2.57      1.55 / 2.62
-blade_chain nd=4, 5)                   (6 of 208)       (5 of 208)
+blade_chain nd=4, 5)                   (6 of 208)       (6 of 208)
 final (34: 30 random, Eq. 49 x3,       1.52 / 2.61      1.56 / 2.92
 blade_chain nd=3) [1]                  (12 of 272)      (12 of 272)
-new (36: 30 random, Eq. 49 x4,         1.52 / 2.57      1.58 / 3.96
-blade_chain nd=2, 4) [1]               (16 of 288)      (12 of 288)
+new (36: 30 random, Eq. 49 x4,         1.52 / 2.62      1.58 / 3.96
+blade_chain nd=2, 4) [1]               (16 of 288)      (14 of 288)
 =====================================  ==============  ==============
 
-True error <= tol in every case of the table.  With the Legendre-tail
+True error <= tol in every case of the table.  (Re-measured after a numpy 2.4 defect in
+np.negative(out=) was worked around, which had corrupted the meshes of NT = 1, NS = 8: before,
+hold-out floquet 5 of 208, new periodic worst 2.57, new floquet 12 of 288.)  With the Legendre-tail
 estimates the columns read: periodic 1.68 / 2.18 (7 > 2), 1.56 / 2.15 (4),
 1.59 / 2.44 (22), 1.60 / 2.61 (36), 1.59 / 2.96 (35); floquet 1.73 / 2.33 (6),
 1.69 / 2.44 (7), 1.63 / 3.00 (18), 1.59 / 2.33 (9), 1.65 / 2.92 (34).

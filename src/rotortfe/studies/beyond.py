@@ -25,10 +25,14 @@ __all__ = ["estimate_effectivity", "growth_exponent", "scaling", "state_error", 
 
 
 def timed(f, repeat=3):
-    """(result, median seconds over ``repeat`` calls of f())."""
+    """(result, median seconds over ``repeat`` calls of f()), after one call that is not timed.
+
+    The untimed call takes the first-call costs (caches, fresh memory pages, thread start):
+    without it the book's scaling plot had splu at 171 ms for N = 1000 and 71 ms for N = 3000.
+    """
     repeat = _validate.count(repeat, "repeat", minimum=1)
     times = []
-    out = None
+    out = f()
     for _ in range(repeat):
         t0 = time.perf_counter()
         out = f()
@@ -78,7 +82,7 @@ def work_precision(system=None, repeat=3):
     return out
 
 
-def scaling(nts=(10, 30, 100, 300, 1000), nd=10, ns=10, sparse_max=300, repeat=1):
+def scaling(nts=(10, 30, 100, 300, 1000), nd=10, ns=10, sparse_max=300, repeat=3):
     """Solve time of the blade chain's periodic response along NT: structured vs splu ('sparse').
 
     Returns
