@@ -46,10 +46,14 @@ def test_both_sides_reach_the_row_accuracy(quick, row):
 
 # the error-control study (benchmarks/error_control.py, about 10 s): every case must meet tol;
 # the cases above 2x the cheapest fixed mesh may not grow in number (a ratchet on the
-# counts measured when the bubble and dual-weighted estimates landed)
+# counts measured when the bubble and dual-weighted estimates landed).  Re-based once, for
+# hold-out and new floquet (5 -> 6, 12 -> 14): numpy 2.4's np.negative(out=) had corrupted the
+# (NT, NS) = (1, 8) meshes, so the cheapest fixed mesh of three Eq. 49 cases was measured too
+# dear; with (1, 8) computed right the same searches ((1, 5), (1, 12) or (1, 13)) cost 2.12 and
+# 2.25 times it.  The searches themselves did not change.
 OVER_2X_AT_MOST = {("development", "periodic"): 1, ("development", "floquet"): 0, ("fresh", "periodic"): 2,
-                   ("fresh", "floquet"): 1, ("hold-out", "periodic"): 6, ("hold-out", "floquet"): 5,
-                   ("final", "periodic"): 12, ("final", "floquet"): 12, ("new", "periodic"): 16, ("new", "floquet"): 12}
+                   ("fresh", "floquet"): 1, ("hold-out", "periodic"): 6, ("hold-out", "floquet"): 6,
+                   ("final", "periodic"): 12, ("final", "floquet"): 12, ("new", "periodic"): 16, ("new", "floquet"): 14}
 
 
 def test_error_control_study_meets_tol_everywhere(tmp_path):
