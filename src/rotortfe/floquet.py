@@ -269,7 +269,8 @@ def _rcond_2x2(Phi):
     # Phi of a strongly growing mode reaches 1e287 (q'' = 1e4 q on 64 elements): half^2 and a d
     # overflow and the roots came out NaN.  The roots scale with D, so they are found on D / 2^e
     # (exact) and scaled back; only for such entries, so that other systems keep their bits.
-    e = math.frexp(max(abs(a), abs(b), abs(c), abs(d)))[1] if max(abs(a), abs(b), abs(c), abs(d)) > 1e150 else 0
+    big_entry = max(abs(a), abs(b), abs(c), abs(d))
+    e = math.frexp(big_entry)[1] if big_entry > 1e150 else 0
     if e:
         a, b, c, d = math.ldexp(a, -e), math.ldexp(b, -e), math.ldexp(c, -e), math.ldexp(d, -e)
     half = 0.5 * (a + d)

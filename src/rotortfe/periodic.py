@@ -451,7 +451,8 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
             # the assembled route recovers Phi_h from (I - Phi_h)^-1, which loses its large entries
             # when a mode grows (q'' - 10 q' + q = 1: eig 1.9 and 2.3e14 against 1e27 and ~0)
             Phi = product_Phi
-    if not (np.isfinite(p).all() and np.isfinite(u).all()):
+    # (the structured route's end states, hence u, passed the closure test's finiteness check)
+    if not np.isfinite(p).all() or (route != "structured" and not np.isfinite(u).all()):
         # (K = 1e-10 with F = 1e300: the response 1e310 overflows; q0 came back inf, q_nodes NaN)
         raise NumericalError(
             "the periodic response is not finite: it (or an intermediate of the solve) overflows double "
@@ -532,16 +533,20 @@ def _I_minus_2x2(Phi):
 
 
 def _solve_I_minus_2x2(Phi, x):
-    """(I - Phi)^-1 x for one DOF by Cramer's rule (None when det(I - Phi) is 0).
+    """(I - Phi)^-1 x for one DOF by Cramer's rule (None when det(I - Phi) is 0 or not finite).
 
     Cramer's rule is forward stable for 2 x 2 systems (Higham, Accuracy and
-    Stability of Numerical Algorithms, 2nd ed., sec. 1.10.1).
+    Stability of Numerical Algorithms, 2nd ed., sec. 1.10.1).  A non-finite Phi (an
+    overflowed product) or solution is None as well: the caller then solves assembled.
     """
     a, b, c, d, det = _I_minus_2x2(Phi)
-    if det == 0.0:
+    if det == 0.0 or not math.isfinite(det):
         return None
     x0, x1 = x.tolist()
-    return np.array([(d * x0 - b * x1) / det, (a * x1 - c * x0) / det])
+    s0, s1 = (d * x0 - b * x1) / det, (a * x1 - c * x0) / det
+    if not (math.isfinite(s0) and math.isfinite(s1)):
+        return None
+    return np.array([s0, s1])
 
 
 def _det_I_minus(Phi):
@@ -572,16 +577,19 @@ def solve_transfer(tr, rcond_min, period=None):
     T, g = tr.T, tr.g
     nt, n, _ = T.shape
     nd = n // 2
-    # one pairwise product of the augmented maps [[T_e, g_e], [0, 1]] gives both Phi_h and
-    # the affine part over the period (the end state from s_0 = 0)
-    aug = np.zeros((nt, n + 1, n + 1))
-    aug[:, :n, :n] = T
-    aug[:, :n, n] = g
-    aug[:, n, n] = 1.0
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflowed Phi_h is handled below
-        whole = product(aug)
-    Phi = whole[:n, :n]
-    x = whole[:n, n]
+    if nt == 1:  # (no product: the map of the one element; ~4 us at the paper's meshes)
+        Phi, x = T[0], g[0]
+    else:
+        # one pairwise product of the augmented maps [[T_e, g_e], [0, 1]] gives both Phi_h and
+        # the affine part over the period (the end state from s_0 = 0)
+        aug = np.zeros((nt, n + 1, n + 1))
+        aug[:, :n, :n] = T
+        aug[:, :n, n] = g
+        aug[:, n, n] = 1.0
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflowed Phi_h is handled below
+            whole = product(aug)
+        Phi = whole[:n, :n]
+        x = whole[:n, n]
     if n == 2:
         s = _solve_I_minus_2x2(Phi, x)
     else:
@@ -589,7 +597,7 @@ def solve_transfer(tr, rcond_min, period=None):
             s = np.linalg.solve(np.eye(n) - Phi, x)
         except np.linalg.LinAlgError:
             s = None
-    if s is None or not np.isfinite(Phi).all():
+    if s is None or (n > 2 and not np.isfinite(Phi).all()):  # (the 2x2 solve checks its own)
         # I - Phi_h exactly singular in floating point: a true resonance, or modes growing so
         # much that Phi_h's product lost its small multipliers (or overflowed: q'' = 3e4 q on
         # 128 elements, Phi_h ~ e^1088, where the uniqueness test on Phi_h said "resonance");
