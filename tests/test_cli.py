@@ -215,3 +215,24 @@ def test_small_command_line_conveniences(tmp_path, capsys):
     root = _repo(tmp_path, {"good": ["x = 1"]})
     runs = cli.run_notebooks(root, names=["notebooks/good.ipynb"], progress=False, timeout=120)
     assert [r.name for r in runs] == ["good"] and runs[0].ok
+
+
+def test_stream_outputs_are_coalesced(tmp_path):
+    # the kernel flushed one cell's prints as two stream outputs in one run and one in another
+    import nbformat
+
+    from rotortfe.cli import coalesce_streams
+
+    nb = nbformat.v4.new_notebook()
+    cell = nbformat.v4.new_code_cell("print('a'); print('b')")
+    cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text="a\n"),
+                    nbformat.v4.new_output("stream", name="stdout", text="b\n"),
+                    nbformat.v4.new_output("stream", name="stderr", text="w\n"),
+                    nbformat.v4.new_output("stream", name="stdout", text="c\n")]
+    nb.cells = [cell, nbformat.v4.new_markdown_cell("text")]
+    path = tmp_path / "n.ipynb"
+    nbformat.write(nb, str(path))
+    assert coalesce_streams(path) == 1
+    outs = nbformat.read(str(path), as_version=4).cells[0].outputs
+    assert [(o.name, o.text) for o in outs] == [("stdout", "a\nb\n"), ("stderr", "w\n"), ("stdout", "c\n")]
+    assert coalesce_streams(path) == 0

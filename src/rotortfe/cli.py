@@ -230,6 +230,7 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
                 log_output=False,
                 execution_timeout=timeout,
             )
+            coalesce_streams(root / "book" / src.name)
             error = None
         except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
             error = _describe_failure(exc)
@@ -238,6 +239,35 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
             tqdm.write(f"FAILED {src.name}: {error}", file=sys.stderr)
     bar.close()
     return runs
+
+
+def coalesce_streams(path):
+    """Merge the consecutive stdout (stderr) outputs of every cell of the notebook at ``path``.
+
+    The kernel flushes a cell's prints in pieces as it pleases, so one ``print`` loop came out as
+    one box in one run and two in the next: the book showed split outputs, and the stored
+    notebook changed with no change of its content.  Returns the number of outputs merged away.
+    """
+    import nbformat
+
+    nb = nbformat.read(str(path), as_version=4)
+    merged = 0
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        outputs = []
+        for out in cell.outputs:
+            last = outputs[-1] if outputs else None
+            if (out.output_type == "stream" and last is not None and last.output_type == "stream"
+                    and last.name == out.name):
+                last.text += out.text
+                merged += 1
+            else:
+                outputs.append(out)
+        cell.outputs = outputs
+    if merged:
+        nbformat.write(nb, str(path))
+    return merged
 
 
 def build_book(root, extra_args=()):
