@@ -253,6 +253,17 @@ def _smallest_singular_value(Phi, inverse, period):
     return float(np.linalg.svd(D, compute_uv=False)[-1])
 
 
+def pow2_scaled(*values):
+    """(e, values / 2^e) with 2^e above the largest |value|: an exact scaling (finite values)."""
+    e = math.frexp(max(map(abs, values)))[1]
+    return e, tuple(math.ldexp(v, -e) for v in values)
+
+
+def times_pow2(x, e):
+    """x * 2^e (real or complex), in two factors: 2^e itself overflows for e = 1024."""
+    return x * math.ldexp(1.0, e // 2) * math.ldexp(1.0, e - e // 2)
+
+
 def _rcond_2x2(Phi):
     """:func:`periodicity_rcond` of one DOF in closed form (1.5 against 7 us for LAPACK's eigvals).
 
@@ -269,10 +280,9 @@ def _rcond_2x2(Phi):
     # Phi of a strongly growing mode reaches 1e287 (q'' = 1e4 q on 64 elements): half^2 and a d
     # overflow and the roots came out NaN.  The roots scale with D, so they are found on D / 2^e
     # (exact) and scaled back; only for such entries, so that other systems keep their bits.
-    big_entry = max(abs(a), abs(b), abs(c), abs(d))
-    e = math.frexp(big_entry)[1] if big_entry > 1e150 else 0
-    if e:
-        a, b, c, d = math.ldexp(a, -e), math.ldexp(b, -e), math.ldexp(c, -e), math.ldexp(d, -e)
+    e = 0
+    if max(abs(a), abs(b), abs(c), abs(d)) > 1e150:
+        e, (a, b, c, d) = pow2_scaled(a, b, c, d)
     half = 0.5 * (a + d)
     det = a * d - b * c
     root = cmath.sqrt(half * half - det)
@@ -280,9 +290,8 @@ def _rcond_2x2(Phi):
     if big == 0:
         return 0.0
     small = det / big
-    if e:  # (two factors: 2^e itself overflows for e = 1024)
-        big = big * math.ldexp(1.0, e // 2) * math.ldexp(1.0, e - e // 2)
-        small = small * math.ldexp(1.0, e // 2) * math.ldexp(1.0, e - e // 2)
+    if e:
+        big, small = times_pow2(big, e), times_pow2(small, e)
     return float(min(abs(big) / max(1.0, abs(1.0 - big)), abs(small) / max(1.0, abs(1.0 - small))))
 
 

@@ -206,7 +206,11 @@ def banded_pays(ns, nd, kl_dof, ku_dof):
     thread, blade chain (tridiagonal K), NS = 10: ND = 10 dense 12.5 ms vs
     banded 14.4 ms (stays dense), ND = 20 26 vs 21 ms, ND = 100 250 vs 49 ms
     (NT = 100, 50, 10 elements); Floquet at ND = 100, (NT, NS) = (3, 9):
-    condensation 53 -> 11 ms.
+    condensation 53 -> 11 ms.  Those times predate the band LU without the GIL
+    (:mod:`rotortfe._lapack`), which parallelizes the banded chunks too: re-measured,
+    ND = 10 at NT = 100 banded 11-12 ms against dense 15-18 ms (banded now pays), at
+    NT = 10^4 dense 0.83 s against banded 1.21 s (dense still pays).  The weight is
+    kept; it decides by flops, and the crossover now depends on NT as well.
     """
     m, n, nc = (ns - 1) * nd, ns * nd, 2 * nd + 1
     kl, ku = (kl_dof + 1) * ns - 1, (ku_dof + 1) * ns - 1

@@ -73,7 +73,7 @@ from ._resources import physical_memory, require_memory
 from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
-from .floquet import periodicity_rcond
+from .floquet import periodicity_rcond, pow2_scaled, times_pow2
 from .marching import _transfer_chunked, product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
@@ -526,9 +526,8 @@ def _I_minus_2x2(Phi):
     if math.isnan(det) and all(map(math.isfinite, (a, b, c, d))):
         # a d and b c overflowed (entries ~1e287 of a strongly growing mode: inf - inf); on the
         # entries scaled by 2^-e the determinant is finite, and scaled back it is +-inf or finite
-        e = math.frexp(max(abs(a), abs(b), abs(c), abs(d)))[1]
-        a2, b2, c2, d2 = (math.ldexp(v, -e) for v in (a, b, c, d))
-        det = (a2 * d2 - b2 * c2) * math.ldexp(1.0, e) * math.ldexp(1.0, e)  # (float products overflow to inf)
+        e, (a2, b2, c2, d2) = pow2_scaled(a, b, c, d)
+        det = times_pow2(times_pow2(a2 * d2 - b2 * c2, e), e)
     return a, b, c, d, det
 
 
