@@ -78,6 +78,10 @@ sphinx:
     # Copied to the root of the HTML: the redirecting index.html has no favicon link, so a
     # browser asks for /favicon.ico there.
     html_extra_path: ["book/_extra"]
+    # The book's stylesheet (book/_static/rotortfe.css: room for the printed tables); jupyter-book
+    # adds only a _static folder at the root by itself.
+    html_static_path: ["book/_static"]
+    html_css_files: ["rotortfe.css"]
     # Equation numbers are the paper's: a label eqNN is shown as (NN) (book/_ext/paper_equations.py).
     math_numfig: false
     numfig: true

@@ -76,9 +76,46 @@ def _chromium():
     pytest.skip(message)
 
 
+#: A page that shows ``/<page>`` in an iframe ``<width>`` CSS pixels wide and writes, into its
+#: own <pre id="probe">, the text column's width in characters of the cells' monospace font and
+#: the cell outputs that the page clips (``GET /__fit/<width>/<page>``).
+FIT_PROBE = """<!DOCTYPE html><html><body>
+<iframe id="page" src="/%(page)s" style="width:%(width)dpx;height:900px;border:0"></iframe>
+<pre id="probe">pending</pre><script>
+document.getElementById("page").onload = function () { setTimeout(function () {
+  var doc = document.getElementById("page").contentDocument, lines = [], fewest = 1e9;
+  doc.querySelectorAll("div.cell_output pre").forEach(function (pre) {
+    var ruler = doc.createElement("span"), style = getComputedStyle(pre);
+    ruler.textContent = "0".repeat(100);
+    pre.appendChild(ruler);
+    var room = pre.clientWidth - parseFloat(style.paddingLeft) - parseFloat(style.paddingRight);
+    var chars = Math.floor(100 * room / ruler.getBoundingClientRect().width);
+    pre.removeChild(ruler);
+    fewest = Math.min(fewest, chars);
+    if (pre.scrollWidth > pre.clientWidth + 1 && !pre.closest(".tag_wide-output"))
+      lines.push("clipped: " + pre.textContent.split("\\n")[0].slice(0, 70));
+  });
+  lines.unshift("columns " + fewest);
+  document.getElementById("probe").textContent = lines.join("\\n");
+}, 1000); };
+</script></body></html>"""
+
+
 class _RecordingHandler(http.server.SimpleHTTPRequestHandler):
     def log_request(self, code="-", size="-"):
         self.server.requests.append((unquote(urlparse(self.path).path), int(code)))
+
+    def do_GET(self):
+        if self.path.startswith("/__fit/"):
+            width, page = self.path[len("/__fit/"):].split("/", 1)
+            body = (FIT_PROBE % {"page": page, "width": int(width)}).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html; charset=utf-8")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+            return
+        super().do_GET()
 
     def log_message(self, *args):  # quiet
         pass
@@ -184,3 +221,25 @@ def test_the_html_options_of_config_reach_the_pages():
     assert "Rendered from the notebooks executed by papermill" in page
     chapters = re.findall(r'<li class="toctree-l1[^>]*>\s*<a[^>]*href="([^"]+)"', page)
     assert chapters and chapters[0] == "intro.html", chapters[:3]  # the intro heads the chapter list
+
+
+#: Characters of the cells' monospace font that a cell output shows without scrolling, at the
+#: window width of a common laptop; the printed lines of the notebooks are kept to this
+#: (tests/test_book_layout.py), and book/_static/rotortfe.css makes the room.
+TEXT_COLUMNS = 100
+LAPTOP_WIDTH = 1366
+
+
+@pytest.mark.parametrize("page", ["book/flap_lag_response.html", "book/flap_lag_stability.html",
+                                  "book/convergence.html"])
+def test_printed_tables_fit_the_text_column(page, server, tmp_path):
+    # the theme's 14 px monospace in its text column showed 89 characters at 1366 px: the
+    # trim table of the flap-lag response (113 columns) hid its harmonics behind a scroll bar
+    url = f"http://127.0.0.1:{server.server_port}/__fit/{LAPTOP_WIDTH}/{page}"
+    dom, log = _browse(url, tmp_path, "--dump-dom", f"--window-size={LAPTOP_WIDTH + 60},1000")
+    probe = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
+    assert probe and probe.group(1).startswith("columns "), f"{page}: no measurement; log:\n{log[-2000:]}"
+    lines = probe.group(1).split("\n")
+    columns = int(lines[0].split()[1])
+    assert columns >= TEXT_COLUMNS, f"{page}: a cell output shows {columns} characters at {LAPTOP_WIDTH} px"
+    assert len(lines) == 1, f"{page}: outputs clipped at {LAPTOP_WIDTH} px: {lines[1:]}"
