@@ -339,3 +339,52 @@ def test_banded_condensation_is_equilibrated_like_the_dense_one():
     r = rt.periodic(s, 8, 10)
     assert np.abs(r.q_nodes * D - ref.q_nodes).max() < 1e-11 * np.abs(ref.q_nodes).max()
     np.testing.assert_allclose(rt.floquet(s, 8, 10).exponents, rt.floquet(base, 8, 10).exponents, rtol=0, atol=1e-13)
+
+
+def _in_units(M0, C0, K0, d, period=1.0):
+    D = np.diag(d)
+    return rt.LinearSystem(D @ M0 @ D, D @ C0 @ D, D @ K0 @ D, period=period)
+
+
+def test_the_factors_path_of_the_condensation_is_equilibrated_too():
+    # _condense(factors=True) (the adjoints of floquet's error estimate) skipped the DOF scaling:
+    # in units 1e-6 and 1e6 its T was 4 % off that of the plain condensation on the same mesh
+    import rotortfe.marching as marching
+    from rotortfe.element import element_matrices
+
+    M0, C0, K0 = np.array([[1, .2], [.2, 1.5]]), np.array([[.1, .3], [-.2, .05]]), np.array([[4, 1], [-.5, 9.]])
+    d = np.array([1e-6, 1e6])
+    s = _in_units(M0, C0, K0, d)
+    em = element_matrices(s, 1, 18)
+    minv = np.linalg.inv(s.M)
+    T, g, Y = marching._condense(em.B, em.f, s.M, minv)
+    T2, g2, Y2, factors = marching._condense(em.B, em.f, s.M, minv, factors=True)
+    S = np.concatenate([d, d])
+    em0 = element_matrices(_in_units(M0, C0, K0, np.ones(2)), 1, 18)
+    T0 = marching._condense(em0.B, em0.f, M0, np.linalg.inv(M0))[0]
+    for t in (T, T2):
+        np.testing.assert_allclose(t * S[None, :, None] / S[None, None, :], T0, rtol=0, atol=1e-12)
+    # the factors solve with S = Dt S0 Dt and S^T as S0 does (Dt: the DOF units tiled over the nodes)
+    m = 17 * 2
+    S0 = em0.B[0, :m, 2:]
+    Dt = np.tile(d, 17)[:, None]
+    b = np.random.default_rng(0).standard_normal((1, m, 3))
+    for got, S0_ in ((factors.solve(b), S0), (factors.solve_transposed(b), S0.T)):
+        want = np.linalg.solve(S0_, b[0] / Dt) / Dt
+        np.testing.assert_allclose(got[0] * Dt, want * Dt, rtol=0, atol=1e-12 * np.abs(want * Dt).max())
+
+
+@pytest.mark.parametrize("scale", [1e-2, 1e-4, 1e-6])
+def test_error_controlled_floquet_meets_tol_whatever_the_units(scale):
+    # floquet(tol=1e-10) in units (1e-6, 1e6) returned exponents 1.3e-3 off, estimate 8e-13
+    M0, C0, K0 = np.array([[1, .2], [.2, 1.5]]), np.array([[.1, .3], [-.2, .05]]), np.array([[4, 1], [-.5, 9.]])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.linalg.solve(M0, K0), -np.linalg.solve(M0, C0)]])
+    exact = np.exp(np.linalg.eigvals(A))  # the multipliers over the period 1
+    s = _in_units(M0, C0, K0, np.array([scale, 1.0 / scale]))
+    for tol in (1e-6, 1e-10):
+        r = rt.floquet(s, tol=tol)
+        error = max(np.min(np.abs(exact - lam)) for lam in r.multipliers)  # |d Lambda| = |Lambda| |d eta|, |Lambda| < 1
+        assert error <= tol, (scale, tol, error, r.error_estimate)
+        fixed = rt.floquet(s, r.nt, r.ns)
+        np.testing.assert_allclose(r.transition_matrix, fixed.transition_matrix, rtol=1e-10,
+                                   atol=1e-12 * np.abs(fixed.transition_matrix).max())

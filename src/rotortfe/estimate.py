@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
@@ -316,7 +315,7 @@ def _local_solutions(system, nt, ns, nq, banded):
         T, _, Y, lu = _condense(B, f, M, minv, factors=True)
         b = np.swapaxes(B[:, m:, nd:], 1, 2) @ beta  # -B_end^T z(end), z(end) = -beta
         b[:, m - nd :] += alpha
-        Z = sla.lu_solve(lu, b, trans=1, check_finite=False)  # (NT, m, 2ND)
+        Z = lu.solve_transposed(b)  # (NT, m, 2ND)
         z_nodes = np.concatenate([Z.reshape(nt, ns - 1, nd, n2), np.broadcast_to(-beta, (nt, 1, nd, n2))], axis=1)
     q_nodes = np.concatenate([unit, Y[:, :, :n2].reshape(nt, ns - 1, nd, n2)], axis=1)
     return T, q_nodes, z_nodes

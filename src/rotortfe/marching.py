@@ -85,10 +85,13 @@ class Transfer:
 def _condense(B, f, M, minv, factors=False, first=0):
     """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer).
 
-    With ``factors=True`` also the batched LU factors (lu, piv) of the interior
-    matrices S = B[:, :m, ND:] (m = (NS-1) ND), for further solves with S or
-    S^T (the discrete adjoint of :func:`rotortfe.estimate.transition_correction`):
-    returns (T, g, Y, (lu, piv)).  ``first``: index of the first element (for messages).
+    With ``factors=True`` also the batched LU factors of the interior matrices
+    S = B[:, :m, ND:] (m = (NS-1) ND), for solves with S^T (the discrete adjoint of
+    :func:`rotortfe.estimate.transition_correction`): returns (T, g, Y, DenseFactors).
+    Both paths equilibrate DOFs whose units differ (:func:`_dof_scales`).  (The factors
+    path did not: floquet(tol=1e-10) of a 2-DOF system in units 1e-6 and 1e6 returned
+    exponents 1.3e-3 off with an estimate of 8e-13, its transition matrix 4 % from that
+    of floquet on the same mesh.)  ``first``: index of the first element (for messages).
     """
     nt = B.shape[0]
     nd = M.shape[0]
@@ -103,21 +106,23 @@ def _condense(B, f, M, minv, factors=False, first=0):
     rhs[:, nd:, nd:n2] = 0.0
     np.multiply(M, -1.0, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
     np.multiply(f[:, :m], -1.0, out=rhs[:, :, n2])
+    w = _dof_scales(M)
+    if w is not None:  # equilibrated: LU's pivoting and backward error then do not depend on the units
+        w = np.tile(w, m // nd)
     if factors:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", sla.LinAlgWarning)  # a zero pivot is reported below
-            lu = sla.lu_factor(S, check_finite=False)
+            lu = sla.lu_factor(S if w is None else w[:, None] * S * w[None, :], check_finite=False)
         singular = ~np.all(np.diagonal(lu[0], axis1=-2, axis2=-1) != 0, axis=-1)
         if np.any(singular):
             raise _singular(first + np.flatnonzero(singular))
-        Y = sla.lu_solve(lu, rhs, check_finite=False)
+        lu = DenseFactors(*lu, w)
+        Y = lu.solve(rhs)
     else:
-        w = _dof_scales(M)
         try:
             if w is None:
                 Y = _solve_stack(S, rhs)
-            else:  # equilibrated: LU's pivoting and backward error then do not depend on the units
-                w = np.tile(w, m // nd)
+            else:
                 Y = w[:, None] * _solve_stack(w[:, None] * S * w[None, :], w[:, None] * rhs)
         except np.linalg.LinAlgError:
             raise _singular(first + e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
@@ -132,6 +137,33 @@ def _condense(B, f, M, minv, factors=False, first=0):
     if factors:
         return TG[:, :, :n2], TG[:, :, n2], Y, lu
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+@dataclass(frozen=True)
+class DenseFactors:
+    """Batched LU factors of the interior matrices S (n, m, m) of :func:`_condense`.
+
+    ``lu``, ``piv``: scipy.linalg.lu_factor of S, or of W S W when ``w`` (m,), the DOF scales
+    tiled over the nodes, is given (S = W^-1 (W S W) W^-1).
+    """
+
+    lu: np.ndarray
+    piv: np.ndarray
+    w: np.ndarray = None
+
+    def solve(self, b):
+        """S^-1 b for b (n, m, k)."""
+        return self._solve(b, 0)
+
+    def solve_transposed(self, b):
+        """S^-T b for b (n, m, k)."""
+        return self._solve(b, 1)
+
+    def _solve(self, b, trans):
+        if self.w is None:
+            return sla.lu_solve((self.lu, self.piv), b, trans=trans, check_finite=False)
+        w = self.w[:, None]
+        return w * sla.lu_solve((self.lu, self.piv), w * b, trans=trans, check_finite=False)
 
 
 def _solve_stack(S, rhs):
@@ -172,8 +204,8 @@ def _dof_scales(M):
     return 1.0 / np.sqrt(d)
 
 
-def _warn_if_unresolved_stiff_growth(system, T, nt):
-    """march(): the AccuracyWarning of :func:`rotortfe.floquet.check_stiff_modes` for a growing march.
+def _warn_if_unresolved_stiff_growth(system, T, nt, ns):
+    """march(): the AccuracyWarnings of :func:`rotortfe.floquet.check_stiff_modes` for a growing march.
 
     A light, damped DOF (M = diag(1, 1e-6)) marched from (1, 0) reached 6e6 in 5 revolutions on 8
     elements where the exact solution decays to 0.18, without a word.  Only when Phi_h (the product
@@ -186,7 +218,7 @@ def _warn_if_unresolved_stiff_growth(system, T, nt):
     with np.errstate(all="ignore"):
         rho = np.abs(np.linalg.eigvals(product(T))).max()
     if not np.isfinite(rho) or rho > 1.0:
-        check_stiff_modes(system, nt, stacklevel=4)  # (the caller of march)
+        check_stiff_modes(system, nt, stacklevel=4, ns=ns)  # (the caller of march)
 
 
 def _singular(elements):
@@ -663,7 +695,7 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         if rev >= max_revolutions:
             break
         previous_change = change
-    _warn_if_unresolved_stiff_growth(system, tr.T, nt)
+    _warn_if_unresolved_stiff_growth(system, tr.T, nt, ns)
     starts = np.array(states[:-1])  # (NT*R, 2ND)
     Yr = np.tile(tr.Y, (rev, 1, 1))
     p = np.einsum("eij,ej->ei", Yr[:, :, : 2 * nd], starts) + Yr[:, :, 2 * nd]
