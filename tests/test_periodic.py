@@ -382,3 +382,26 @@ def test_the_sparse_fallback_keeps_the_element_maps_transition_matrix():
         f = rt.floquet(s, 20, 10)
     np.testing.assert_array_equal(r.transition_matrix, f.transition_matrix)
     assert r.q0[0] == pytest.approx(1.0, rel=1e-10)
+
+
+@pytest.mark.parametrize("method", ["dense", "sparse", "auto"])
+def test_assembled_routes_are_equilibrated_when_the_units_differ(method):
+    # the dense and sparse routes (and 'auto', whose structured route falls back to 'sparse' for
+    # the growing mode of C0[0, 0] = -10) did not scale the DOFs: in units 1e-6 and 1e6 they came
+    # out 7e-4 (q) off, against 5e-14 by the structured route
+    M0, K0 = np.array([[1.0, 0.2], [0.2, 1.5]]), np.array([[4.0, 1.0], [-0.5, 9.0]])
+    C0 = np.array([[-10.0, 0.3], [-0.2, 0.05]])
+    F0 = np.array([1.0, -0.5])
+    for scale in (1.0, 1e6):
+        D = np.diag([1 / scale, scale])
+        M, C, K, F = D @ M0 @ D, D @ C0 @ D, D @ K0 @ D, D @ F0
+        X = np.linalg.solve(-M + 1j * C + K, F)  # q = Re(X e^(i psi))
+        s = rt.LinearSystem(M, C, K, lambda p, F=F: np.cos(p)[:, None] * F[None, :])
+        r = rt.periodic(s, 48, 12, method=method)
+        if method == "auto":
+            assert r.method == "sparse" or scale == 1.0  # (the fallback is what this case checks)
+        q = np.real(np.exp(1j * r.psi_nodes)[:, None] * X[None, :])
+        v = np.real(1j * np.exp(1j * r.psi_ends)[:, None] * X[None, :])
+        # per DOF, relative to that DOF's amplitude (its units)
+        assert np.max(np.abs(r.q_nodes - q) / np.abs(X)) < 1e-11, (scale, r.method)
+        assert np.max(np.abs(r.qdot_ends - v) / np.abs(X)) < 1e-11, (scale, r.method)

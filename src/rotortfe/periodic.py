@@ -74,7 +74,7 @@ from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
 from .floquet import periodicity_rcond, pow2_scaled, times_pow2
-from .marching import _transfer_chunked, product, transfer_from_matrices
+from .marching import _dof_scales, _transfer_chunked, product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
 __all__ = ["RCOND_MIN", "RESONANCE_CHECK", "RESONANCE_WARN", "PeriodicResult", "assemble", "check_resonance", "periodic",
@@ -387,8 +387,12 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
             hint = (" (Newton's tolerance of a NonlinearSystem is `newton_tol`)"
                     if isinstance(system, NonlinearSystem) else "")
             raise _validate.InputError(f"give either `tol` (error control) or `nt` and `ns`, not both{hint}.")
-        from .adaptive import periodic_adaptive
+        from .adaptive import SEARCH_OPTIONS, periodic_adaptive
 
+        unknown = sorted(set(kwargs) - set(SEARCH_OPTIONS))
+        if unknown:  # (Python's own TypeError named the internal periodic_adaptive)
+            raise _validate.InputTypeError(
+                f"unexpected keyword argument(s) {unknown} with `tol`; allowed: {list(SEARCH_OPTIONS)}.")
         return periodic_adaptive(system, tol, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if nt is None or ns is None:
         raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
@@ -636,6 +640,13 @@ def solve_matrices(em, M, route, rcond_min):
         except _ShootingFailed:
             route = "sparse"  # and solved assembled below
     rows, cols, vals, b = _coo(em, M)
+    w = _dof_scales(M)
+    if w is not None:
+        # DOFs in units that differ: solve W A W (W^-1 x) = W b, W the DOF scales (as the
+        # condensation does); unscaled, a 2-DOF system in units 1e-6 and 1e6 came out 7e-4 off
+        # by the sparse route (the structured route's fallback), 5e-14 by the structured one
+        w = np.tile(w, nt * ns)  # every unknown and equation of DOF d (the index mod ND) gets w_d
+        vals = vals * w[rows] * w[cols]
     if route == "dense":
         A = np.zeros((N, N))
         np.add.at(A, (rows, cols), vals)
@@ -657,6 +668,13 @@ def solve_matrices(em, M, route, rcond_min):
             solve = None
     if solve is None:
         _no_unique_solution(0.0, rcond_min)  # exactly singular, whatever the threshold
+    if w is not None:
+        solve_scaled = solve
+
+        def solve(rhs):  # A^-1 = W (W A W)^-1 W
+            ws = w if rhs.ndim == 1 else w[:, None]
+            return ws * solve_scaled(ws * rhs)
+
     inv = _schur_periodicity(solve, em, M, N)
     try:
         I_minus_Phi = np.linalg.inv(inv)
