@@ -22,6 +22,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -70,7 +71,9 @@ def cheapest(error, cache, tol, nd):
     for nt, ns in GRID:
         if (nt, ns) not in cache:
             try:
-                cache[(nt, ns)] = error(nt, ns)
+                with warnings.catch_warnings():  # the scan starts from meshes that are known to be too coarse
+                    warnings.simplefilter("ignore", rt.errors.AccuracyWarning)
+                    cache[(nt, ns)] = error(nt, ns)
             except rt.errors.RotorTFEError:
                 cache[(nt, ns)] = np.inf
         if cache[(nt, ns)] <= tol:

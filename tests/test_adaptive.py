@@ -5,6 +5,8 @@ developing the estimator); the "true" error is measured against the
 independent references of rotortfe.reference.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -68,7 +70,9 @@ def cheapest(error, cache, tol, nd):
     """Unknowns of the cheapest fixed (NT, NS) of GRID whose true error meets tol."""
     for nt, ns in GRID:
         if (nt, ns) not in cache:
-            cache[(nt, ns)] = error(nt, ns)
+            with warnings.catch_warnings():  # the scan starts from meshes that are known to be too coarse
+                warnings.simplefilter("ignore", rt.errors.AccuracyWarning)
+                cache[(nt, ns)] = error(nt, ns)
         if cache[(nt, ns)] <= tol:
             return nt * ns * nd
     return None
@@ -285,3 +289,10 @@ def test_a_stiff_spring_the_forcing_does_not_excite_is_not_resolved_for_nothing(
     r = rt.periodic(s, tol=1e-8)
     assert true_error(r, fourier_periodic(s, 16)) <= 1e-8
     assert r.cost <= 100, r.trials
+
+
+@pytest.mark.parametrize("solve", [rt.periodic, rt.floquet])
+def test_unknown_options_with_tol_are_named(solve):
+    # Python's TypeError named the internal periodic_adaptive / floquet_adaptive
+    with pytest.raises(rt.errors.InputTypeError, match=r"unexpected keyword argument\(s\) \['foo'\] with `tol`"):
+        solve(rt.models.flapping(), tol=1e-6, foo=1)

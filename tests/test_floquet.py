@@ -243,3 +243,24 @@ def test_stability_boundary_that_runs_out_of_iterations_raises_convergence_error
     # scipy's bare RuntimeError ("Failed to converge after 2 iterations") came through
     with pytest.raises(rt.errors.ConvergenceError, match="maxiter = 2"):
         rt.stability_boundary(lambda mu: rt.models.flapping(gamma=11.2, mu=mu), (1.0, 2.0), nt=8, ns=12, maxiter=2)
+
+
+@pytest.mark.filterwarnings("ignore:.*roundoff level")  # (k = 1e4: its decaying multiplier, as expected)
+@pytest.mark.parametrize("k, nt, ns", [(100.0, 2, 8), (400.0, 4, 8), (1e4, 16, 12)])
+def test_an_unresolved_oscillation_that_looks_unstable_is_reported(k, nt, ns):
+    # q'' + 0.01 q' + k q = 0 (Re eta = -0.005) came out unstable with no warning (+0.35, +0.70, +2.6)
+    s = rt.LinearSystem(1.0, 0.01, k)
+    with pytest.warns(rt.errors.AccuracyWarning, match="does not resolve the fastest oscillation"):
+        r = rt.floquet(s, nt, ns)
+    assert r.max_real > 0.0  # (the spurious instability the warning is about)
+    with pytest.warns(rt.errors.AccuracyWarning, match="does not resolve the fastest oscillation"):
+        rt.march(s, [1.0], [0.0], nt, ns)
+
+
+def test_a_resolved_instability_is_not_reported():
+    # the Mathieu equation q'' + (1 - 0.4 cos 2 psi) q = 0 (period pi) in its first tongue: truly unstable
+    s = rt.LinearSystem(1.0, 0.0, lambda p: (1.0 - 0.4 * np.cos(2 * p))[:, None, None], period=np.pi)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", rt.errors.AccuracyWarning)
+        r = rt.floquet(s, 4, 10)
+    assert r.max_real > 0.05

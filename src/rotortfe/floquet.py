@@ -379,8 +379,12 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     if tol is not None:
         if nt is not None or ns is not None:
             raise _validate.InputError("give either `tol` (error control) or `nt` and `ns`, not both.")
-        from .adaptive import floquet_adaptive
+        from .adaptive import SEARCH_OPTIONS, floquet_adaptive
 
+        unknown = sorted(set(adaptive) - set(SEARCH_OPTIONS))
+        if unknown:  # (Python's own TypeError named the internal floquet_adaptive)
+            raise _validate.InputTypeError(
+                f"unexpected keyword argument(s) {unknown} with `tol`; allowed: {list(SEARCH_OPTIONS)}.")
         return floquet_adaptive(system, tol, nq=nq, **adaptive)
     if nt is None or ns is None:
         raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
@@ -396,8 +400,8 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     tr = _transfer_chunked(system, nt, ns, nq, forcing=False, nodal=False)
     Phi = product(tr.T)
     lam, eta, vec = floquet_decomposition(Phi, system.period)
-    if np.abs(lam).max() > 1.0:  # claimed unstable: is it a stiff mode the elements cannot follow?
-        check_stiff_modes(system, nt)
+    if np.abs(lam).max() > 1.0:  # claimed unstable: is it a mode the elements cannot follow?
+        check_stiff_modes(system, nt, ns=ns)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
 
 
@@ -406,6 +410,10 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
 #: 1 (while the exact one is below) from h c / m ~ 1e3 on (NS = 8 ... 16; ~1e2 for NS = 4) once
 #: h k / c ~ 1 or more; below 1e2 it stays below 1.
 STIFF_RESOLUTION = 50.0
+
+#: omega h / (2 (NS - 1)) above which an oscillation counts as unresolved by
+#: :func:`check_stiff_modes` (spurious instabilities were seen from 0.98 on).
+OSCILLATION_RESOLUTION = 0.8
 
 
 def eigenvalue_bound(system, points=8):
@@ -426,21 +434,31 @@ def state_eigenvalues(system, points=8):
     return np.linalg.eigvals(system.state_matrix(psi)).reshape(-1)
 
 
-def check_stiff_modes(system, nt, points=8, stacklevel=3):
-    """Warn (AccuracyWarning) when the elements do not resolve a strongly damped mode.
+def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
+    """Warn (AccuracyWarning) when the elements do not resolve a strongly damped mode or an oscillation.
 
-    The time elements are not A-stable for such modes: a light, damped DOF
+    The time elements are not A-stable for strongly damped modes: a light, damped DOF
     (M = diag(1, 1e-6), lambda ~ -1e5) gave max |Lambda| = 186 on 16 elements where the
     exact multipliers are at most 0.711, a spurious instability (128 elements were right).
+    Nor can an element of degree NS - 1 follow an oscillation exp(i omega psi) with
+    omega h / 2 well above NS - 1 (its Legendre coefficients only start to fall off there):
+    q'' + 0.01 q' + 100 q = 0 on (2, 8) gave max Re eta = +0.35, a real pair of multipliers
+    e^(+-lambda T), where the exact exponents are -0.005 +- 10i.  Scanned over k = 25 ... 1e4,
+    NT = 1 ... 128, NS = 2 ... 24, the spurious instabilities began at omega h / (2 (NS - 1)) =
+    0.98, and Re eta was more than 1e-3 off from there on; so with ``ns`` given, a ratio above
+    OSCILLATION_RESOLUTION is reported too.
     :func:`floquet` calls this only for a result with a multiplier outside the unit circle.
-    A cheap bound decides first (:func:`eigenvalue_bound`); only above STIFF_RESOLUTION / h are
-    the eigenvalues computed.
+    A cheap bound decides first (:func:`eigenvalue_bound`); only when it is not met are the
+    eigenvalues computed.
     ``stacklevel`` as for ``warnings.warn`` (the default points at the caller of :func:`floquet`).
     """
     h = system.period / nt
-    if h * eigenvalue_bound(system, points) <= STIFF_RESOLUTION:
+    bound = h * eigenvalue_bound(system, points)
+    degree = None if ns is None else OSCILLATION_RESOLUTION * 2.0 * (ns - 1)  # largest omega h resolved
+    if bound <= STIFF_RESOLUTION and (degree is None or bound <= degree):
         return
-    decay = float(np.max(-state_eigenvalues(system, points).real))
+    lam = state_eigenvalues(system, points)
+    decay = float(np.max(-lam.real))
     if h * decay > STIFF_RESOLUTION:
         need = int(np.ceil(system.period * decay / STIFF_RESOLUTION))
         warnings.warn(
@@ -448,6 +466,16 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3):
             f"(decay rate {decay:.3g} 1/rad, h |Re lambda| = {h * decay:.3g} on {nt} elements): the time elements "
             "are not A-stable for such modes and can show a spurious instability there.  Check with a finer "
             f"mesh before trusting the instability (nt >= {need} resolves the mode; fewer often suffice).",
+            AccuracyWarning, stacklevel=stacklevel)
+        return
+    omega = float(np.max(np.abs(lam.imag)))
+    if degree is not None and h * omega > degree:
+        need = int(np.ceil(system.period * omega / degree))
+        warnings.warn(
+            f"a multiplier lies outside the unit circle, but the mesh does not resolve the fastest oscillation "
+            f"(omega = {omega:.3g} per rad, omega h / 2 = {h * omega / 2:.3g} on {nt} elements of degree "
+            f"NS - 1 = {ns - 1}): an element cannot follow it, and the instability can be spurious.  Check with a "
+            f"finer mesh before trusting it (nt >= {need} at this ns, or a larger ns).",
             AccuracyWarning, stacklevel=stacklevel)
 
 
