@@ -252,12 +252,16 @@ __all__ = [
     "FLOQUET_SEARCH",
     "NS_RANGE",
     "PERIODIC_SEARCH",
+    "SEARCH_OPTIONS",
     "AdaptiveFloquetResult",
     "AdaptivePeriodicResult",
     "floquet_adaptive",
     "periodic_adaptive",
     "periodic_estimate",
 ]
+
+#: The options of the search that periodic(tol=) and floquet(tol=) pass on (see periodic_adaptive).
+SEARCH_OPTIONS = ("nt_max", "nt_multiple")
 
 #: NS range of the comparison grid of the tests; candidates use NS in [_NS_MIN, NS_RANGE[1]].
 NS_RANGE = (2, 24)
