@@ -410,3 +410,38 @@ def test_physically_meaningless_blade_and_study_arguments_are_refused_up_front()
     sweep = {"mu": [0.0], "moment": {"1.0": {"max_real": [0.0], "lag": [0.0]}, "1.4": {"max_real": [0.0], "lag": [0.0]}}}
     with pytest.raises(InputError, match=r"no rotor with nu_zeta = 0.7 .*it has 1.0, 1.4"):
         study.soft_vs_stiff(sweep)
+
+
+def test_a_trim_the_cold_start_misses_is_continued_from_hover():
+    # the flap_lag_response notebook at mu_values=[0.6], nu_zeta_values=[2.0] (in its documented
+    # range) died with the trim's ConvergenceError, whose advice (start=) a notebook user cannot take
+    from rotortfe.errors import ConvergenceError
+    from rotortfe.studies import flaplag
+
+    with pytest.raises(ConvergenceError):
+        rotortfe.models.trim(0.6, 2.0, "moment", nt=8, ns=8)
+    r = flaplag.response(0.6, 2.0, "moment", nt=8, ns=8)
+    tr = r["trim_result"]
+    assert abs(tr.mu - 0.6) < 1e-15
+    again = rotortfe.models.trim(0.6, 2.0, "moment", nt=8, ns=8, start=tr)  # a converged trim: it stays there
+    assert abs(again.theta0 - tr.theta0) < 1e-8
+
+
+def test_a_trim_continuation_that_stalls_names_where(monkeypatch):
+    from rotortfe.errors import ConvergenceError
+    from rotortfe.studies import flaplag
+
+    calls = []
+
+    def fake_trim(mu, nu_zeta, method, start=None, **kw):  # trims exist up to mu = 0.3 only
+        calls.append(mu)
+        if mu > 0.3 + 1e-12:
+            raise ConvergenceError(f"fake: no trim at mu = {mu}")
+        return type("FakeTrim", (), {"theta0": 0.1 + mu, "mu": mu})()
+
+    monkeypatch.setattr(flaplag, "_trim", fake_trim)
+    with pytest.raises(ConvergenceError, match=r"no moment trim found at mu = 0.5 for nu_zeta = 0.7: .*"
+                                               r"reached mu = 0.3 \(collective theta0 = 0.4 rad\)"):
+        flaplag.trim_continued(0.5, 0.7, "moment")
+    # cold, hover, steps of 0.1, then halved from 0.3 until the step would drop below 0.01
+    np.testing.assert_allclose(calls, [0.5, 0.0, 0.1, 0.2, 0.3, 0.4, 0.35, 0.325, 0.3125], rtol=0, atol=1e-12)

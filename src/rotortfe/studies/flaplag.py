@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .. import _validate
-from ..errors import InputError, InputTypeError
+from ..errors import ConvergenceError, InputError, InputTypeError
 from ..floquet import floquet
 from ..nonlinear import linearize
 from ..models.trim import harmonics
@@ -28,6 +28,7 @@ __all__ = [
     "soft_vs_stiff",
     "stability",
     "stability_sweep",
+    "trim_continued",
 ]
 
 _TRIMS = ("propulsive", "moment")
@@ -123,6 +124,44 @@ def classify_modes(exponents, eigenvectors, nd=2, names=("flap", "lag")):
              "share": float(share[k, dof[k]])} for k in range(2 * nd)]
 
 
+#: Largest and smallest advance-ratio step of :func:`trim_continued`.
+CONTINUATION_STEPS = (0.1, 0.01)
+
+
+def trim_continued(mu, nu_zeta, trim_method="propulsive", **trim_kw):
+    """:func:`rotortfe.models.trim`, continued from hover when the cold start fails.
+
+    A cold trim (linear-theory start) at high advance ratio may not converge where a
+    trim continued along mu does: nu_zeta = 2.0 and 0.3 at mu = 0.6 (moment and
+    propulsive trim; the stiff rotor converges cold up to 0.55).  Then the trim is
+    stepped from mu = 0 to ``mu``, each from the previous one (``start=``), in steps of
+    at most 0.1, halved where a step fails, down to 0.01.  Where even that fails there is
+    likely no trim on this branch (nu_zeta = 0.3, moment trim: the collective rises to
+    0.74 rad at mu = 0.59, and mu = 0.6 fails): the ConvergenceError names the last
+    advance ratio trimmed.
+    """
+    try:
+        return _trim(mu, nu_zeta, trim_method, **trim_kw)
+    except ConvergenceError as cold:
+        first_error = cold
+    largest, smallest = CONTINUATION_STEPS
+    tr, at, step = _trim(0.0, nu_zeta, trim_method, **trim_kw), 0.0, largest
+    while at < mu:
+        target = min(float(mu), at + step)
+        try:
+            tr, at, step = _trim(target, nu_zeta, trim_method, start=tr, **trim_kw), target, min(largest, 2 * step)
+        except ConvergenceError as exc:
+            step /= 2
+            if step < smallest:
+                raise ConvergenceError(
+                    f"no {trim_method} trim found at mu = {float(mu):g} for nu_zeta = {float(nu_zeta):g}: a cold start "
+                    f"failed, and continuation from hover reached mu = {at:g} (collective theta0 = {tr.theta0:.3g} rad) "
+                    f"but not mu = {target:g} in steps down to {smallest:g}; the rotor may have no trim on this branch "
+                    f"there (lower mu, or another nu_zeta or trim method).  The cold start's error: {first_error}",
+                    residual=getattr(exc, "residual", None)) from exc
+    return tr
+
+
 def response(mu, nu_zeta, trim_method="propulsive", n_psi=181, nt=8, ns=8, backend="auto", **trim_kw):
     """Trimmed periodic response over one revolution (Figs. 5, 6).
 
@@ -133,10 +172,11 @@ def response(mu, nu_zeta, trim_method="propulsive", n_psi=181, nt=8, ns=8, backe
         (n_psi,) in rad, ``harmonics`` (beta0 ... zeta1s), ``controls`` (theta0, theta1c,
         theta1s, inflow, alpha, phi_s), ``backend``, ``trim_iterations`` and ``trim_result``
         (the :class:`~rotortfe.models.trim.Trim`, with the system and its periodic solution).
+        The trim is :func:`trim_continued`'s (continued from hover where a cold start fails).
     """
     _validate.choice(trim_method, "trim_method", _TRIMS)
     n_psi = _validate.count(n_psi, "n_psi", minimum=2)
-    tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
+    tr = trim_continued(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
     psi = np.linspace(0.0, 2 * np.pi, n_psi)
     q = tr.solution.q(psi)
     return {
