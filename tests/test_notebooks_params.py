@@ -165,7 +165,29 @@ def test_flap_lag_stability_compares_the_softest_with_the_stiffest_rotor(tmp_pat
     data = json.loads((results / "flap_lag_stability.json").read_text())
     assert data["soft_more_stable"] == {"moment": True}
     assert data["min_margin"]["moment"] > 0
-    assert "soft rotor nu_zeta = 0.7, stiff rotor nu_zeta = 1.4" in _printed("flap_lag_stability", tmp_path)
+    printed = _printed("flap_lag_stability", tmp_path)
+    assert "soft rotor nu_zeta = 0.7, stiff rotor nu_zeta = 1.4" in printed
+    # the mode that decides is computed, not asserted by the text (a soft rotor in moment trim
+    # turns unstable through its flap mode near mu = 0.6)
+    assert "least damped over the sweep: the lag mode" in printed and "(stable)" in printed
+
+
+def test_flap_lag_response_trims_at_the_edge_of_its_documented_range(tmp_path):
+    # mu = 0.6 (the documented limit) with a stiff rotor died in the trim's ConvergenceError: the
+    # cold start fails there, and the study now continues the trim from hover
+    results = _execute("flap_lag_response", tmp_path, mu_values=[0.6], nu_zeta_values=[2.0], trim="moment",
+                       nt=8, ns=8, n_span_values=[8], nt_values=[8])
+    data = json.loads((results / "flap_lag_response.json").read_text())
+    assert data["parameters"]["mu_values"] == [0.6]
+
+
+def test_flapping_stability_lists_the_sign_changes_of_a_heavy_blade(tmp_path):
+    # gamma = 20: max Re eta crosses zero at 1.29, 1.74 and 1.77; the notebook said "stable below
+    # it, unstable above" and shaded everything right of the first crossing as unstable
+    _execute("flapping_stability", tmp_path, gamma=20.0, mu_min=1.0, mu_max=2.0, n_mu=101, n_gamma=2)
+    printed = _printed("flapping_stability", tmp_path)
+    assert "mu_critical = 1.29" in printed
+    assert "max Re eta changes sign 3 times on the sweep grid" in printed
 
 
 def test_flap_lag_stability_says_why_there_is_no_verdict_for_one_rotor(tmp_path):
