@@ -371,8 +371,8 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     AccuracyWarning
         Multipliers so far below the largest that their exponents have no correct digit
         (:func:`floquet_decomposition`); and a multiplier outside the unit circle on a mesh
-        that does not resolve a strongly damped mode (:func:`check_stiff_modes`: possibly a
-        spurious instability).
+        that does not resolve a strongly damped mode or the fastest oscillation
+        (:func:`check_stiff_modes`: possibly a spurious instability).
     """
     if adaptive and tol is None:
         raise _validate.InputTypeError(f"{sorted(adaptive)} only go with `tol` (error control).")

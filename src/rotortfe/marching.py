@@ -643,6 +643,13 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     Returns
     -------
     MarchResult
+
+    Warns
+    -----
+    AccuracyWarning
+        When the element maps grow (a multiplier of their product over one period outside the
+        unit circle) on a mesh that does not resolve a strongly damped mode or the fastest
+        oscillation (:func:`rotortfe.floquet.check_stiff_modes`): the growth may be spurious.
     """
     if isinstance(system, NonlinearSystem):
         from .nonlinear import march_nonlinear
