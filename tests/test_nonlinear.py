@@ -251,3 +251,16 @@ def test_nonlinear_march_checks_its_newton_options(kwargs, exc, match):
     # they were raw TypeErrors, or (tol = -1, nan) a ConvergenceError for a converged step
     with pytest.raises(exc, match=match):
         rt.march(duffing(), [0.1], [0.0], 4, 6, **kwargs)
+
+
+def test_levenberg_marquardt_restarts_from_the_settled_march_as_newton_does():
+    # a forced Duffing oscillator: LM stalled at residual 0.03-0.12 from the linearized guess on
+    # (2, 8), (4, 10) and (8, 12), where Newton (which restarts from the settled march) converged
+    w = 1.3
+    s = rt.NonlinearSystem(1.0, lambda q, qd, psi: 0.2 * qd + q + 0.5 * q**3 - np.cos(w * psi)[:, None],
+                           period=2 * np.pi / w)
+    for nt, ns in ((2, 8), (4, 10)):
+        newton = rt.periodic(s, nt, ns, solver="newton")
+        lm = rt.periodic(s, nt, ns, solver="lm")
+        assert lm.method == "lm"
+        np.testing.assert_allclose(lm.q_nodes, newton.q_nodes, rtol=0, atol=1e-9)

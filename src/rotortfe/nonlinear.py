@@ -297,9 +297,10 @@ def periodic_nonlinear(
         ``q(psi)`` and ``qdot(psi)`` returning shape (n, ND) (e.g. the result of
         :func:`rotortfe.reference_nonlinear.periodic_shooting`), interpolated at
         the new nodes.  Default the paper's, the solution of the problem
-        linearized about q = 0; if Newton fails from it, the marching mode runs
-        from its start state until the orbit settles (at most 200 revolutions)
-        and Newton restarts from the last revolution (:func:`_settled_guess`).
+        linearized about q = 0; if Newton (or Levenberg-Marquardt) fails from it,
+        the marching mode runs from its start state until the orbit settles (at
+        most 200 revolutions) and the solver restarts from the last revolution
+        (:func:`_settled_guess`).
 
     Returns
     -------
@@ -375,16 +376,30 @@ def periodic_nonlinear(
             return r
 
         jac = lambda v: _fd_jacobian(fun, np.asarray(v))  # noqa: E731 - the paper's FD Jacobian
-        sol = least_squares(fun, x.reshape(-1), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=100 * max_iterations)
-        x = sol.x.reshape(nt, ns, nd)
-        R, _, Phi, rcond = newton_step(x)
-        res = float(np.abs(R).max())
-        scale = max(1.0, min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
-        if res > 1e3 * tol * scale:
-            raise ConvergenceError(
-                f"Levenberg-Marquardt did not converge ({sol.message}): residual max-norm {res:.3e}.", residual=res
-            )
-        iterations = sol.nfev
+
+        def levenberg_marquardt(start, where):
+            history.clear()
+            sol = least_squares(fun, start.reshape(-1), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                                max_nfev=100 * max_iterations)
+            x = sol.x.reshape(nt, ns, nd)
+            R, _, Phi, rcond = newton_step(x)
+            res = float(np.abs(R).max())
+            scale = max(1.0, min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
+            if res > 1e3 * tol * scale:
+                raise ConvergenceError(
+                    f"Levenberg-Marquardt did not converge{where} ({sol.message}): residual max-norm {res:.3e}.",
+                    residual=res)
+            return x, Phi, rcond, sol.nfev
+
+        try:
+            x, Phi, rcond, iterations = levenberg_marquardt(x, "")
+        except ConvergenceError as failed:
+            if x0 is not None:
+                raise
+            # as Newton: from the settled march (a forced Duffing oscillator stalled at residual
+            # 0.03-0.12 from the linearized guess on (2, 8), (4, 10) and (8, 12), where Newton converged)
+            settled = _settled_guess(system, nt, ns, nq, x, failed)
+            x, Phi, rcond, iterations = levenberg_marquardt(settled, " (from the settled march)")
     return d.package(x, Phi, rcond, route if solver == "newton" else "lm", cls=NonlinearPeriodicResult,
                      solver=solver, iterations=iterations, residual_history=np.array(history))
 
