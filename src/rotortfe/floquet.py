@@ -334,8 +334,8 @@ def floquet_decomposition(Phi, period):
             f"{UNRESOLVED:.0e} max|Phi_ij|, i.e. below {UNRESOLVED * scale:.1e} with max|Phi_ij| = {scale:.1e}; "
             f"smallest {np.abs(lam).min():.1e}): "
             "the exponents of these strongly decaying modes have few or no correct digits (an exactly zero "
-            "multiplier gives -inf); the other exponents, and the stability (the largest real part), are "
-            "not affected.",
+            "multiplier gives -inf); this roundoff does not affect the other exponents, nor the stability "
+            "(the largest real part).",
             AccuracyWarning,
             stacklevel=3,
         )
