@@ -388,3 +388,20 @@ def test_error_controlled_floquet_meets_tol_whatever_the_units(scale):
         fixed = rt.floquet(s, r.nt, r.ns)
         np.testing.assert_allclose(r.transition_matrix, fixed.transition_matrix, rtol=1e-10,
                                    atol=1e-12 * np.abs(fixed.transition_matrix).max())
+
+
+@pytest.mark.parametrize("nonlinear", [False, True])
+def test_marching_several_revolutions_needs_periodic_coefficients(nonlinear):
+    # a forcing cos(1.3 psi) with period 2 pi: every revolution reused psi in [0, 2 pi], and 3
+    # revolutions ended at 1.23 (linear) / 0.812 (Duffing) where the solutions are -0.144 / -0.973
+    if nonlinear:
+        s = rt.NonlinearSystem(1.0, lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.3 * np.cos(1.3 * p)[:, None])
+    else:
+        s = rt.LinearSystem(1.0, 0.1, 1.0, F=lambda p: 0.3 * np.cos(1.3 * p)[:, None])
+    one = rt.march(s, [0.2], [0.0], 32, 10)  # one revolution: psi in [0, T] is all it needs
+    assert np.isfinite(one.q_end).all()
+    with pytest.raises(rt.errors.InputError, match=r"not periodic.*several revolutions do"):
+        rt.march(s, [0.2], [0.0], 32, 10, revolutions=3)
+    if not nonlinear:
+        with pytest.raises(rt.errors.InputError, match="not periodic"):
+            rt.march(s, [0.2], [0.0], 32, 10, until_periodic=True)

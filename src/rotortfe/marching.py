@@ -672,6 +672,10 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     revolutions = _validate.count(revolutions, "revolutions", minimum=1)
     max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions)
     until_periodic = _validate.flag(until_periodic, "until_periodic")  # ('no' ran 20 revolutions)
+    if revolutions > 1 or until_periodic:
+        # every revolution reuses the element matrices of psi in [0, T]: a forcing cos(1.3 psi) with
+        # period 2 pi marched 3 revolutions to 1.23 where the solution is -0.144, without a word
+        system.check_periodic()
     nd = system.nd
     s = _state(q0, qdot0, nd)
     tr = element_transfer(system, nt, ns, nq)

@@ -568,6 +568,8 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
     # (as periodic_nonlinear: tol = 'a' was a raw TypeError, tol = -1 a false ConvergenceError)
     tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True, maximum=1.0)
     max_iterations = _validate.count(max_iterations, "max_iterations", minimum=1)
+    if revolutions > 1:  # g is evaluated at psi % T (march of a LinearSystem: the same reason)
+        system.check_periodic()
     nd = system.nd
     q = _validate.array(np.atleast_1d(q0), "q0", shape=(nd,))
     v = _validate.array(np.atleast_1d(qdot0), "qdot0", shape=(nd,))

@@ -81,7 +81,8 @@ def _periodicity_error(name, where, values, period):
             f"{gap:.3e} (largest entry {scale:.3e}); imposed periodicity and Floquet analysis need coefficients "
             "of period T.  Set the system's `period` to that of its coefficients (e.g. 2 pi / omega for a "
             "forcing cos(omega psi)); if a callable is defined on [0, T] only, evaluate it at psi % T.  "
-            "march() does not need periodicity."
+            "march() over one revolution does not need periodicity (several revolutions do: each repeats "
+            "the coefficients of psi in [0, T])."
         )
     return None
 
