@@ -236,3 +236,40 @@ def test_stream_outputs_are_coalesced(tmp_path):
     outs = nbformat.read(str(path), as_version=4).cells[0].outputs
     assert [(o.name, o.text) for o in outs] == [("stdout", "a\nb\n"), ("stderr", "w\n"), ("stdout", "c\n")]
     assert coalesce_streams(path) == 0
+
+
+def test_executed_notebooks_record_paths_relative_to_the_repository(tmp_path):
+    # papermill stored /work/main/notebooks/...: every run from another checkout changed book/*.ipynb
+    import nbformat
+
+    from rotortfe.cli import relative_papermill_paths
+
+    root = Path(__file__).resolve().parents[1]
+    for path in sorted((root / "book").glob("*.ipynb")):
+        record = nbformat.read(str(path), as_version=4).metadata["papermill"]
+        assert record["input_path"] == f"notebooks/{path.name}", (path.name, record["input_path"])
+        assert record["output_path"] == f"book/{path.name}", (path.name, record["output_path"])
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["papermill"] = {"input_path": str(tmp_path / "notebooks" / "a.ipynb"),
+                                "output_path": "/elsewhere/a.ipynb"}
+    path = tmp_path / "a.ipynb"
+    nbformat.write(nb, str(path))
+    assert relative_papermill_paths(path, tmp_path)
+    record = nbformat.read(str(path), as_version=4).metadata["papermill"]
+    assert record == {"input_path": "notebooks/a.ipynb", "output_path": "/elsewhere/a.ipynb"}
+    assert not relative_papermill_paths(path, tmp_path)
+
+
+def test_book_without_its_packages_says_which_extra(monkeypatch, capsys):
+    # pip install rotortfe[distributed] alone: `rotortfe book` died in a bare ModuleNotFoundError
+    import importlib.util
+
+    from rotortfe import cli
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "papermill" else real(name, *a))
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["book", "--no-build", "--root", str(Path(__file__).resolve().parents[1])])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "needs the Python package 'papermill'" in err and "rotortfe[book]" in err

@@ -231,6 +231,7 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
                 execution_timeout=timeout,
             )
             coalesce_streams(root / "book" / src.name)
+            relative_papermill_paths(root / "book" / src.name, root)
             error = None
         except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
             error = _describe_failure(exc)
@@ -239,6 +240,39 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
             tqdm.write(f"FAILED {src.name}: {error}", file=sys.stderr)
     bar.close()
     return runs
+
+
+def relative_papermill_paths(path, root):
+    """Record papermill's input and output paths of the notebook at ``path`` relative to ``root``.
+
+    papermill stores the paths it was given (absolute here), so every run from another checkout
+    changed the committed notebooks' metadata.  Returns True when the notebook was rewritten.
+    """
+    import nbformat
+
+    nb = nbformat.read(str(path), as_version=4)
+    record = nb.metadata.get("papermill", {})
+    changed = False
+    for key in ("input_path", "output_path"):
+        value = record.get(key)
+        if value and Path(value).is_absolute():
+            try:
+                record[key] = Path(value).resolve().relative_to(Path(root).resolve()).as_posix()
+                changed = True
+            except ValueError:  # outside the repository: leave it
+                pass
+    if changed:
+        nbformat.write(nb, str(path))
+    return changed
+
+
+def _require(module, command):
+    """Raise InputError naming the extra to install when ``module`` is missing (for ``command``)."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise InputError(f"`{command}` needs the Python package {module!r}, which is not installed: "
+                         "pip install 'rotortfe[book]' (or pip install -r requirements.txt in the repository).")
 
 
 def coalesce_streams(path):
@@ -300,6 +334,10 @@ def _cmd_book(args):
     root = find_root(args.root)
     if args.no_execute and args.no_build:
         raise InputError("--no-execute and --no-build together leave nothing to do.")
+    if not args.no_execute:  # (a missing one failed every notebook or the build with a bare ModuleNotFoundError)
+        _require("papermill", "rotortfe book")
+    if not args.no_build:
+        _require("jupyter_book", "rotortfe book")
     code = 0
     if not args.no_execute:
         runs = run_notebooks(root, names=args.notebooks, timeout=args.timeout, progress=not args.no_progress)
