@@ -264,3 +264,19 @@ def test_levenberg_marquardt_restarts_from_the_settled_march_as_newton_does():
         lm = rt.periodic(s, nt, ns, solver="lm")
         assert lm.method == "lm"
         np.testing.assert_allclose(lm.q_nodes, newton.q_nodes, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1e-9])
+def test_newton_does_not_depend_on_the_overall_scale_of_the_equations(scale):
+    # M and g both times 1e-9 (the same physics): Newton took the linearized guess (4 % off) for
+    # converged, with 0 iterations; march from q0 = 0.5 never moved at 1e-12
+    w = 1.4
+    g = lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.3 * np.cos(w * p)[:, None]  # noqa: E731
+    base = rt.NonlinearSystem(1.0, g, period=2 * np.pi / w)
+    scaled = rt.NonlinearSystem(scale, lambda q, v, p: scale * g(q, v, p), period=2 * np.pi / w)
+    ref = rt.periodic(base, 16, 10)
+    for solver in ("newton", "lm"):
+        r = rt.periodic(scaled, 16, 10, solver=solver)
+        np.testing.assert_allclose(r.q_nodes, ref.q_nodes, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rt.march(scaled, [0.5], [0.0], 16, 10).q_end,
+                               rt.march(base, [0.5], [0.0], 16, 10).q_end, rtol=0, atol=1e-12)

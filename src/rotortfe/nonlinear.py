@@ -201,7 +201,18 @@ ARMIJO = 1e-4
 MAX_HALVINGS = 12
 
 
-def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None):
+def _unit_scale(residual, x):
+    """min(1, max|R(x + 1) - R(x)|): the residual scale of a unit change of the state (for :func:`_newton`).
+
+    The residual carries the units of M q' (and of g): a small overall scale of the equations
+    (masses of a small device in SI units) made the residual tests absolute.  Never above 1, so
+    systems of ordinary scale are tested exactly as before.
+    """
+    change = float(np.abs(residual(x + 1.0) - residual(x)).max())
+    return min(1.0, change) if np.isfinite(change) and change > 0.0 else 1.0
+
+
+def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, unit=1.0):
     """Newton's iteration shared by both modes, with a backtracking line search.
 
     ``evaluate(x) -> (max-norm of the residual, step, extra, 2-norm of the residual)``:
@@ -230,6 +241,10 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None):
     iterate with residual 5e4 was taken for converged.  Called only when needed.  The step
     test counts only full steps (a step cut by the line search is not a sign of convergence).
 
+    ``unit`` (<= 1): the residual scale of a unit state, which replaces the 1 of the tests
+    above (:func:`_unit_scale`).  With the literal 1 the test was absolute: M and g both
+    scaled by 1e-9 (the same physics) took the linearized guess, 4 % off, as converged.
+
     ``where`` and ``hint`` complete the error messages.  Returns (x, residual history, extra).
     """
     history, scale = [], None
@@ -237,9 +252,9 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None):
     for it in range(max_iterations + 1):
         history.append(res)
         if scale is None:
-            scale = max(1.0, res)
-        if res <= tol * scale and floor_scale is not None and res > tol:
-            scale = min(scale, max(1.0, floor_scale()))
+            scale = max(unit, res)
+        if res <= tol * scale and floor_scale is not None and res > tol * unit:
+            scale = min(scale, max(unit, floor_scale()))
         if res <= tol * scale:
             break
         if it == max_iterations:
@@ -287,9 +302,11 @@ def periodic_nonlinear(
     method : str
         Linear-solve route for Newton ('auto', 'dense', 'sparse', 'structured').
     tol : float
-        Convergence when max|R| <= tol * max(1, min(max|R(initial guess)|, max|R(0)|))
+        Convergence when max|R| <= tol * max(u, min(max|R(initial guess)|, max|R(0)|))
         (R(0): the residual of the zero state, the size of the forcing; a start far
-        off does not loosen the test) or a full Newton step is below tol * max(1, max|x|).
+        off does not loosen the test; u = min(1, max|R(x + 1) - R(x)|), the residual
+        scale of a unit state, so that the test does not depend on the overall scale of
+        the equations) or a full Newton step is below tol * max(1, max|x|).
     max_iterations : int
     x0 : PeriodicResult, optional
         Initial guess (e.g. a solution at nearby parameters, on any mesh): a
@@ -349,6 +366,7 @@ def periodic_nonlinear(
     else:
         x = _guess_from(x0, d)
     history = []
+    unit = _unit_scale(lambda v: d.periodic_residual(v[None])[0], x)
     if solver == "newton":
         def evaluate(x):
             R, dx, Phi, rcond = newton_step(x)
@@ -356,14 +374,14 @@ def periodic_nonlinear(
 
         hint = NEARBY_START_HINT
         try:
-            x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale)
+            x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale, unit)
         except ConvergenceError as failed:
             if x0 is not None:
                 raise
             # from the linearized guess: let the marching mode settle onto an attracting orbit first
             settled = _settled_guess(system, nt, ns, nq, x, failed)
             x, history, (Phi, rcond) = _newton(evaluate, settled, tol, max_iterations, " (from the settled march)",
-                                               hint, forcing_scale)
+                                               hint, forcing_scale, unit)
         iterations = len(history) - 1
     else:
         def fun(v):
@@ -384,7 +402,7 @@ def periodic_nonlinear(
             x = sol.x.reshape(nt, ns, nd)
             R, _, Phi, rcond = newton_step(x)
             res = float(np.abs(R).max())
-            scale = max(1.0, min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
+            scale = max(unit, min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
             if res > 1e3 * tol * scale:
                 raise ConvergenceError(
                     f"Levenberg-Marquardt did not converge{where} ({sol.message}): residual max-norm {res:.3e}.",
@@ -594,6 +612,8 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
 
         y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
         h_el = []
+        if k == 0:  # (the elements share h and M: one scale serves them all)
+            unit = _unit_scale(lambda z: res(z)[:-1], y)
         if solver == "newton":
             def evaluate(y):
                 r = res(y)
@@ -604,7 +624,8 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
 
                 return float(np.abs(r[:-1]).max()), step, None, float(np.linalg.norm(r[:-1]))
 
-            y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}", "Use shorter elements (larger nt).")
+            y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}", "Use shorter elements (larger nt).",
+                                 unit=unit)
         else:
             def fun(z):
                 r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
@@ -615,7 +636,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
 
             sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z)), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
             y = sol.x.reshape(ns - 1, nd)
-            if h_el[-1] > 1e3 * tol * max(1.0, h_el[0]):
+            if h_el[-1] > 1e3 * tol * max(unit, h_el[0]):
                 raise ConvergenceError(f"Levenberg-Marquardt did not converge in element {k}: residual {h_el[-1]:.3e}.", residual=h_el[-1])
         Pend = res(y)[-1]  # R_end = r_end - P_end = 0  (Eq. 33)
         q, v = y[-1].copy(), minv @ Pend
