@@ -280,3 +280,19 @@ def test_newton_does_not_depend_on_the_overall_scale_of_the_equations(scale):
         np.testing.assert_allclose(r.q_nodes, ref.q_nodes, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rt.march(scaled, [0.5], [0.0], 16, 10).q_end,
                                rt.march(base, [0.5], [0.0], 16, 10).q_end, rtol=0, atol=1e-12)
+
+
+def test_a_complex_g_is_refused_by_name():
+    # periodic() died in a raw numpy casting error; march() returned a complex q_end
+    s = rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.1 * v - np.exp(1j * p)[:, None])
+    for call in (lambda: rt.periodic(s, 8, 6), lambda: rt.march(s, [0.0], [0.0], 8, 6)):
+        with pytest.raises(rt.errors.InputTypeError, match="`g` returned complex values"):
+            call()
+    real = rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.1 * v - np.exp(1j * p).real[:, None])
+    assert rt.periodic(real, 8, 6).q_nodes.dtype == float
+
+
+def test_march_of_a_nonlinear_system_names_unknown_options():
+    s = rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.1 * v - np.cos(p)[:, None])
+    with pytest.raises(rt.errors.InputTypeError, match=r"unexpected keyword argument\(s\) \['x0'\] for marching"):
+        rt.march(s, [0.0], [0.0], 8, 6, x0=None)

@@ -87,3 +87,15 @@ def test_floquet_exponents_checks_its_input():
         floquet_exponents(np.ones((2, 3)), 1.0)
     with pytest.raises(InputError, match="`period` must be > 0"):
         floquet_exponents(np.eye(2), 0.0)
+
+
+def test_shooting_checks_its_tolerances_and_takes_a_solution_as_guess():
+    import rotortfe as rt
+
+    s = rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.2 * v + 0.3 * q**3 - np.cos(p)[:, None])
+    for name, value in (("tol", -1.0), ("tol", "a"), ("atol", -1.0)):
+        with pytest.raises((rt.errors.InputError, rt.errors.InputTypeError), match=f"`{name}`"):
+            rn.periodic_shooting(s, **{name: value})
+    fe = rt.periodic(s, 8, 10)
+    ref = rn.periodic_shooting(s, guess=fe)  # (periodic() took a shooting result as x0, not the reverse)
+    assert abs(ref.x0[0] - fe.q0[0]) < 1e-8

@@ -659,6 +659,11 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
                 "`until_periodic` and `max_revolutions` apply to a LinearSystem only; for a NonlinearSystem "
                 "march a given number of `revolutions`, or solve for the periodic state with rotortfe.periodic."
             )
+        unknown = sorted(set(kwargs) - {"solver", "tol", "max_iterations"})
+        if unknown:  # (Python's TypeError named the internal march_nonlinear; x0 is periodic()'s)
+            raise _validate.InputTypeError(
+                f"unexpected keyword argument(s) {unknown} for marching a NonlinearSystem; allowed: "
+                "['max_iterations', 'solver', 'tol'] (the start is q0, qdot0).")
         return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, **kwargs)
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")

@@ -154,7 +154,7 @@ def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, 
     Parameters
     ----------
     system : NonlinearSystem
-    guess : array_like, shape (2 ND,), optional
+    guess : array_like, shape (2 ND,), or a solution, optional
         Starting state (q, q') at psi = 0 (default zeros).
     rtol, atol : float
         Integration tolerances.
@@ -174,8 +174,14 @@ def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, 
     """
     _check_system(system)
     nd = system.nd
+    if guess is not None and callable(getattr(guess, "q", None)) and callable(getattr(guess, "qdot", None)):
+        # a solution (periodic() accepts a shooting result as x0; now the other way round too)
+        guess = np.concatenate([np.ravel(guess.q(np.zeros(1))), np.ravel(guess.qdot(np.zeros(1)))])
     x0 = np.zeros(2 * nd) if guess is None else _validate.array(guess, "guess", shape=(2 * nd,)).copy()
     rtol = _validate.real(rtol, "rtol", minimum=0.0, strict_min=True)
+    # (tol = -1 ran 25 iterations into a ConvergenceError, 'a' was a raw TypeError, atol = -1 scipy's ValueError)
+    atol = _validate.real(atol, "atol", minimum=0.0, strict_min=True)
+    tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True)
     max_iter = _validate.count(max_iter, "max_iter")
     history = []
     for it in range(max_iter + 1):

@@ -476,6 +476,13 @@ class NonlinearSystem:
 
     def _checked(self, out, n, name, what):
         out = np.asarray(out)
+        if out.dtype.kind == "c":
+            # (a forcing written A exp(1j w psi) without .real: periodic() died in a raw numpy casting
+            # error, march() returned a complex q_end)
+            if np.any(out.imag != 0):
+                raise InputTypeError(f"`{name}` returned complex values (dtype {out.dtype}) for real q, q', psi: "
+                                     "g must be real (take the real part of a complex forcing).")
+            out = out.real
         if out.shape != (n, self.nd):
             raise InputError(f"`{name}` must return {what}shape ({n}, {self.nd}), got {out.shape}.")
         if not np.all(np.isfinite(out)):
