@@ -413,7 +413,11 @@ class NonlinearSystem:
         derivative.  The constructor checks it: it compares the complex-step
         Jacobian with central differences at a few fixed probe states (q, qdot
         in [-1, 1], psi in [0, period)) and uses finite differences if they
-        disagree or g cannot be evaluated there.
+        disagree or g cannot be evaluated there.  It cannot see a non-analytic
+        term inactive at those states (a freeplay spring acting beyond |q| = 0.8
+        gave dg/dq = 1.96 for 6 at q = 1.3, and a wrong stability verdict), nor
+        one small against the other terms of its equation (a DOF in much smaller
+        units): give ``jacobian`` for such a g.
     period : float
         Period T in psi (default 2*pi).
     g_and_jacobian : callable or None
