@@ -1,4 +1,4 @@
-"""Benchmarks of issue 5: rotortfe against the tools a user would pick today.
+"""Benchmarks: rotortfe against the tools a user would pick today, at equal accuracy.
 
     python benchmarks/run.py            # full run (the 10^6 splu baseline takes ~30 s, ~9 GB)
     python benchmarks/run.py --quick    # CI-size smoke run (seconds; writes no file)

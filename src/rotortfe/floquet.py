@@ -42,12 +42,14 @@ class FloquetModes(ReadOnlyArrays):
     multipliers : ndarray, shape (2ND,), complex
         Eigenvalues Lambda_k of the transition matrix, in the order of ``exponents``.
     exponents : ndarray, shape (2ND,), complex
-        eta_k = ln(Lambda_k)/T (principal log), sorted by descending real part
-        (ties: ascending imaginary part).  Im eta_k is defined modulo 2 pi / T.
+        eta_k = ln(Lambda_k)/T (principal log), 1/rad of psi (per radian of azimuth: divide
+        Im eta by 1/rev = 1 for a frequency per rev when T = 2 pi), sorted by descending
+        real part (ties: ascending imaginary part).  Im eta_k is defined modulo 2 pi / T.
     eigenvectors : ndarray, shape (2ND, 2ND), complex
         Column k is the eigenvector of ``multipliers[k]`` (unit 2-norm): its
         first ND entries are the displacement part, the last ND the velocity.
     period : float
+        T, the period of the system in psi (rad).
     """
 
     transition_matrix: np.ndarray
@@ -86,7 +88,11 @@ class FloquetModes(ReadOnlyArrays):
 class FloquetResult(FloquetModes):
     """Floquet analysis of a linear periodic system by time finite elements.
 
-    The fields of :class:`FloquetModes`, plus the discretization ``nt``, ``ns``, ``nq`` (int).
+    The fields of :class:`FloquetModes` (``transition_matrix``, ``multipliers``, ``exponents``
+    in 1/rad, ``eigenvectors``, ``period``), plus the discretization ``nt``, ``ns``, ``nq``
+    (int).  ``floquet(..., tol=)`` returns the subclass
+    :class:`~rotortfe.adaptive.AdaptiveFloquetResult` (also ``tol``, ``error_estimate``,
+    ``cost``, ``trials``).
     """
 
     nt: int
@@ -365,6 +371,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     Returns
     -------
     FloquetResult
+        With ``tol``: an :class:`~rotortfe.adaptive.AdaptiveFloquetResult`.
 
     Warns
     -----

@@ -198,6 +198,12 @@ class PeriodicResult(ReadOnlyArrays):
     method : str
         The route that solved it: 'dense', 'sparse' or 'structured' ('lm' for a
         NonlinearSystem solved with ``solver='lm'``).
+    period : float
+        T, the period in psi (rad).
+    element_nodes : ndarray, shape (NT, NS, ND)
+        The nodal displacements element by element, both ends included (node NS - 1 of
+        element e is node 0 of element e + 1); what :meth:`q` and :meth:`qdot`
+        interpolate.
     """
 
     q0: np.ndarray
@@ -367,6 +373,9 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     Returns
     -------
     PeriodicResult
+        With ``tol``: an :class:`~rotortfe.adaptive.AdaptivePeriodicResult` (also ``tol``,
+        ``error_estimate``, ``cost``, ``trials``); for a NonlinearSystem a
+        :class:`~rotortfe.nonlinear.NonlinearPeriodicResult` (also the solver's record).
 
     Raises
     ------
