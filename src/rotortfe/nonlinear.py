@@ -52,9 +52,11 @@ class NonlinearPeriodicResult(PeriodicResult):
         'newton' or 'lm'.
     iterations : int
         Newton iterations, or Levenberg-Marquardt residual evaluations (not
-        counting those of the finite-difference Jacobian).
+        counting those of the finite-difference Jacobian), of the start that
+        converged (after a restart from the settled march, that one's only).
     residual_history : ndarray, shape (k,)
-        Max-norm of the discrete residual at every iterate, the initial guess first.
+        Max-norm of the discrete residual at every iterate, the initial guess first
+        (after a restart: of the restart's start).
 
     ``transition_matrix`` and ``rcond`` are those of the discrete system linearized
     about the solution (the last Newton Jacobian).
@@ -308,6 +310,8 @@ def periodic_nonlinear(
         scale of a unit state, so that the test does not depend on the overall scale of
         the equations) or a full Newton step is below tol * max(1, max|x|).
     max_iterations : int
+        Newton iterations from each start; for ``solver='lm'`` the budget is
+        100 * max_iterations residual evaluations (MINPACK's ``max_nfev``).
     x0 : PeriodicResult, optional
         Initial guess (e.g. a solution at nearby parameters, on any mesh): a
         :class:`~rotortfe.periodic.PeriodicResult`, or any object with callables
