@@ -315,3 +315,25 @@ def test_a_change_of_units_of_the_dofs_costs_no_digits():
     assert np.abs(np.sort_complex(rt.floquet(scaled, 4, 16).exponents) - eta).max() < 1e-12
     r = rt.floquet(scaled, tol=1e-6)
     assert np.abs(np.sort_complex(r.exponents) - np.sort_complex(rt.floquet(plain, 8, 20).exponents)).max() <= 1e-6
+
+
+def test_the_complex_step_check_sees_a_term_that_acts_beyond_the_unit_states():
+    # a freeplay spring acting beyond |q| = 0.8 passed the 4 probes in [-1, 1]: complex step
+    # gave dg/dq = 1.96 for 6 at q = 1.3, and floquet of the linearized orbit said unstable
+    # (multipliers 2.20, 0.28) where it is stable (-0.591 +- 0.517j, as shooting)
+    w = 1.3
+
+    def g(q, v, p):
+        return 0.1 * v + q + 5 * np.maximum(np.abs(q) - 0.8, 0) ** 2 * np.sign(q) - np.cos(w * p)[:, None]
+
+    def jac(q, v, p):
+        return (1 + 10 * np.maximum(np.abs(q) - 0.8, 0))[:, :, None], np.full(q.shape + (1,), 0.1)
+
+    auto = rt.NonlinearSystem(1.0, g, period=2 * np.pi / w)
+    exact = rt.NonlinearSystem(1.0, g, jacobian=jac, period=2 * np.pi / w)
+    assert auto.jacobian_method == "finite-difference"
+    sol = rt.periodic(exact, 32, 8)
+    a = rt.floquet(rt.linearize(auto, sol), 32, 8)
+    b = rt.floquet(rt.linearize(exact, sol), 32, 8)
+    assert a.stable and b.stable
+    np.testing.assert_allclose(np.sort_complex(a.multipliers), np.sort_complex(b.multipliers), rtol=0, atol=1e-6)

@@ -243,20 +243,22 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
     iterate with residual 5e4 was taken for converged.  Called only when needed.  The step
     test counts only full steps (a step cut by the line search is not a sign of convergence).
 
-    ``unit`` (<= 1): the residual scale of a unit state, which replaces the 1 of the tests
-    above (:func:`_unit_scale`).  With the literal 1 the test was absolute: M and g both
+    ``unit`` (<= 1, or a callable giving it, called only when needed): the residual scale of
+    a unit state, which replaces the 1 of the tests above (:func:`_unit_scale`).  With the literal 1 the test was absolute: M and g both
     scaled by 1e-9 (the same physics) took the linearized guess, 4 % off, as converged.
 
     ``where`` and ``hint`` complete the error messages.  Returns (x, residual history, extra).
     """
-    history, scale = [], None
+    history = []
     res, step, extra, res2 = evaluate(x)
     for it in range(max_iterations + 1):
         history.append(res)
-        if scale is None:
-            scale = max(unit, res)
-        if res <= tol * scale and floor_scale is not None and res > tol * unit:
-            scale = min(scale, max(unit, floor_scale()))
+        scale = max(1.0, history[0])
+        if res <= tol * scale:  # the scales below only lower it: evaluated only when they can matter
+            u = unit() if callable(unit) else unit
+            scale = max(u, history[0])
+            if floor_scale is not None and res > tol * u:
+                scale = min(scale, max(u, floor_scale()))
         if res <= tol * scale:
             break
         if it == max_iterations:
@@ -370,7 +372,13 @@ def periodic_nonlinear(
     else:
         x = _guess_from(x0, d)
     history = []
-    unit = _unit_scale(lambda v: d.periodic_residual(v[None])[0], x)
+    units = []
+
+    def unit():  # (lazy: two residual evaluations, paid only when a residual is small enough to matter)
+        if not units:
+            units.append(_unit_scale(lambda v: d.periodic_residual(v[None])[0], x))
+        return units[0]
+
     if solver == "newton":
         def evaluate(x):
             R, dx, Phi, rcond = newton_step(x)
@@ -406,7 +414,7 @@ def periodic_nonlinear(
             x = sol.x.reshape(nt, ns, nd)
             R, _, Phi, rcond = newton_step(x)
             res = float(np.abs(R).max())
-            scale = max(unit, min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
+            scale = max(unit(), min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
             if res > 1e3 * tol * scale:
                 raise ConvergenceError(
                     f"Levenberg-Marquardt did not converge{where} ({sol.message}): residual max-norm {res:.3e}.",

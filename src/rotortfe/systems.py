@@ -320,9 +320,12 @@ def _fd_jacobians(g, q, qdot, psi):
     return jq, jv
 
 
-# Probe of the complex-step Jacobian: a few fixed pseudo-random states of both signs
-# (np.maximum or np.where can be right on one side of 0 only), every DOF perturbed.
-_PROBE_POINTS = 4
+# Probe of the complex-step Jacobian: fixed pseudo-random states of both signs (np.maximum or
+# np.where can be right on one side of 0 only), every DOF perturbed, magnitudes spread over
+# _PROBE_DECADES (a freeplay spring acting beyond |q| = 0.8 passed 4 probes in [-1, 1], and its
+# complex-step dg/dq was 1.96 for 6 at q = 1.3: a wrong stability verdict).
+_PROBE_POINTS = 12
+_PROBE_DECADES = (-2.0, 1.0)
 _PROBE_SEED = 20240607
 _PROBE_RTOL = 1e-5  # central differences are good to ~1e-10 relative: 1e-5 leaves a wide margin
 _PROBE_GTOL = 1e-8  # floor relative to |g|: FD roundoff is ~eps |g| / h = 2e-10 |g|
@@ -339,8 +342,9 @@ def _complex_step_ok(g, nd, period):
     analyticity.
     """
     rng = np.random.default_rng(_PROBE_SEED)
-    q = rng.uniform(-1.0, 1.0, (_PROBE_POINTS, nd))
-    qdot = rng.uniform(-1.0, 1.0, (_PROBE_POINTS, nd))
+    shape = (_PROBE_POINTS, nd)
+    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
     psi = rng.uniform(0.0, period, _PROBE_POINTS)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -411,13 +415,12 @@ class NonlinearSystem:
         comparisons on the states and casts to real (``np.asarray(q,
         dtype=float)``, ``np.real``) generally give a wrong complex-step
         derivative.  The constructor checks it: it compares the complex-step
-        Jacobian with central differences at a few fixed probe states (q, qdot
-        in [-1, 1], psi in [0, period)) and uses finite differences if they
-        disagree or g cannot be evaluated there.  It cannot see a non-analytic
-        term inactive at those states (a freeplay spring acting beyond |q| = 0.8
-        gave dg/dq = 1.96 for 6 at q = 1.3, and a wrong stability verdict), nor
-        one small against the other terms of its equation (a DOF in much smaller
-        units): give ``jacobian`` for such a g.
+        Jacobian with central differences at 12 fixed probe states (q, qdot of
+        both signs and magnitudes 0.01 to 10, psi in [0, period)) and uses finite
+        differences if they disagree or g cannot be evaluated there.  It cannot
+        see a non-analytic term inactive at all of those states, nor one small
+        against the other terms of its equation (a DOF in much smaller units):
+        give ``jacobian`` for such a g.
     period : float
         Period T in psi (default 2*pi).
     g_and_jacobian : callable or None
