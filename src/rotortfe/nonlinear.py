@@ -203,15 +203,15 @@ ARMIJO = 1e-4
 MAX_HALVINGS = 12
 
 
-def _unit_scale(residual, x):
-    """min(1, max|R(x + 1) - R(x)|): the residual scale of a unit change of the state (for :func:`_newton`).
+def _unit_scale(change):
+    """min(1, max|change|), ``change`` = R(x + 1) - R(x): the residual scale of a unit change of the state.
 
-    The residual carries the units of M q' (and of g): a small overall scale of the equations
-    (masses of a small device in SI units) made the residual tests absolute.  Never above 1, so
-    systems of ordinary scale are tested exactly as before.
+    For :func:`_newton`.  The residual carries the units of M q' (and of g): a small overall
+    scale of the equations (masses of a small device in SI units) made its residual tests
+    absolute.  Never above 1, so systems of ordinary scale are tested exactly as before.
     """
-    change = float(np.abs(residual(x + 1.0) - residual(x)).max())
-    return min(1.0, change) if np.isfinite(change) and change > 0.0 else 1.0
+    size = float(np.abs(change).max())
+    return min(1.0, size) if np.isfinite(size) and size > 0.0 else 1.0
 
 
 def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, unit=1.0):
@@ -349,12 +349,15 @@ def periodic_nonlinear(
         return (R, *d.step(blocks, R, route, rcond_min))
 
     zero = np.zeros((nt, ns, nd))
-    at_zero = []  # max|R(0)|: the residual scale of the forcing, independent of the start
+    at_zero = []  # R(0): the residual of the zero state, the forcing, independent of the start
+
+    def residual_at_zero():
+        if not at_zero:
+            at_zero.append(d.periodic_residual(zero[None])[0])
+        return at_zero[0]
 
     def forcing_scale():
-        if not at_zero:
-            at_zero.append(float(np.abs(d.periodic_residual(zero[None]))[0].max()))
-        return at_zero[0]
+        return float(np.abs(residual_at_zero()).max())
 
     if x0 is None:
         try:
@@ -367,16 +370,17 @@ def periodic_nonlinear(
                 "rotortfe.reference_nonlinear.periodic_shooting).",
                 rcond=exc.rcond, threshold=exc.threshold,
             ) from None
-        at_zero.append(float(np.abs(R).max()))
+        at_zero.append(R)
         x = zero + dx
     else:
         x = _guess_from(x0, d)
     history = []
     units = []
 
-    def unit():  # (lazy: two residual evaluations, paid only when a residual is small enough to matter)
+    def unit():  # (lazy: one residual evaluation, paid only when a residual is small enough to matter)
         if not units:
-            units.append(_unit_scale(lambda v: d.periodic_residual(v[None])[0], x))
+            ones = d.periodic_residual((zero + 1.0)[None])[0]
+            units.append(_unit_scale(np.ravel(ones) - np.ravel(residual_at_zero())))
         return units[0]
 
     if solver == "newton":
@@ -625,7 +629,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
         y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
         h_el = []
         if k == 0:  # (the elements share h and M: one scale serves them all)
-            unit = _unit_scale(lambda z: res(z)[:-1], y)
+            unit = _unit_scale(res(y + 1.0)[:-1] - res(y)[:-1])
         if solver == "newton":
             def evaluate(y):
                 r = res(y)
