@@ -461,8 +461,8 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
     """
     h = system.period / nt
     bound = h * eigenvalue_bound(system, points)
-    degree = None if ns is None else OSCILLATION_RESOLUTION * 2.0 * (ns - 1)  # largest omega h resolved
-    if bound <= STIFF_RESOLUTION and (degree is None or bound <= degree):
+    resolved = None if ns is None else OSCILLATION_RESOLUTION * 2.0 * (ns - 1)  # the largest omega h resolved
+    if bound <= STIFF_RESOLUTION and (resolved is None or bound <= resolved):
         return
     lam = state_eigenvalues(system, points)
     decay = float(np.max(-lam.real))
@@ -476,8 +476,8 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             AccuracyWarning, stacklevel=stacklevel)
         return
     omega = float(np.max(np.abs(lam.imag)))
-    if degree is not None and h * omega > degree:
-        need = int(np.ceil(system.period * omega / degree))
+    if resolved is not None and h * omega > resolved:
+        need = int(np.ceil(system.period * omega / resolved))
         warnings.warn(
             f"a multiplier lies outside the unit circle, but the mesh does not resolve the fastest oscillation "
             f"(omega = {omega:.3g} per rad, omega h / 2 = {h * omega / 2:.3g} on {nt} elements of degree "
