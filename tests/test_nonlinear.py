@@ -282,6 +282,43 @@ def test_newton_does_not_depend_on_the_overall_scale_of_the_equations(scale):
                                rt.march(base, [0.5], [0.0], 16, 10).q_end, rtol=0, atol=1e-12)
 
 
+def _in_units(u, cube):
+    """x'' + 0.2 x' + x + 0.5 cube(x) = 0.3 cos psi written for q = u x (the same physics)."""
+    return lambda q, v, psi: u * (0.2 * v / u + q / u + 0.5 * cube(q / u) - 0.3 * np.cos(psi)[:, None])
+
+
+@pytest.mark.parametrize("u", [1e-3, 1e-6, 1e-9])
+def test_newton_converges_relative_to_the_states_own_scale(u):
+    # the residual and step tests have absolute floors: one DOF in units 1e-6 stopped at residual
+    # 7e-13 <= 1e-12 with q 1.2e-5 off (relative); 1e-9: periodic 3.7e-3 off, march 4.7e-4
+    cube = lambda x: x**3  # noqa: E731
+    base = rt.NonlinearSystem(1.0, _in_units(1.0, cube))
+    scaled = rt.NonlinearSystem(1.0, _in_units(u, cube))
+    ref = rt.periodic(base, 16, 8)
+    for solver in ("newton", "lm"):
+        r = rt.periodic(scaled, 16, 8, solver=solver)
+        np.testing.assert_allclose(r.q_nodes / u, ref.q_nodes, rtol=0, atol=1e-12)
+    marched = rt.march(scaled, [0.5 * u], [0.0], 16, 8).q / u
+    np.testing.assert_allclose(marched, rt.march(base, [0.5], [0.0], 16, 8).q, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("u", [1e-3, 1e-6, 1e3])
+def test_finite_difference_jacobians_step_relative_to_the_states_scale(u):
+    # a non-analytic g (np.abs) gets central differences; their step had an absolute floor of
+    # 1e-6: in units 1e-6 the Floquet multipliers came out 0.24 off, in units 1e-3 5.7e-11
+    quadratic = lambda x: x * np.abs(x)  # noqa: E731
+    scaled = rt.NonlinearSystem(1.0, _in_units(u, quadratic))
+    assert scaled.jacobian_method == "finite-difference"
+    exact = rt.NonlinearSystem(1.0, _in_units(1.0, quadratic), jacobian=lambda q, v, psi: (
+        (1.0 + np.abs(q[:, 0]))[:, None, None], np.full((len(psi), 1, 1), 0.2)))
+    ref = rt.periodic(exact, 16, 8)
+    r = rt.periodic(scaled, 16, 8)
+    np.testing.assert_allclose(r.q_nodes / u, ref.q_nodes, rtol=0, atol=1e-12)
+    mult = rt.floquet(rt.linearize(scaled, r), 16, 8).multipliers
+    mult_ref = rt.floquet(rt.linearize(exact, ref), 16, 8).multipliers
+    np.testing.assert_allclose(np.sort_complex(mult), np.sort_complex(mult_ref), rtol=0, atol=1e-10)
+
+
 def test_a_complex_g_is_refused_by_name():
     # periodic() died in a raw numpy casting error; march() returned a complex q_end
     s = rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.1 * v - np.exp(1j * p)[:, None])

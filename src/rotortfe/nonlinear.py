@@ -28,7 +28,7 @@ from .element import ElementMatrices, check_counts, check_memory, element_blocks
 from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
-from .systems import LinearSystem, NonlinearSystem, _locked
+from .systems import LinearSystem, NonlinearSystem, _locked, _state_scales
 
 __all__ = [
     "periodic_nonlinear",
@@ -183,12 +183,19 @@ def _check(system, nt, ns, nq, solver):
     return nt, ns, nq
 
 
-def _fd_jacobian(fun, x, batch=64):
-    """Forward-difference Jacobian of a vectorized fun: (k, N) -> (k, N), in batches of columns."""
+def _fd_jacobian(fun, x, nd, batch=64):
+    """Forward-difference Jacobian of a vectorized fun: (k, N) -> (k, N), in batches of columns.
+
+    ``x`` holds nodal values, DOF-minor (index mod ``nd`` = the DOF).  The step of an unknown
+    is relative to max(|x_i|, its DOF's scale over x) (:func:`rotortfe.systems._state_scales`):
+    with the former floor of 1, LM on a DOF in units 1e-9 perturbed each unknown by 15 times
+    its size and returned a solution 1.2 (73x) off.
+    """
     f0 = fun(x[None])[0]
     N = x.size
     J = np.empty((f0.size, N))
-    step = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x))
+    scales = np.tile(_state_scales(x.reshape(-1, nd)), N // nd)
+    step = np.sqrt(np.finfo(float).eps) * np.maximum(scales, np.abs(x))
     for start in range(0, N, batch):  # batches bound memory; each batch is one vectorized call
         cols = np.arange(start, min(N, start + batch))
         X = np.repeat(x[None], cols.size, axis=0)
@@ -201,6 +208,9 @@ def _fd_jacobian(fun, x, batch=64):
 #: the residual falls to at most (1 - ARMIJO t) times its value; t halves down to 2^-MAX_HALVINGS.
 ARMIJO = 1e-4
 MAX_HALVINGS = 12
+#: Newton steps at most taken after the convergence tests pass while the last step is above
+#: sqrt(tol) of the state (:func:`_newton`): from 1e-3 relative two reach roundoff.
+POLISH_STEPS = 3
 
 
 def _unit_scale(change):
@@ -250,6 +260,7 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
     ``where`` and ``hint`` complete the error messages.  Returns (x, residual history, extra).
     """
     history = []
+    last = None  # max-norm of the last step taken
     res, step, extra, res2 = evaluate(x)
     for it in range(max_iterations + 1):
         history.append(res)
@@ -284,9 +295,28 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
             )
         x = x + t * dx
         res, step, extra, res2 = trial
+        last = float(np.abs(t * dx).max())
         if t == 1.0 and np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
             history.append(res)
             break
+    # Both tests above have an absolute floor (the 1, or the unit state's residual): for states
+    # far below 1 (a DOF in micrometres) they stop early, relative to the state.  One DOF in units
+    # 1e-6 stopped at residual 7e-13 <= 1e-12 with q 1e-5 off, relative.  So keep stepping while
+    # the last step was above sqrt(tol) of the state: Newton's next error is ~ its square.
+    size = float(np.abs(x).max())
+    if last is None and size > 0.0:  # converged at the start: the step from there tells
+        last = float(np.abs(step()).max())
+    for _ in range(POLISH_STEPS):
+        if last is None or last <= np.sqrt(tol) * size:
+            break
+        dx = step()
+        trial = evaluate(x + dx)
+        if not trial[0] <= tol * scale:  # (roundoff, or a wrong Jacobian: keep the converged iterate)
+            break
+        x = x + dx
+        res, step, extra, res2 = trial
+        history.append(res)
+        last, size = float(np.abs(dx).max()), float(np.abs(x).max())
     return x, history, extra
 
 
@@ -310,7 +340,9 @@ def periodic_nonlinear(
         (R(0): the residual of the zero state, the size of the forcing; a start far
         off does not loosen the test; u = min(1, max|R(x + 1) - R(x)|), the residual
         scale of a unit state, so that the test does not depend on the overall scale of
-        the equations) or a full Newton step is below tol * max(1, max|x|).
+        the equations) or a full Newton step is below tol * max(1, max|x|); then up to
+        POLISH_STEPS more steps while the last one exceeds sqrt(tol) * max|x|, so that
+        states far below 1 converge relative to themselves (:func:`_newton`).
     max_iterations : int
         Newton iterations from each start; for ``solver='lm'`` the budget is
         100 * max_iterations residual evaluations (MINPACK's ``max_nfev``).
@@ -409,7 +441,7 @@ def periodic_nonlinear(
                 return r[0]
             return r
 
-        jac = lambda v: _fd_jacobian(fun, np.asarray(v))  # noqa: E731 - the paper's FD Jacobian
+        jac = lambda v: _fd_jacobian(fun, np.asarray(v), nd)  # noqa: E731 - the paper's FD Jacobian
 
         def levenberg_marquardt(start, where):
             history.clear()
@@ -650,7 +682,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
                     return r[0]
                 return r
 
-            sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z)), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+            sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z), nd), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
             y = sol.x.reshape(ns - 1, nd)
             if h_el[-1] > 1e3 * tol * max(unit, h_el[0]):
                 raise ConvergenceError(f"Levenberg-Marquardt did not converge in element {k}: residual {h_el[-1]:.3e}.", residual=h_el[-1])

@@ -303,15 +303,33 @@ def _complex_step_jacobians(g, q, qdot, psi):
     return jq, jv
 
 
-def _fd_jacobians(g, q, qdot, psi):
-    """(dg/dq, dg/dqdot) by central differences, each (n, ND, ND); error ~1e-10 relative."""
+#: Central-difference step, relative to the state's scale: eps^(1/3) balances the truncation
+#: error (~step^2) against roundoff (~eps / step).
+FD_STEP = float(np.finfo(float).eps ** (1.0 / 3.0))
+
+
+def _state_scales(x):
+    """Per DOF, max over the points of |x[:, k]| (1 where that is 0 or not finite): shape (ND,)."""
+    s = np.abs(x).max(axis=0) if x.size else np.ones(x.shape[1:])
+    return np.where(np.isfinite(s) & (s > 0.0), s, 1.0)
+
+
+def _fd_jacobians(g, q, qdot, psi, unit_floor=False):
+    """(dg/dq, dg/dqdot) by central differences, each (n, ND, ND); error ~1e-10 relative.
+
+    The step of DOF k is FD_STEP * max(|x_k|, s_k), s_k the scale of x_k over the points of the
+    call (:func:`_state_scales`): with the former floor s_k = 1 a DOF in units 1e-3 was perturbed
+    by 1e-3 of itself, and the Floquet multipliers of a non-analytic g came out 5.6e-7 off
+    (1e-11 unscaled).  ``unit_floor``: s_k = 1 (the complex-step probe, whose states are fixed).
+    """
     g = _as_array(g)
     n, nd = q.shape
     jq = np.empty((n, nd, nd))
     jv = np.empty((n, nd, nd))
+    sq, sv = (np.ones(nd), np.ones(nd)) if unit_floor else (_state_scales(q), _state_scales(qdot))
     for k in range(nd):
-        hq = 1e-6 * np.maximum(1.0, np.abs(q[:, k]))
-        hv = 1e-6 * np.maximum(1.0, np.abs(qdot[:, k]))
+        hq = FD_STEP * np.maximum(sq[k], np.abs(q[:, k]))
+        hv = FD_STEP * np.maximum(sv[k], np.abs(qdot[:, k]))
         e = np.zeros((n, nd))
         e[:, k] = hq
         jq[:, :, k] = (g(q + e, qdot, psi) - g(q - e, qdot, psi)) / (2 * hq[:, None])
@@ -351,7 +369,7 @@ def _complex_step_ok(g, nd, period):
             warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
             g0 = np.asarray(g(q, qdot, psi), dtype=float)
             cs = np.concatenate(_complex_step_jacobians(g, q, qdot, psi), axis=2)  # (n, ND, 2 ND)
-            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi), axis=2)
+            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi, unit_floor=True), axis=2)
     except Exception:  # noqa: BLE001 - any failure means: use finite differences
         return False
     if g0.shape != (_PROBE_POINTS, nd) or not (np.isfinite(cs).all() and np.isfinite(fd).all()):
@@ -410,7 +428,8 @@ class NonlinearSystem:
         (``[:, i, k] = dg_i/dx_k``); checked for shape and finiteness at every
         call.  When None the Jacobian is taken by complex step (exact to
         roundoff) if g is complex-analytic, else by central finite differences
-        (~1e-10 relative).  Complex step needs g complex-analytic in q and
+        (~1e-10 relative; the step of each DOF relative to its scale over the
+        points of the call).  Complex step needs g complex-analytic in q and
         qdot: ``np.abs``, ``np.maximum``/``np.minimum``, ``np.where`` or other
         comparisons on the states and casts to real (``np.asarray(q,
         dtype=float)``, ``np.real``) generally give a wrong complex-step
