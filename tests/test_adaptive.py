@@ -160,13 +160,16 @@ def test_floquet_does_not_refuse_on_a_coarse_pilots_conditioning():
 
 
 def test_nt_multiple_puts_a_known_kink_on_an_element_end():
-    # K has a kink at psi = pi: inside a single element the estimate is fooled (documented);
-    # with nt_multiple=2 every mesh has an element end there and tol is met
+    # K has a kink at psi = pi: inside a single element the estimate is fooled -- (1, 23) had
+    # estimate 5e-5 for tol 1e-4 and a true error of 8e-3; the data check (a finer Gauss rule
+    # changed the response by 8e-3) now rejects it.  With nt_multiple=2 every mesh has an
+    # element end there and tol is met
     system = rt.LinearSystem(np.eye(1), 0.2, lambda p: (1.5 + 0.5 * np.abs(np.sin(p)))[:, None, None],
                              lambda p: np.cos(p)[:, None])
     ref = rt.periodic(system, 64, 16)  # element ends at the kink: converged to ~1e-13
-    fooled = rt.periodic(system, tol=1e-4)
-    assert fooled.nt == 1 and rt.reference.periodic_error(fooled, ref) > 1e-4  # the documented limit
+    unaligned = rt.periodic(system, tol=1e-4)
+    assert rt.reference.periodic_error(unaligned, ref) <= 1e-4
+    assert any(t[:2] == (1, 23) and t[2] > 1e-4 for t in unaligned.trials)  # the check's verdict
     for tol in (1e-4, 1e-8):
         r = rt.periodic(system, tol=tol, nt_multiple=2)
         assert r.nt % 2 == 0 and all(t[0] % 2 == 0 for t in r.trials)
@@ -296,3 +299,52 @@ def test_unknown_options_with_tol_are_named(solve):
     # Python's TypeError named the internal periodic_adaptive / floquet_adaptive
     with pytest.raises(rt.errors.InputTypeError, match=r"unexpected keyword argument\(s\) \['foo'\] with `tol`"):
         solve(rt.models.flapping(), tol=1e-6, foo=1)
+
+
+# --------------------------------------------------------------------------- data the Gauss rule aliases
+
+
+def _soft_forced(k, c, n, period=2 * np.pi):
+    """q'' + c q' + k q = cos(2 pi n psi / T) and its exact periodic response q(psi)."""
+    w = 2 * np.pi * n / period
+    system = rt.LinearSystem(1.0, c, k, lambda p: np.cos(w * p)[:, None], period=period)
+    H = 1.0 / (k - w * w + 1j * c * w)
+    return system, lambda psi: (H * np.exp(1j * w * psi)).real, abs(H)
+
+
+def test_data_error_tells_resolved_from_aliased_data():
+    assert rt.adaptive.data_error(rt.models.flapping(), 1, 16) < 1e-13
+    system, _, _ = _soft_forced(1e-3, 0.01, 7)
+    assert rt.adaptive.data_error(system, 1, 7) > 0.1  # cos 7 psi on 7 Gauss points
+
+
+@pytest.mark.parametrize("k, c, n, period", [(1e-3, 0.01, 7, 2 * np.pi), (1e-4, 0.1, 5, 1.0), (1.0, 0.1, 9, 2 * np.pi)])
+@pytest.mark.parametrize("tol", [1e-4, 1e-6])
+def test_periodic_tol_is_met_when_one_element_aliases_the_forcing(k, c, n, period, tol):
+    # (1, 7) aliased cos 7 psi into a mean force, and a soft spring turned it into q0 = 413 where
+    # the response is -0.0204: true error 2e4 for tol 1e-4, with an estimate of 6e-5
+    system, exact, amplitude = _soft_forced(k, c, n, period)
+    r = rt.periodic(system, tol=tol)
+    assert np.abs(r.q_nodes[:, 0] - exact(r.psi_nodes)).max() / amplitude <= tol
+
+
+def test_periodic_tol_refuses_what_roundoff_alone_exceeds():
+    # K = 1e-4 against a forcing at 12 /unit of psi: mean-load errors are amplified ~6e7, so the
+    # roundoff of the load integrals alone is ~6e-8 (the search ended at 1.3e-7 for tol 1e-8)
+    system, exact, amplitude = _soft_forced(1e-4, 0.1, 12, 1.0)
+    with pytest.raises(rt.errors.ConvergenceError, match="roundoff"):
+        rt.periodic(system, tol=1e-8)
+    r = rt.periodic(system, tol=1e-6)
+    assert np.abs(r.q_nodes[:, 0] - exact(r.psi_nodes)).max() / amplitude <= 1e-6
+
+
+@pytest.mark.parametrize("k1", [5e-5, 3e-4])
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_floquet_tol_is_met_when_one_element_aliases_the_stiffness(k1, tol):
+    # K = 1e-4 + k1 cos(10 pi psi), T = 1: (1, 4) aliased the mean stiffness; k1 = 3e-4 was called
+    # unstable (max Re eta +7.4e-4) where the exact max Re eta is -1.01e-3
+    system = rt.LinearSystem(1.0, 0.1, lambda p: (1e-4 + k1 * np.cos(10 * np.pi * p))[:, None, None], period=1.0)
+    eta = np.log(np.linalg.eigvals(transition_matrix_ivp(system)).astype(complex)) / system.period
+    r = rt.floquet(system, tol=tol)
+    assert rt.reference.exponent_error(r.exponents, eta) <= tol
+    assert r.stable

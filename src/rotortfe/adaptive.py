@@ -188,13 +188,38 @@ Limits (documented, measured on fresh random problems, not proven)
   error 4e-11, where resolving the 1000 /rev ringing would take (175, 24)).  The price
   that remains: a lightly damped fast mode of a periodic system that the harmonics do
   not reach is resolved anyway.
+* Data the Gauss rule cannot integrate.  Both estimates evaluate C, K and F at
+  (nearly) the trial's own Gauss points, so they cannot see data that varies too
+  fast for the element: one element of 7 points aliases cos 7 psi into a mean force,
+  and a soft spring (q'' + 0.01 q' + 1e-3 q = cos 7 psi) turned it into q0 = 413 where
+  the response is -0.0204 -- true error 2e4 for tol = 1e-4, estimate 6e-5; K = 1e-4 +
+  3e-4 cos 10 pi psi (T = 1) on (1, 4) was called unstable (max Re eta +7.4e-4, exact
+  -1.01e-3).  So before a trial is accepted, :func:`data_error` compares the Legendre
+  moments of degrees 0 .. DATA_DEGREE of C, K and F on every element by the trial's rule
+  with a rule of 2 NQ + DATA_EXTRA points.  These moments load the modes q = a + b psi
+  that only K and C hold, so their error is amplified by the response
+  (:func:`_periodic_amplification`, :func:`_floquet_amplification`: ~||Kbar^-1|| times
+  the loads, 4.9e4 for the soft spring above, ~3 for Eq. 49).  If error x amplification
+  exceeds DATA_TRIGGER * tol, the trial's mesh is solved again with the finer rule
+  (counted in ``cost``), and the trial is accepted only if the result changed by at most
+  tol; otherwise the later candidates must resolve the data.  When the amplified roundoff
+  of the moments (DATA_ROUNDOFF) alone exceeds tol, ConvergenceError says so (K = 1e-4
+  against cos 24 pi psi, T = 1: amplification 5.7e7, floor 5.7e-8; the search had
+  returned 1.3e-7 for tol = 1e-8).  On fresh problems of this kind (75 periodic cases: soft
+  and stiff springs forced at 3 ... 12 /rev, T = 1 and 2 pi, tol 1e-4 ... 1e-8; 20 Floquet
+  cases: K varying at 2 ... 9 /rev, tol 1e-4 ... 1e-10) 72 and 20 returned cases met tol
+  and 3 periodic ones raised that floor (1.9e-8 ... 5.7e-8 for tol 1e-8); before, 16 and 7
+  had missed tol, by up to 3e7.  No case of the table above needed the check (it is
+  unchanged); the moments cost two evaluations of the coefficients per accepted trial
+  (Eq. 49: periodic(tol=1e-8) 3.2 against 2.4 ms).
 * Smoothness is assumed.  For coefficients with a kink or step *inside* an
   element the Legendre coefficients decay algebraically, the next degrees do
   not carry the error and the estimate can be optimistic by orders of
   magnitude: M q'' + 0.2 q' + (1.5 + 0.5 |sin psi|) q = cos psi (kink at psi = pi)
-  with tol = 1e-4 ends at NT = 1, NS = 23 with estimate 5e-5 and true error
-  8e-3 (from tol = 1e-6 on the search picks NT = 2, the kink lands on an element
-  end and the estimate is right again).  The slow decay is not a usable signal (smooth problems showed observed
+  with tol = 1e-4 ended at NT = 1, NS = 23 with estimate 5e-5 and true error
+  8e-3.  The data check above now catches this one (a finer rule changes the
+  response by 8e-3; the search goes on to (2, 14), true error 3e-9), but a kink
+  whose moments the two rules integrate alike would pass.  The slow decay is not a usable signal (smooth problems showed observed
   decays down to 0.2 per degree from a coarse pilot, the kink 0.37).  For such
   coefficients give nt and ns with the kinks at element ends, or, for kinks at
   k T / m, ``nt_multiple=m`` (the kink above: ``nt_multiple=2`` ends at (2, 12),
@@ -272,6 +297,18 @@ _S_FLOQUET = 2.0  # floquet estimate = _S_FLOQUET * the dual-weighted estimate (
 _S_FLOQUET_NT1 = 4.0  # ... and this for a single element, whose raw estimate spreads twice as wide
 _MAX_TRIALS = 12
 _VELOCITY_GATE = 10.0  # end-velocity estimate / displacement estimate above which the former is used
+
+#: Data resolution ("Limits" in the module docstring): the Legendre moments of degrees 0 ..
+#: DATA_DEGREE of C, K and F on every element, by the trial's Gauss rule and by one of
+#: 2 NQ + DATA_EXTRA points, may differ by at most DATA_TRIGGER * tol / amplification (relative
+#: to the largest |entry| of each); a trial above it is accepted only if the solve with the
+#: finer rule agrees to tol.
+DATA_DEGREE = 2
+DATA_EXTRA = 8
+DATA_TRIGGER = 0.1
+#: The relative roundoff of the low moments of resolved data (measured 6e-16 ... 1.4e-14 for
+#: Eq. 49); amplified (see _periodic_amplification), it is a floor of the error.
+DATA_ROUNDOFF = 1e-15
 
 #: Search parameters (module docstring), tuned on the development, fresh and hold-out sets.
 #: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega T / 2 pi)), omega the
@@ -544,7 +581,173 @@ def _least_nt(cycles, margin):
     return least
 
 
-def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1):
+@lru_cache(maxsize=64)
+def _moment_rule(nq):
+    """Gauss points (nq,) and weights times P_0 .. P_DATA_DEGREE there (nq, DATA_DEGREE + 1) (leggauss: ~30 us)."""
+    tau, w = npleg.leggauss(nq)
+    weighted = w[:, None] * npleg.legvander(tau, DATA_DEGREE)
+    for a in (tau, weighted):
+        a.setflags(write=False)
+    return tau, weighted
+
+
+def _data_moments(system, nt, nq, forcing):
+    """{name: (moments (NT, DATA_DEGREE + 1, n), scale)} of the non-constant C, K (and F) by nq Gauss points."""
+    tau, weighted = _moment_rule(nq)
+    psi = (system.period / nt * (np.arange(nt)[:, None] + 0.5 * (tau + 1.0))).reshape(-1)
+    parts = [("C", system._c, system.damping), ("K", system._k, system.stiffness)]
+    if forcing:
+        parts.append(("F", system._f, system.forcing))
+    out = {}
+    for name, coefficient, values in parts:
+        if coefficient.is_constant:  # (integrated exactly by any rule)
+            continue
+        v = values(psi).reshape(nt, nq, -1)
+        out[name] = (np.einsum("qk,eqj->ekj", weighted, v), float(np.abs(v).max()))
+    return out
+
+
+def data_error(system, nt, ns, nq=None, forcing=True):
+    """How well the trial's Gauss rule integrates the data: the largest relative error of the low moments.
+
+    max over elements, degrees k = 0 .. DATA_DEGREE and entries of |int P_k d(psi)| by the NQ
+    points of the trial against 2 NQ + DATA_EXTRA points, relative to max |d| of that
+    coefficient (C, K, F each).  Smooth data resolved by the element gives roundoff (Eq. 49 on
+    (1, 16): 8e-15); data the rule aliases gives O(1): cos 7 psi on (1, 7) 0.83, whose aliased
+    mean force made the response 2e4 off.  The error of these moments acts on the modes
+    q = a + b psi that only the (possibly weak) K and C hold, so the response amplifies it.
+    """
+    nq = ns if nq is None else nq
+    coarse = _data_moments(system, nt, nq, forcing)
+    fine = _data_moments(system, nt, 2 * nq + DATA_EXTRA, forcing)
+    worst = 0.0
+    for name, (m, _) in coarse.items():
+        mf, scale = fine[name]
+        if scale > 0.0:
+            worst = max(worst, float(np.abs(m - mf).max()) / scale)
+    return worst
+
+
+def _mean_stiffness(system, points=64):
+    """K averaged over the period (``points`` samples), and max |C|, max |K| there."""
+    psi = np.linspace(0.0, system.period, points, endpoint=False)
+    C, K = system.damping(psi), system.stiffness(psi)
+    return K.mean(axis=0), float(np.abs(C).max()), float(np.abs(K).max())
+
+
+def _inverse_norm(A):
+    """||A^-1||_inf, inf if A is singular."""
+    try:
+        with np.errstate(all="ignore"):
+            n = float(np.abs(np.linalg.inv(A)).sum(axis=1).max())
+    except np.linalg.LinAlgError:
+        return np.inf
+    return n if np.isfinite(n) else np.inf
+
+
+def _periodic_amplification(system, r):
+    """How much the response amplifies an error of the low moments of the data, relative to max|q_h|.
+
+    The moments' errors act as loads on q = a + b psi, which only K (and C) hold: a relative error
+    eps of F, K or C moves q by about eps ||Kbar^-1|| (max|F|, max|K| max|q|, max|C| max|q'|), Kbar
+    the mean stiffness.  A soft spring forced above its frequency (q'' + 0.1 q' + 1e-4 q = cos 10 pi
+    psi, T = 1) has 1e7: a moment error of 1e-15 there is a response error of 1e-8.
+    """
+    Kbar, cmax, kmax = _mean_stiffness(system)
+    qmax = float(np.max(np.abs(r.q_nodes)))
+    if qmax == 0.0:
+        return 1.0
+    vmax = float(np.max(np.abs(r.qdot_ends)))
+    fmax = float(np.abs(system.forcing(np.linspace(0.0, system.period, 64, endpoint=False))).max())
+    return _inverse_norm(Kbar) * max(fmax / qmax, kmax, cmax * vmax / qmax)
+
+
+def _floquet_amplification(system, r=None):
+    """How much an exponent moves (1/rad) for a relative error of the low moments of C and K.
+
+    A relative error eps of K shifts the frequencies sqrt(eig(M^-1 Kbar)) by about eps ||M^-1||
+    max|K| / (2 omega_min), one of C the decay rates by eps ||M^-1|| max|C| / 2.
+    """
+    Kbar, cmax, kmax = _mean_stiffness(system)
+    minv = np.linalg.inv(system.M)
+    mnorm = float(np.abs(minv).sum(axis=1).max())
+    omega = float(np.sqrt(np.abs(np.linalg.eigvals(minv @ Kbar)).min()))
+    stiff = np.inf if omega == 0.0 else mnorm * kmax / (2.0 * omega)
+    return stiff + mnorm * cmax / 2.0
+
+
+class _DataGuard:
+    """Accept a trial whose Gauss rule may misintegrate the data only after a check with a finer rule.
+
+    ``amplification(result)`` (from the last trial whose estimate met tol) scales the limit of :func:`data_error`; ``check(result) -> change`` solves the trial's mesh
+    again with 2 NQ + DATA_EXTRA points and returns the change of the result in the units of
+    tol.  Once a trial has needed the check and failed it, later candidates must resolve the
+    data (``least``).
+    """
+
+    def __init__(self, system, tol, nq, forcing, amplification, check, what):
+        self.system, self.tol, self.nq, self.forcing, self.what = system, tol, nq, forcing, what
+        self.amplification, self.check = amplification, check
+        self.alpha = None
+        self.errors = {}
+        self.active = False
+
+    def resolved(self, nt, ns, result=None):
+        if result is not None or self.alpha is None:  # (from the trial at hand: a trial that aliases has a q_h far off)
+            alpha = self.amplification(result)
+            self.alpha = alpha if np.isfinite(alpha) else np.inf
+            floor = self.alpha * DATA_ROUNDOFF
+            if floor > self.tol:
+                raise ConvergenceError(
+                    f"{self.what}: the result is limited by roundoff to about {floor:.1e}, above tol = "
+                    f"{self.tol:.1e}: it amplifies errors of the mean loads by about {self.alpha:.1e} (a soft "
+                    "mean stiffness against loads or coefficients that vary fast), so roundoff in their "
+                    "integrals alone exceeds tol; a finer mesh cannot help.",
+                    residual=floor,
+                )
+        return self._error(nt, ns) <= DATA_TRIGGER * self.tol / max(1.0, self.alpha)
+
+    def _error(self, nt, ns):
+        key = (nt, ns)
+        if key not in self.errors:
+            self.errors[key] = data_error(self.system, nt, ns, self.nq, self.forcing)
+        return self.errors[key]
+
+    def least(self, nt_max):
+        """NS -> the least NT <= nt_max (doubling, then bisection) whose rule resolves the data, or None.
+
+        Resolved to DATA_TRIGGER * tol / amplification, or to 10 DATA_ROUNDOFF where that is
+        below roundoff (a trial there is still checked with the finer rule before acceptance).
+        """
+        limit = max(DATA_TRIGGER * self.tol / max(1.0, self.alpha), 10.0 * DATA_ROUNDOFF)
+
+        def least(ns):
+            hi = 1
+            while self._error(hi, ns) > limit:
+                if hi >= nt_max:
+                    return None
+                hi = min(2 * hi, nt_max)
+            lo = hi // 2  # (not resolved, or 0)
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (lo, mid) if self._error(mid, ns) <= limit else (mid, hi)
+            return hi
+        return least
+
+
+def _combined(*leasts):
+    """The least NT that meets every one of ``leasts`` (None entries ignored; None if one gives None)."""
+    leasts = [f for f in leasts if f is not None]
+    if not leasts:
+        return None
+
+    def least(ns):
+        values = [f(ns) for f in leasts]
+        return None if any(v is None for v in values) else max(values)
+    return least
+
+
+def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1, data=None):
     """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`).
 
     Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).
@@ -570,7 +773,15 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
         trials.append((nt, ns, float(est)))
         # (an estimate of 0 is a zero response, exact on any mesh)
         if est <= tol and (est == 0.0 or guard is None or guard.accepts(nt, ns)):
-            return result, est, cost, tuple(trials)
+            if est == 0.0 or data is None or data.resolved(nt, ns, result):
+                return result, est, cost, tuple(trials)
+            # the rule aliases the data, which the estimate (on the same data) cannot see
+            change = data.check(result)
+            cost += nt * ns * system.nd  # (the check is a solve of the same size)
+            trials.append((nt, ns, float(max(est, change))))
+            if change <= tol:
+                return result, max(est, change), cost, tuple(trials)
+            data.active = True
         if model is None:
             reason = f"the estimate {est:.1e} gives nothing to refine from (tol = {tol:.1e})"
             break
@@ -581,9 +792,10 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
             return _next_discretization(log_target + np.log(safety) * model[4], fit, nt_max, tried, last,
                                         params["h_power"], nt_multiple, min_nt)
 
-        nxt = candidate(None if guard is None else guard.min_nt)
+        data_least = data.least(nt_max) if data is not None and data.active else None
+        nxt = candidate(_combined(None if guard is None else guard.min_nt, data_least))
         if guard is not None and nxt is not None and not guard.accepts(*nxt):
-            nxt = candidate(guard.min_nt)  # a trial that could not be accepted would be wasted
+            nxt = candidate(_combined(guard.min_nt, data_least))  # a trial that could not be accepted would be wasted
         if nxt is None:
             reason = (f"no untried discretization with NS in [{_NS_MIN}, {NS_RANGE[1]}] and NT <= {nt_max} "
                       f"(multiples of {nt_multiple}) is predicted to meet tol = {tol:.1e}")
@@ -658,8 +870,17 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
             return est, None, 0.0
         return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
 
+    def check(r):  # the same mesh with a rule that resolves the data better (_DataGuard)
+        fine = periodic_linear(system, r.nt, r.ns, 2 * r.nq + DATA_EXTRA, method, rcond_min)
+        qmax = float(np.max(np.abs(r.q_nodes)))
+        vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
+        return max(float(np.max(np.abs(fine.q_nodes - r.q_nodes))) / qmax,
+                   float(np.max(np.abs(fine.qdot_ends - r.qdot_ends))) / vmax)
+
+    data = _DataGuard(system, tol, nq, True, lambda r: _periodic_amplification(system, r), check,
+                      "periodic(tol=...)")
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH,
-                                   nt_multiple=nt_multiple)
+                                   nt_multiple=nt_multiple, data=data)
     values = {f.name: getattr(r, f.name) for f in fields(PeriodicResult)}
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
@@ -725,8 +946,17 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
         log_e = np.log(est) if np.isfinite(est) else 0.0
         return est, (log_e, -prior, r.nt, r.ns, 1.0), np.log(tol)
 
+    def check(r):  # the same mesh with a rule that resolves the data better (_DataGuard)
+        fine = transition_correction(system, r.nt, r.ns, 2 * r.nq + DATA_EXTRA).transition_matrix
+        lam = np.linalg.eigvals(fine)
+        # each exponent against the nearest of the finer rule's (multipliers compared: no branch of log)
+        ratio = r.multipliers[:, None] / lam[None, :]
+        return float(np.abs(np.log(ratio)).min(axis=1).max()) / system.period
+
+    data = _DataGuard(system, tol, nq, False, lambda r: _floquet_amplification(system), check,
+                      "floquet(tol=...)")
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH,
-                                   cycles=lambda: cycles, nt_multiple=nt_multiple)
+                                   cycles=lambda: cycles, nt_multiple=nt_multiple, data=data)
     for w in notes[id(r)]:
         warnings.warn(w.message, w.category, stacklevel=3)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}
