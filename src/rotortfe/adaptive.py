@@ -628,52 +628,67 @@ def data_error(system, nt, ns, nq=None, forcing=True):
     return worst
 
 
-def _mean_stiffness(system, points=64):
-    """K averaged over the period (``points`` samples), and max |C|, max |K| there."""
+def _data_samples(system, points=64):
+    """Kbar, K averaged over the period, and the entrywise max |C|, |K| over ``points`` samples."""
     psi = np.linspace(0.0, system.period, points, endpoint=False)
     C, K = system.damping(psi), system.stiffness(psi)
-    return K.mean(axis=0), float(np.abs(C).max()), float(np.abs(K).max())
+    return K.mean(axis=0), np.abs(C).max(axis=0), np.abs(K).max(axis=0)
 
 
-def _inverse_norm(A):
-    """||A^-1||_inf, inf if A is singular."""
+def _abs_inverse(A):
+    """|A^-1| entrywise, or None if A is singular (or its inverse not finite)."""
     try:
         with np.errstate(all="ignore"):
-            n = float(np.abs(np.linalg.inv(A)).sum(axis=1).max())
+            inv = np.abs(np.linalg.inv(A))
     except np.linalg.LinAlgError:
-        return np.inf
-    return n if np.isfinite(n) else np.inf
+        return None
+    return inv if np.isfinite(inv).all() else None
 
 
 def _periodic_amplification(system, r):
-    """How much the response amplifies an error of the low moments of the data, relative to max|q_h|.
+    """How much the response amplifies an error of the low moments of the data, relative to q_h.
 
-    The moments' errors act as loads on q = a + b psi, which only K (and C) hold: a relative error
-    eps of F, K or C moves q by about eps ||Kbar^-1|| (max|F|, max|K| max|q|, max|C| max|q'|), Kbar
-    the mean stiffness.  A soft spring forced above its frequency (q'' + 0.1 q' + 1e-4 q = cos 10 pi
-    psi, T = 1) has 1e7: a moment error of 1e-15 there is a response error of 1e-8.
+    The moments' errors act as loads on q = a + b psi, which only K (and C) hold: relative
+    errors eps of F, K and C load DOF i by about eps L_i, L_i = |F_i| + sum_j (|K_ij| max|q_j|
+    + |C_ij| max|q'_j|) (maxima over the period), and move q by about eps |Kbar^-1| L, Kbar the
+    mean stiffness.  The amplification is the largest of these per DOF relative to max|q_d| of
+    that DOF, so that it does not depend on the units of the DOFs (an inf-norm of Kbar^-1 had
+    1e10 for a 2-DOF system in units 1e-3 and 1e2).  A soft spring forced above its frequency
+    (q'' + 0.1 q' + 1e-4 q = cos 10 pi psi, T = 1) has 1e7: a moment error of 1e-15 there is
+    a response error of 1e-8.
     """
-    Kbar, cmax, kmax = _mean_stiffness(system)
-    qmax = float(np.max(np.abs(r.q_nodes)))
-    if qmax == 0.0:
+    Kbar, cabs, kabs = _data_samples(system)
+    qd = np.abs(r.q_nodes).max(axis=0)
+    if not qd.any():
         return 1.0
-    vmax = float(np.max(np.abs(r.qdot_ends)))
-    fmax = float(np.abs(system.forcing(np.linspace(0.0, system.period, 64, endpoint=False))).max())
-    return _inverse_norm(Kbar) * max(fmax / qmax, kmax, cmax * vmax / qmax)
+    vd = np.abs(r.qdot_ends).max(axis=0)
+    fabs = np.abs(system.forcing(np.linspace(0.0, system.period, 64, endpoint=False))).max(axis=0)
+    inv = _abs_inverse(Kbar)
+    if inv is None:
+        return np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_dof = (inv @ (fabs + kabs @ qd + cabs @ vd)) / qd
+    per_dof = per_dof[qd > 0]
+    return float(per_dof.max()) if np.isfinite(per_dof).all() else np.inf
+
+
+def _spectral_radius(A):
+    return float(np.abs(np.linalg.eigvals(A)).max())
 
 
 def _floquet_amplification(system, r=None):
     """How much an exponent moves (1/rad) for a relative error of the low moments of C and K.
 
-    A relative error eps of K shifts the frequencies sqrt(eig(M^-1 Kbar)) by about eps ||M^-1||
-    max|K| / (2 omega_min), one of C the decay rates by eps ||M^-1|| max|C| / 2.
+    A relative error eps of K shifts the frequencies sqrt(eig(M^-1 Kbar)) by about eps rho(|M^-1|
+    |K|) / (2 omega_min), one of C the decay rates by eps rho(|M^-1| |C|) / 2 (rho the spectral
+    radius, of the entrywise |.|: unchanged by a change of units of the DOFs).
     """
-    Kbar, cmax, kmax = _mean_stiffness(system)
+    Kbar, cabs, kabs = _data_samples(system)
     minv = np.linalg.inv(system.M)
-    mnorm = float(np.abs(minv).sum(axis=1).max())
     omega = float(np.sqrt(np.abs(np.linalg.eigvals(minv @ Kbar)).min()))
-    stiff = np.inf if omega == 0.0 else mnorm * kmax / (2.0 * omega)
-    return stiff + mnorm * cmax / 2.0
+    stiff = _spectral_radius(np.abs(minv) @ kabs)
+    stiff = (np.inf if stiff > 0.0 else 0.0) if omega == 0.0 else stiff / (2.0 * omega)
+    return stiff + _spectral_radius(np.abs(minv) @ cabs) / 2.0
 
 
 class _DataGuard:
