@@ -302,6 +302,25 @@ def test_newton_converges_relative_to_the_states_own_scale(u):
     np.testing.assert_allclose(marched, rt.march(base, [0.5], [0.0], 16, 8).q, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("D, S", [(1e12, 1.0), (1e6, 1e-13), (1e6, 1e-9), (1e-3, 1e6), (1e-6, 1e9)])
+def test_rescaled_states_and_equations_give_the_same_orbit(D, S):
+    # q = D p with the equations times S (the same physics).  Found by a probe: D = 1e12 (|p| ~ 2e-12)
+    # stopped at steps of 5 % of the state (9e-3 off); D = 1e6, S = 1e-13 returned an orbit 130 % off
+    # (Newton and LM: the residual test was absolute against terms of 1e-13); D = 1e-3, S = 1e6 made
+    # march raise "the Jacobian is singular or wrong" at residual 1.7e-8, roundoff of terms of 1e6
+    w = 1.2
+    g = lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - 2.0 * np.cos(w * p)[:, None]  # noqa: E731
+    base = rt.NonlinearSystem(1.0, g, period=2 * np.pi / w)
+    scaled = rt.NonlinearSystem(S * D, lambda p, pd, ps: S * g(D * p, D * pd, ps), period=2 * np.pi / w)
+    ref = rt.periodic(base, 16, 8)
+    for solver in ("newton", "lm"):
+        r = rt.periodic(scaled, 16, 8, solver=solver)
+        np.testing.assert_allclose(D * r.q_nodes, ref.q_nodes, rtol=0, atol=1e-10)
+    marched = rt.march(scaled, [0.5 / D], [-0.3 / D], 16, 8, revolutions=3)
+    np.testing.assert_allclose(D * marched.q_end, rt.march(base, [0.5], [-0.3], 16, 8, revolutions=3).q_end,
+                               rtol=0, atol=1e-9)
+
+
 @pytest.mark.parametrize("u", [1e-3, 1e-6, 1e3])
 def test_finite_difference_jacobians_step_relative_to_the_states_scale(u):
     # a non-analytic g (np.abs) gets central differences; their step had an absolute floor of

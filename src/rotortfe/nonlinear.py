@@ -208,29 +208,36 @@ def _fd_jacobian(fun, x, nd, batch=64):
 #: the residual falls to at most (1 - ARMIJO t) times its value; t halves down to 2^-MAX_HALVINGS.
 ARMIJO = 1e-4
 MAX_HALVINGS = 12
-#: Newton steps at most taken after the convergence tests pass while the last step is above
-#: sqrt(tol) of the state (:func:`_newton`): from 1e-3 relative two reach roundoff.
-POLISH_STEPS = 3
 
 
-def _unit_scale(change):
-    """min(1, max|change|), ``change`` = R(x + 1) - R(x): the residual scale of a unit change of the state.
+def _unit_scale(*changes):
+    """min(1, max|change|) over ``changes`` = R(x + s) - R(x): the residual scale of a unit state (s = 1)
+    and of a change of the state by its own size (s = its scale per DOF, :func:`rotortfe.systems._state_scales`).
 
-    For :func:`_newton`.  The residual carries the units of M q' (and of g): a small overall
-    scale of the equations (masses of a small device in SI units) made its residual tests
-    absolute.  Never above 1, so systems of ordinary scale are tested exactly as before.
+    For :func:`_newton`.  The residual carries the units of M q' (and of g), the state those of
+    q: with the literal 1 of the tests, M and g both scaled by 1e-9 (the same physics) took the
+    linearized guess (4 % off) for converged; with the unit state alone, one DOF in units 1e-6
+    (a unit change of it is 1e6 of its size) stopped 1.2e-5 off, and a state of 2e-6 whose
+    equations are scaled by 1e-13 was 130 % off.  Never above 1, so systems of ordinary scale
+    are tested as before, and a far-off start (states of 1e16) cannot loosen the test.
     """
-    size = float(np.abs(change).max())
-    return min(1.0, size) if np.isfinite(size) and size > 0.0 else 1.0
+    sizes = [float(np.abs(c).max()) for c in changes]
+    sizes = [x for x in sizes if np.isfinite(x) and x > 0.0]
+    return min([1.0, *sizes])
 
 
-def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, unit=1.0):
+def _terms_scale(residual, x):
+    """max|R(2x) - R(x)|: the size of the terms of R at x (inertia included), for Newton's roundoff test."""
+    return float(np.abs(residual(2.0 * x) - residual(x)).max())
+
+
+def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, unit=1.0, terms=None):
     """Newton's iteration shared by both modes, with a backtracking line search.
 
     ``evaluate(x) -> (max-norm of the residual, step, extra, 2-norm of the residual)``:
     ``step()`` returns the Newton correction (computed only when needed), ``extra``
     is passed back from the last evaluation.  Stops when the max-norm is below
-    tol * max(1, initial max-norm) or the step below tol * max(1, max|x|).
+    tol * max(u, initial max-norm) (``unit`` below) or a full step below tol * max|x|.
 
     The full step is tried first and kept whenever it lowers either norm by the
     Armijo factor, so near the solution this is plain Newton (quadratic, no extra
@@ -247,32 +254,37 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
     1e12 or stalling at 3e-5) and the max-norm test alone in 38.
 
     ``floor_scale``: optional callable giving a residual scale independent of the start
-    (e.g. max|R(0)|, the forcing): the residual must then also be below tol * max(1,
+    (e.g. max|R(0)|, the forcing): the residual must then also be below tol * max(u,
     floor_scale()), so that a start far off (a huge initial residual) does not loosen the
     test -- a start near a resonance of the linearized problem had residuals of 1e16, and an
     iterate with residual 5e4 was taken for converged.  Called only when needed.  The step
     test counts only full steps (a step cut by the line search is not a sign of convergence).
 
-    ``unit`` (<= 1, or a callable giving it, called only when needed): the residual scale of
-    a unit state, which replaces the 1 of the tests above (:func:`_unit_scale`).  With the literal 1 the test was absolute: M and g both
-    scaled by 1e-9 (the same physics) took the linearized guess, 4 % off, as converged.
+    ``unit`` (or a callable giving it, called once): the residual scale of a unit state and
+    of a change of the state by its own size, at most 1 (:func:`_unit_scale`).
+
+    ``terms``: optional callable, the size of the terms of R at an iterate
+    (:func:`_terms_scale`).  When no step lowers the residual, or the iterations run out,
+    and it is already below tol times that, the iterate is converged to roundoff and is
+    returned: in units of 1e-3 with the equations times 1e6, an element of a march stalled
+    at residual 1.7e-8 against a test of 1e-12 (inertia terms of ~4e8) and raised "the
+    Jacobian is singular or wrong".
 
     ``where`` and ``hint`` complete the error messages.  Returns (x, residual history, extra).
     """
     history = []
-    last = None  # max-norm of the last step taken
     res, step, extra, res2 = evaluate(x)
+    u = unit() if callable(unit) else unit
     for it in range(max_iterations + 1):
         history.append(res)
-        scale = max(1.0, history[0])
-        if res <= tol * scale:  # the scales below only lower it: evaluated only when they can matter
-            u = unit() if callable(unit) else unit
-            scale = max(u, history[0])
-            if floor_scale is not None and res > tol * u:
-                scale = min(scale, max(u, floor_scale()))
+        scale = max(u, history[0])
+        if res <= tol * scale and floor_scale is not None and res > tol * u:  # (floor_scale only when it matters)
+            scale = min(scale, max(u, floor_scale()))
         if res <= tol * scale:
             break
         if it == max_iterations:
+            if terms is not None and res <= tol * terms(x):
+                break  # converged to the roundoff of the residual's terms
             raise ConvergenceError(
                 f"Newton did not converge{where} in {max_iterations} iterations: residual max-norm {res:.3e} "
                 f"(tolerance {tol * scale:.1e}).",
@@ -287,6 +299,8 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
                 break
             t *= 0.5
         else:
+            if terms is not None and res <= tol * terms(x):
+                break  # converged to the roundoff of the residual's terms
             raise ConvergenceError(
                 f"Newton did not converge{where}: no step along the Newton direction lowers the residual max-norm "
                 f"{res:.3e} (after {it} iterations, halved to {2 * t:.1e}); the Jacobian is singular or wrong there "
@@ -295,28 +309,10 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
             )
         x = x + t * dx
         res, step, extra, res2 = trial
-        last = float(np.abs(t * dx).max())
-        if t == 1.0 and np.abs(dx).max() <= tol * max(1.0, np.abs(x).max()):
+        # (relative to the state: with max(1, max|x|) a state of 2e-12 stopped at steps of 5 % of it)
+        if t == 1.0 and np.abs(dx).max() <= tol * np.abs(x).max():
             history.append(res)
             break
-    # Both tests above have an absolute floor (the 1, or the unit state's residual): for states
-    # far below 1 (a DOF in micrometres) they stop early, relative to the state.  One DOF in units
-    # 1e-6 stopped at residual 7e-13 <= 1e-12 with q 1e-5 off, relative.  So keep stepping while
-    # the last step was above sqrt(tol) of the state: Newton's next error is ~ its square.
-    size = float(np.abs(x).max())
-    if last is None and size > 0.0:  # converged at the start: the step from there tells
-        last = float(np.abs(step()).max())
-    for _ in range(POLISH_STEPS):
-        if last is None or last <= np.sqrt(tol) * size:
-            break
-        dx = step()
-        trial = evaluate(x + dx)
-        if not trial[0] <= tol * scale:  # (roundoff, or a wrong Jacobian: keep the converged iterate)
-            break
-        x = x + dx
-        res, step, extra, res2 = trial
-        history.append(res)
-        last, size = float(np.abs(dx).max()), float(np.abs(x).max())
     return x, history, extra
 
 
@@ -338,11 +334,10 @@ def periodic_nonlinear(
     tol : float
         Convergence when max|R| <= tol * max(u, min(max|R(initial guess)|, max|R(0)|))
         (R(0): the residual of the zero state, the size of the forcing; a start far
-        off does not loosen the test; u = min(1, max|R(x + 1) - R(x)|), the residual
-        scale of a unit state, so that the test does not depend on the overall scale of
-        the equations) or a full Newton step is below tol * max(1, max|x|); then up to
-        POLISH_STEPS more steps while the last one exceeds sqrt(tol) * max|x|, so that
-        states far below 1 converge relative to themselves (:func:`_newton`).
+        off does not loosen the test; u = max|R(sigma) - R(0)|, sigma the size of each
+        DOF over the initial guess: the residual scale of a change of the state by its own
+        size, so that the test depends neither on the units of the state nor on those of
+        the equations) or a full Newton step is below tol * max|x| (:func:`_newton`).
     max_iterations : int
         Newton iterations from each start; for ``solver='lm'`` the budget is
         100 * max_iterations residual evaluations (MINPACK's ``max_nfev``).
@@ -409,11 +404,17 @@ def periodic_nonlinear(
     history = []
     units = []
 
-    def unit():  # (lazy: one residual evaluation, paid only when a residual is small enough to matter)
+    sigma = _state_scales(np.reshape(x, (-1, nd)))  # (ND,): the size of the start iterate, per DOF
+
+    def unit():  # (two residual evaluations, once)
         if not units:
-            ones = d.periodic_residual((zero + 1.0)[None])[0]
-            units.append(_unit_scale(np.ravel(ones) - np.ravel(residual_at_zero())))
+            r0 = np.ravel(residual_at_zero())
+            changes = [np.ravel(d.periodic_residual((zero + s)[None])[0]) - r0 for s in (1.0, sigma)]
+            units.append(_unit_scale(*changes))
         return units[0]
+
+    def terms(x):  # the roundoff scale of the residual at x (_newton)
+        return _terms_scale(lambda y: d.periodic_residual(y[None])[0], x)
 
     if solver == "newton":
         def evaluate(x):
@@ -422,14 +423,14 @@ def periodic_nonlinear(
 
         hint = NEARBY_START_HINT
         try:
-            x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale, unit)
+            x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale, unit, terms)
         except ConvergenceError as failed:
             if x0 is not None:
                 raise
             # from the linearized guess: let the marching mode settle onto an attracting orbit first
             settled = _settled_guess(system, nt, ns, nq, x, failed)
             x, history, (Phi, rcond) = _newton(evaluate, settled, tol, max_iterations, " (from the settled march)",
-                                               hint, forcing_scale, unit)
+                                               hint, forcing_scale, unit, terms)
         iterations = len(history) - 1
     else:
         def fun(v):
@@ -445,7 +446,7 @@ def periodic_nonlinear(
 
         def levenberg_marquardt(start, where):
             history.clear()
-            sol = least_squares(fun, start.reshape(-1), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+            sol = least_squares(fun, start.reshape(-1), jac=jac, method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15,
                                 max_nfev=100 * max_iterations)
             x = sol.x.reshape(nt, ns, nd)
             R, _, Phi, rcond = newton_step(x)
@@ -661,7 +662,8 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
         y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
         h_el = []
         if k == 0:  # (the elements share h and M: one scale serves them all)
-            unit = _unit_scale(res(y + 1.0)[:-1] - res(y)[:-1])
+            r_y = res(y)[:-1]
+            unit = _unit_scale(res(y + 1.0)[:-1] - r_y, res(y + _state_scales(np.vstack([q[None], y])))[:-1] - r_y)
         if solver == "newton":
             def evaluate(y):
                 r = res(y)
@@ -673,7 +675,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
                 return float(np.abs(r[:-1]).max()), step, None, float(np.linalg.norm(r[:-1]))
 
             y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}", "Use shorter elements (larger nt).",
-                                 unit=unit)
+                                 unit=unit, terms=lambda y: _terms_scale(lambda z: res(z)[..., :-1, :], y))
         else:
             def fun(z):
                 r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
@@ -682,7 +684,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
                     return r[0]
                 return r
 
-            sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z), nd), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+            sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z), nd), method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
             y = sol.x.reshape(ns - 1, nd)
             if h_el[-1] > 1e3 * tol * max(unit, h_el[0]):
                 raise ConvergenceError(f"Levenberg-Marquardt did not converge in element {k}: residual {h_el[-1]:.3e}.", residual=h_el[-1])
