@@ -33,8 +33,14 @@ return (the true q' errors were 0.1 of it on coarse meshes, down to 1e-5 on fine
 displacement estimate: at most 7.0x it over the 1872 trials of the study sets below
 (median 0.91); above 10x it is taken as the estimate.  The light DOF then meets
 tol for eps = 1e-2 ... 1e-6 and tol = 1e-4 ... 1e-8 (true 1.5e-9 for tol 1e-6 at
-eps = 1e-6, was 5.9e-8); at eps = 1e-8 and 1e-10 the estimate is still 3-6x
-optimistic at some tolerances or the search gives up (ConvergenceError).  The local systems are not counted in
+eps = 1e-6, was 5.9e-8).  Below that the end velocities are limited by roundoff: a
+light DOF's end momentum is the small difference of its element's momentum balance
+(terms T_d ~ h (|K| |q| + |C| |q'| + |F|)), so q' carries ~eps (|M^-1| T)_d, which
+falls like h, not with NS.  That floor (x _VELOCITY_ROUNDOFF = 8) is part of the estimate,
+and a trial above tol / 2 sets the least NT of the next one.  Measured (this system,
+tol 1e-4, 1e-6, 1e-8): eps = 1e-8 meets all three (the last at (1159, 6); before, 6.1e-8
+for tol 1e-8 was returned); eps = 1e-10 meets 1e-4, misses 1e-6 (7.2e-6 at (1177, 9)) and
+gives up at 1e-8 (before: 1.3e-4 returned for 1e-4, gave up at the others).  The local systems are not counted in
 ``cost`` (they are not trial solves: 2 ND NT unknowns in total, against the
 NS ND NT of the trial).  For the decay used by the prediction, sigma is half
 the log ratio of the bubble coefficients to the last two Legendre
@@ -243,10 +249,13 @@ Limits (documented, measured on fresh random problems, not proven)
   :class:`~rotortfe.errors.ConvergenceError` is raised (the
   critically damped q'' + 2 q' + q = 0, floor 2e-7, meets tol = 1e-4 and
   refuses 1e-8).
-* Roundoff is not in the periodic estimate (except near resonance, above): the true error has a floor of ~1e-13
-  relative for the periodic response (~1e-12 for NT > 30 or NS > 20) and ~1e-12 for the
-  exponents (more when the eigenvalues are ill conditioned), below which the
-  estimate keeps falling while the error does not.
+* Roundoff is not in the periodic estimate (except near resonance, for light DOFs and
+  for data that amplify it, above): the true error has a floor of ~1e-14 relative for the
+  periodic response (q'' + 0.1 q' + 4 q = cos psi, NS = 10: 2e-15 at NT = 16, 1.2e-14 at
+  NT = 2048, where it grew like NT^2 to 1.7e-9 before the condensation worked with
+  displacements relative to each element's start, :func:`rotortfe.marching._condense`)
+  and ~1e-12 for the exponents (more when the eigenvalues are ill conditioned), below
+  which the estimate keeps falling while the error does not.
   Hence tol below 1e-11 raises :class:`~rotortfe.errors.InputError`.
 * NS is kept in [4, 24] and NT <= ``nt_max``; if no candidate meets tol a
   :class:`~rotortfe.errors.ConvergenceError` is raised.
@@ -297,6 +306,11 @@ _S_FLOQUET = 2.0  # floquet estimate = _S_FLOQUET * the dual-weighted estimate (
 _S_FLOQUET_NT1 = 4.0  # ... and this for a single element, whose raw estimate spreads twice as wide
 _MAX_TRIALS = 12
 _VELOCITY_GATE = 10.0  # end-velocity estimate / displacement estimate above which the former is used
+#: Roundoff floor of the end velocities, in units of eps (|M^-1| T)_d / max|q'|, T_d = h max(sum_b
+#: |K_db| max|q_b| + |C_db| max|q'_b| + |F_d|) the terms of an element's momentum balance: a light
+#: DOF's P_end is their small difference, and q' = M^-1 P_end (Eq. 34).  Measured true / (eps ...)
+#: on random 2-3 DOF systems with a DOF of mass 1e-6 and 1e-8 on 6 meshes: 0.27 ... 2.6.
+_VELOCITY_ROUNDOFF = 8.0
 
 #: Data resolution ("Limits" in the module docstring): the Legendre moments of degrees 0 ..
 #: DATA_DEGREE of C, K and F on every element, by the trial's Gauss rule and by one of
@@ -410,11 +424,24 @@ def periodic_estimate(system, result):
     est_v = _S_PERIODIC * float(np.max(np.abs(dv))) / vmax
     if est_v > _VELOCITY_GATE * est:  # the end velocities lost their superconvergence (module docstring)
         est = est_v
+    est = max(est, _velocity_roundoff(system, result, vmax))
     last = float(_coefficients(result.element_nodes)[:, -2:].max()) / qmax
     bubble = float(np.max(np.abs(c))) / qmax
     tiny = 1e-300
     sigma = 0.5 * (np.log(max(bubble, tiny)) - np.log(max(last, tiny)))
     return est, float(sigma)
+
+
+def _velocity_roundoff(system, result, vmax):
+    """The roundoff floor of the end velocities relative to ``vmax`` (_VELOCITY_ROUNDOFF): ~1e-14 for ordinary
+    masses, 1e-6 for a DOF of mass 1e-8 on one element."""
+    _, cabs, kabs = _data_samples(system, 16)
+    psi = np.linspace(0.0, system.period, 16, endpoint=False)
+    fabs = np.abs(system.forcing(psi)).max(axis=0)
+    qd, vd = np.abs(result.q_nodes).max(axis=0), np.abs(result.qdot_ends).max(axis=0)
+    terms = system.period / result.nt * (kabs @ qd + cabs @ vd + fabs)
+    velocity = np.abs(np.linalg.inv(system.M)) @ terms
+    return _VELOCITY_ROUNDOFF * float(np.finfo(float).eps) * float(velocity.max()) / vmax
 
 
 def _predict(model, nt_new, ns_new, h_power=1.0):
@@ -762,7 +789,7 @@ def _combined(*leasts):
     return least
 
 
-def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1, data=None):
+def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1, data=None, least_nt=None):
     """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`).
 
     Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).
@@ -808,9 +835,10 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
                                         params["h_power"], nt_multiple, min_nt)
 
         data_least = data.least(nt_max) if data is not None and data.active else None
-        nxt = candidate(_combined(None if guard is None else guard.min_nt, data_least))
+        other = least_nt() if least_nt is not None else None  # (e.g. a roundoff floor that falls with h)
+        nxt = candidate(_combined(None if guard is None else guard.min_nt, data_least, other))
         if guard is not None and nxt is not None and not guard.accepts(*nxt):
-            nxt = candidate(_combined(guard.min_nt, data_least))  # a trial that could not be accepted would be wasted
+            nxt = candidate(_combined(guard.min_nt, data_least, other))  # a trial that could not be accepted would be wasted
         if nxt is None:
             reason = (f"no untried discretization with NS in [{_NS_MIN}, {NS_RANGE[1]}] and NT <= {nt_max} "
                       f"(multiples of {nt_multiple}) is predicted to meet tol = {tol:.1e}")
@@ -875,9 +903,16 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         return periodic_linear(system, nt, ns, nq, method, rcond_min)
 
     estimated = []
+    floor_nt = []  # the least NT whose end-velocity roundoff floor meets tol / 2 (it falls like h)
 
     def estimate(r):
         est, sigma = periodic_estimate(system, r)
+        qmax = float(np.max(np.abs(r.q_nodes)))
+        if qmax > 0.0:
+            vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
+            floor = _velocity_roundoff(system, r, vmax)
+            if floor > 0.5 * tol:
+                floor_nt[:] = [int(np.ceil(r.nt * floor / (0.5 * tol)))]
         est = _near_resonance(est, tol, r.rcond, lambda: resonance_amplification(system, r.nt, r.ns, r.nq),
                               pilot=not estimated)
         estimated.append(est)
@@ -895,7 +930,8 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     data = _DataGuard(system, tol, nq, True, lambda r: _periodic_amplification(system, r), check,
                       "periodic(tol=...)")
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH,
-                                   nt_multiple=nt_multiple, data=data)
+                                   nt_multiple=nt_multiple, data=data,
+                                   least_nt=lambda: (lambda ns: floor_nt[0]) if floor_nt else None)
     values = {f.name: getattr(r, f.name) for f in fields(PeriodicResult)}
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
