@@ -405,3 +405,51 @@ def test_marching_several_revolutions_needs_periodic_coefficients(nonlinear):
     if not nonlinear:
         with pytest.raises(rt.errors.InputError, match="not periodic"):
             rt.march(s, [0.2], [0.0], 32, 10, until_periodic=True)
+
+
+@pytest.mark.parametrize("banded", [False, True])
+@pytest.mark.parametrize("period, nt, bound", [(0.01, 8, 2e-12), (0.01, 128, 2e-11), (2 * np.pi, 2048, 1e-10)])
+def test_transfer_maps_do_not_lose_digits_as_the_elements_shrink(banded, period, nt, bound):
+    # the condensation solves for displacements relative to the start node (element_shift): with
+    # absolute ones B's inertia part, ~NS^2 / h times the result, cancelled, and Phi of this
+    # system was 1.9e-10 / 3.5e-10 (dense / banded; T = 0.01, NT = 8), 9.3e-8 / 1.2e-7 (NT = 128)
+    # and 1.0e-8 / 1.2e-8 (T = 2 pi, NT = 2048) off; now 1.2e-13 ... 2.5e-11
+    from rotortfe.marching import product, transfer_chunked
+
+    K = 4.0 * np.eye(3) - np.eye(3, k=1) - np.eye(3, k=-1)
+    s = rt.LinearSystem(np.eye(3), 0.1 * np.eye(3), K, period=period)
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [-K, -0.1 * np.eye(3)]])
+    exact = sla.expm(A * period)
+    Phi = product(transfer_chunked(s, nt, 10, banded=banded).T)
+    assert np.abs(Phi - exact).max() <= bound * np.abs(exact).max()
+
+
+def test_a_fine_mesh_keeps_the_forced_response_to_roundoff():
+    # q'' + 0.1 q' + 4 q = cos psi on (2048, 10): 1.7e-9 relative with absolute displacements
+    s = rt.LinearSystem(1.0, 0.1, 4.0, lambda p: np.cos(p)[:, None])
+    H = 1.0 / (3.0 + 0.1j)
+    r = rt.periodic(s, 2048, 10)
+    assert np.abs(r.q_nodes[:, 0] - (H * np.exp(1j * r.psi_nodes)).real).max() <= 1e-11 * abs(H)
+
+
+def test_the_sums_of_the_element_blocks_are_the_sums_of_B():
+    # element_blocks(sums=True) forms them from C and K; they must be what summing B gives
+    from rotortfe.basis import element_basis
+    from rotortfe.element import coefficients_at, coupling_pattern, element_blocks, pattern_blocks
+
+    s = random_banded_system(np.random.default_rng(3), 4, 1, 1)
+    eb = element_basis(6, 6)
+    nt, nd, ns = 3, 4, 6
+    h = s.period / nt
+    C, K, _ = coefficients_at(s, eb, h, np.arange(nt), forcing=False)
+    B, shift, balance = element_blocks(eb, h, s.M, C, K, sums=True)
+    blocks = B.reshape(nt, ns, nd, ns, nd)
+    scale = np.abs(B).max()
+    assert np.abs(blocks.sum(axis=3).reshape(nt, ns * nd, nd) - shift).max() <= 1e-12 * scale
+    assert np.abs(blocks.sum(axis=1).reshape(nt, nd, ns * nd) - balance).max() <= 1e-12 * scale
+    rows, cols = coupling_pattern(s.M, C.reshape(-1, nd, nd), K.reshape(-1, nd, nd))
+    V, vshift, vbalance = pattern_blocks(eb, h, s.M, C, K, rows, cols, sums=True)
+    np.testing.assert_allclose(vshift, shift.reshape(nt, ns, nd, nd)[:, :, rows, cols].transpose(1, 0, 2), atol=1e-13 * scale)
+    np.testing.assert_allclose(vbalance, balance.reshape(nt, nd, ns, nd)[:, rows, :, cols].transpose(2, 1, 0),
+                               atol=1e-13 * scale)
+    np.testing.assert_allclose(V, pattern_blocks(eb, h, s.M, C, K, rows, cols), rtol=0, atol=0)

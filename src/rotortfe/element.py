@@ -146,7 +146,21 @@ def reference_tensors(ns, nq):
     return S, W, Wf
 
 
-def element_blocks(eb, h, M, C, K):
+@lru_cache(maxsize=128)
+def _with_sums(ns, nq):
+    """W of :func:`reference_tensors` with 2 NS more columns: the sums of each block over its nodes
+    (rows 0 .. NQ-1 zero, then w H_i: only K survives) and over its test functions (w dH_j, then w H_j)."""
+    eb = element_basis(ns, nq)
+    w, H, dH = eb.weights, eb.H, eb.dH
+    _, W, _ = reference_tensors(ns, nq)
+    over_nodes = np.concatenate([np.zeros((nq, ns)), w[:, None] * H])
+    over_tests = np.concatenate([w[:, None] * dH, w[:, None] * H])
+    out = np.concatenate([W, over_nodes, over_tests], axis=1)
+    out.setflags(write=False)
+    return out
+
+
+def element_blocks(eb, h, M, C, K, sums=False):
     """B of Eq. (13) for every element from C, K tabulated at its Gauss points.
 
     Parameters
@@ -159,23 +173,43 @@ def element_blocks(eb, h, M, C, K):
         Damping and stiffness at the Gauss points (for a nonlinear system: the
         Jacobians dg/dq' and dg/dq on the current iterate).
 
+    sums : bool
+        Also the sums of B over its nodes and over its test functions, formed from C and K
+        (not by summing B): ``shift`` (NT, NS*ND, ND), sum_j B_ij = -int K G_i dpsi, the
+        response to a uniform shift of the element's displacements (the shape functions sum
+        to 1, their derivatives to 0: M and C drop out exactly), and ``balance`` (NT, ND,
+        NS*ND), sum_i B_ij = -int (C G_j' + K G_j) dpsi, the element's momentum balance
+        P_end - P_start (the test functions sum to 1: the inertia part drops out).  Summing
+        B would cancel that inertia part, ~NS^2 / h times the result; the condensation uses
+        them to keep it out of its arithmetic (:func:`rotortfe.marching._condense`).
+
     Returns
     -------
-    ndarray, shape (NT, NS*ND, NS*ND), node-major.
+    ndarray, shape (NT, NS*ND, NS*ND), node-major; with ``sums``, (B, shift, balance).
     """
     nt, nq, nd, _ = C.shape
     ns = eb.ns
     S, W, _ = reference_tensors(ns, nq)
+    if sums:
+        W = _with_sums(ns, nq)
     jac = 0.5 * h  # dpsi = (h/2) dtau
-    # one GEMM for all elements: (NS*NS, 2NQ) @ (2NQ, NT*ND*ND)
+    # one GEMM for all elements: (NS*NS [+ 2 NS], 2NQ) @ (2NQ, NT*ND*ND)
     CK = np.empty((2 * nq, nt, nd * nd))
     CK[:nq] = C.reshape(nt, nq, nd * nd).transpose(1, 0, 2)
     np.multiply(K.reshape(nt, nq, nd * nd).transpose(1, 0, 2), jac, out=CK[nq:])
-    X = (W.T @ CK.reshape(2 * nq, nt * nd * nd)).reshape(ns, ns, nt, nd, nd)
+    Xall = (W.T @ CK.reshape(2 * nq, nt * nd * nd)).reshape(-1, nt, nd, nd)
+    X = Xall[: ns * ns].reshape(ns, ns, nt, nd, nd)
     B = np.empty((nt, ns, nd, ns, nd))
     np.multiply(X.transpose(2, 0, 3, 1, 4), -1.0, out=B)  # (not np.negative(out=): see marching._condense)
     B += (S / jac)[None, :, None, :, None] * M[None, None, :, None, :]  # inertia (same every element)
-    return B.reshape(nt, ns * nd, ns * nd)
+    B = B.reshape(nt, ns * nd, ns * nd)
+    if not sums:
+        return B
+    shift = np.empty((nt, ns, nd, nd))
+    np.multiply(Xall[ns * ns : ns * ns + ns].transpose(1, 0, 2, 3), -1.0, out=shift)
+    balance = np.empty((nt, nd, ns, nd))
+    np.multiply(Xall[ns * ns + ns :].transpose(1, 2, 0, 3), -1.0, out=balance)
+    return B, shift.reshape(nt, ns * nd, nd), balance.reshape(nt, nd, ns * nd)
 
 
 def coupling_pattern(M, C, K):
@@ -196,7 +230,7 @@ def coupling_pattern(M, C, K):
     return np.nonzero(mask)
 
 
-def pattern_blocks(eb, h, M, C, K, rows, cols):
+def pattern_blocks(eb, h, M, C, K, rows, cols, sums=False):
     """The entries (d, d') = (rows[p], cols[p]) of every element block B_ij (Eq. 13).
 
     Same arithmetic as :func:`element_blocks` restricted to a sparsity pattern
@@ -210,23 +244,31 @@ def pattern_blocks(eb, h, M, C, K, rows, cols):
     C, K : ndarray, shape (NT, NQ, ND, ND)
     rows, cols : ndarray of int, shape (npat,)
 
+    sums : bool
+        Also the two sums of :func:`element_blocks` at the pattern entries, each (NS, NT, npat).
+
     Returns
     -------
     ndarray, shape (NS, NS, NT, npat)
-        V[i, j, e, p] = B_e[i*ND + rows[p], j*ND + cols[p]].
+        V[i, j, e, p] = B_e[i*ND + rows[p], j*ND + cols[p]]; with ``sums``, (V, shift, balance).
     """
     nt, nq = C.shape[:2]
     ns = eb.ns
     jac = 0.5 * h
     npat = len(rows)
     S, W, _ = reference_tensors(ns, nq)
+    if sums:
+        W = _with_sums(ns, nq)
     CK = np.empty((2 * nq, nt, npat))
     CK[:nq] = C[:, :, rows, cols].transpose(1, 0, 2)
     np.multiply(K[:, :, rows, cols].transpose(1, 0, 2), jac, out=CK[nq:])
-    V = (W.T @ CK.reshape(2 * nq, nt * npat)).reshape(ns, ns, nt, npat)
-    np.multiply(V, -1.0, out=V)  # (not np.negative(out=): see marching._condense)
+    Vall = (W.T @ CK.reshape(2 * nq, nt * npat)).reshape(-1, nt, npat)
+    np.multiply(Vall, -1.0, out=Vall)  # (not np.negative(out=): see marching._condense)
+    V = Vall[: ns * ns].reshape(ns, ns, nt, npat)
     V += (S / jac)[:, :, None, None] * M[rows, cols][None, None, None, :]  # inertia, as in element_blocks
-    return V
+    if not sums:
+        return V
+    return V, Vall[ns * ns : ns * ns + ns], Vall[ns * ns + ns :]
 
 
 def element_forcing(eb, h, F):

@@ -25,6 +25,7 @@ import os
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
@@ -82,8 +83,22 @@ class Transfer:
     matrices: ElementMatrices
 
 
-def _condense(B, f, M, minv, factors=False, first=0):
+def _condense(B, f, M, minv, factors=False, first=0, shift=None, balance=None):
     """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer).
+
+    ``shift`` (n, NS*ND, ND) and ``balance`` (n, ND, NS*ND), the sums of B over its nodes and
+    over its test functions formed from C and K (:func:`rotortfe.element.element_blocks` with
+    ``sums=True``): the interior unknowns are then the
+    displacements relative to the start node, d_j = p_j - q_a (right-hand side -shift q_a
+    instead of -B_(:, 0) q_a), and the end momentum comes from the element's momentum
+    balance (the sum of its equations) instead of from its last equation.  Either way B's
+    inertia part, ~NS^2 / h times the result, is kept out of a cancellation, and the roundoff
+    stops growing like 1 / h: q'' + 0.1 q' + 4 q = 0 with T = 0.01 on (128, 10) had Phi
+    9.3e-8 off, 5e-15 now; the forced response on (2048, 10) 1.7e-9, 1.2e-14; q'' + q = 0,
+    exactly conservative, lost det Phi = 1 by 1e-13 on (32, 16), by 6e-15 now.  (With the
+    shift alone the two identities were treated unequally and det Phi drifted by 5e-13 on
+    (8, 12).)  Without them (element matrices without their C and K, e.g. Newton's Jacobian
+    blocks) the absolute displacements are solved for.
 
     With ``factors=True`` also the batched LU factors of the interior matrices
     S = B[:, :m, ND:] (m = (NS-1) ND), for solves with S^T (the discrete adjoint of
@@ -102,7 +117,7 @@ def _condense(B, f, M, minv, factors=False, first=0):
     # (np.multiply by -1, not np.negative(..., out=): numpy 2.4's negative writes wrong values
     # for an input stride of 64 bytes into a strided out, which B[:, :m, :nd] is for NS ND = 8:
     # Eq. 49 at (NT, NS) = (1, 8) came out 7.5e-3 off; tests/test_periodic.py scans the meshes)
-    np.multiply(B[:, :m, :nd], -1.0, out=rhs[:, :, :nd])  # start displacement p_0 = q_a
+    np.multiply(B[:, :m, :nd] if shift is None else shift[:, :m], -1.0, out=rhs[:, :, :nd])  # start displacement q_a
     rhs[:, nd:, nd:n2] = 0.0
     np.multiply(M, -1.0, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
     np.multiply(f[:, :m], -1.0, out=rhs[:, :, n2])
@@ -128,15 +143,31 @@ def _condense(B, f, M, minv, factors=False, first=0):
             raise _singular(first + e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
     # (P_end | const) = Bend[:, :, nd:] (Y_state | Y_const) + (Bend[:, :, :nd] q_a | f_end)
-    P = Bend[:, :, nd:] @ Y
-    P[:, :, :nd] += Bend[:, :, :nd]
-    P[:, :, n2] += f[:, m:]
+    if balance is None:
+        P = Bend[:, :, nd:] @ Y
+        P[:, :, :nd] += Bend[:, :, :nd]
+        P[:, :, n2] += f[:, m:]
+    else:  # P_end = P_start + sum_j balance_j p_j + sum_i f_i, p_j = q_a + d_j
+        P = balance[:, :, nd:] @ Y
+        P[:, :, :nd] += shift.reshape(nt, m // nd + 1, nd, nd).sum(axis=1)  # sum_j balance_j = sum_i shift_i
+        P[:, :, nd:n2] += M
+        P[:, :, n2] += f.reshape(nt, m // nd + 1, nd).sum(axis=1)
+    if shift is not None:  # back to absolute displacements: p_j = q_a + d_j
+        Y[:, :, :nd] += _stacked_eye(m // nd, nd)
     TG = np.empty((nt, n2, n2 + 1))
     TG[:, :nd] = Y[:, m - nd : m]
     np.matmul(minv, P, out=TG[:, nd:])  # end velocity = M^-1 P_end (Eq. 34)
     if factors:
         return TG[:, :, :n2], TG[:, :, n2], Y, lu
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+@lru_cache(maxsize=32)
+def _stacked_eye(k, nd):
+    """k identities of size nd stacked, (k nd, nd), read-only."""
+    out = np.tile(np.eye(nd), (k, 1))
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True)
@@ -251,8 +282,12 @@ def banded_pays(ns, nd, kl_dof, ku_dof):
     return 4.0 * banded < dense
 
 
-def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first=0):
+def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first=0, shift=None, balance=None):
     """T, g, Y (see Transfer) from the pattern entries V (NS, NS, n, npat) of B (:func:`pattern_blocks`).
+
+    ``shift``, ``balance`` (NS, n, npat), from :func:`rotortfe.element.pattern_blocks` with
+    ``sums=True``: displacements relative to the start node and
+    the end momentum from the momentum balance, as in :func:`_condense` (both or neither).
 
     Unknowns are ordered DOF-major, (p_1 .. p_(NS-1), P_end) of DOF 0, then of
     DOF 1, ...: with the equation of G_(NS-1) appended (sum_j B_(NS-1) j p_j -
@@ -295,7 +330,7 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     abT[Uend, kl + ku] = -1.0 if w is None else np.tile(-w * w, n)
     rT = np.zeros((nc, n, nd, ns))  # right-hand sides, transposed: rT[c, e, d, i]
     Ri = np.arange(ns)[:, None, None]
-    rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -V[:, 0]  # q_a terms
+    rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -(V[:, 0] if shift is None else shift)  # q_a
     rT[nd:n2, :, :, 0] = -M.T[:, None, :]  # -G_0(0) P_start, P_start = M q'_a
     rT[n2] = -f.reshape(n, ns, nd).transpose(0, 2, 1)
     if w is not None:
@@ -308,9 +343,22 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     X = x.T.reshape(nc, n, nd, ns)
     if w is not None:
         X = X * w[None, None, :, None]  # the unknowns of DOF d
+    if shift is None:
+        P = X[:, :, :, n1].transpose(1, 2, 0)  # end momentum; end velocity M^-1 P (Eq. 34)
+    else:
+        # the momentum balance: P_end = P_start + sum_j balance_j p_j + sum_i f_i (as _condense);
+        # the band's own P_end unknown comes from the last equation, whose inertia terms cancel
+        part = np.einsum("jep,cepj->epc", balance[1:], X[:, :, cols, :n1])  # (n, npat, nc)
+        to_rows = np.zeros((nd, npat))
+        to_rows[rows, np.arange(npat)] = 1.0  # (sum over the entries of each row: a GEMM, not np.add.at)
+        P = to_rows @ part
+        np.add.at(P[:, :, :nd], (slice(None), rows, cols), shift.sum(axis=0))  # sum_j balance_j = sum_i shift_i
+        P[:, :, nd:n2] += M
+        P[:, :, n2] += f.reshape(n, ns, nd).sum(axis=1)
+        d = np.arange(nd)
+        X[d, :, d, :n1] += 1.0  # back to absolute displacements, p_j = q_a + d_j
     TG = np.empty((n, n2, nc))
     TG[:, :nd] = X[:, :, :, n1 - 1].transpose(1, 2, 0)
-    P = X[:, :, :, n1].transpose(1, 2, 0)  # end momentum; end velocity M^-1 P (Eq. 34)
     dinv = np.diag(minv)
     if np.array_equal(minv, np.diag(dinv)):  # diagonal M (e.g. a blade chain): no (ND x ND) products
         np.multiply(dinv[:, None], P, out=TG[:, nd:])
@@ -390,16 +438,19 @@ def _condense_coefficients(system, eb, h, C, K, f, minv, banded, nodal, dense_ch
     M = system.M
     pattern = _banded_pattern(system, eb, C, K, banded)
     if pattern is not None:
-        return _condense_banded(pattern_blocks(eb, h, M, C, K, *pattern), f, M, minv, *pattern, nodal, first=first)
+        V, shift, balance = pattern_blocks(eb, h, M, C, K, *pattern, sums=True)
+        return _condense_banded(V, f, M, minv, *pattern, nodal, first=first, shift=shift, balance=balance)
     n = C.shape[0]
     if n <= dense_chunk:
-        T, g, Y = _condense(element_blocks(eb, h, M, C, K), f, M, minv, first=first)
+        B, shift, balance = element_blocks(eb, h, M, C, K, sums=True)
+        T, g, Y = _condense(B, f, M, minv, first=first, shift=shift, balance=balance)
         return T, g, (Y if nodal else None)
-    parts = [
-        _condense(element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk]), f[a : a + dense_chunk], M, minv,
-                  first=first + a)
-        for a in range(0, n, dense_chunk)  # memory bound only; each part one vectorized pass
-    ]
+
+    def part(a):
+        B, shift, balance = element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk], sums=True)
+        return _condense(B, f[a : a + dense_chunk], M, minv, first=first + a, shift=shift, balance=balance)
+
+    parts = [part(a) for a in range(0, n, dense_chunk)]  # memory bound only; each part one vectorized pass
     T, g, Y = (np.concatenate(x) for x in zip(*parts))
     return T, g, (Y if nodal else None)
 
