@@ -348,3 +348,13 @@ def test_floquet_tol_is_met_when_one_element_aliases_the_stiffness(k1, tol):
     r = rt.floquet(system, tol=tol)
     assert rt.reference.exponent_error(r.exponents, eta) <= tol
     assert r.stable
+
+
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_a_zero_mean_stiffness_is_not_taken_for_an_infinite_amplification(tol):
+    # K = cos psi: the mean stiffness is singular; the data check's amplification had 8e16 and
+    # refused tol 1e-8 ("limited by roundoff to about 81")
+    s = rt.LinearSystem(1.0, 0.1, lambda p: np.cos(p)[:, None, None], lambda p: np.cos(2 * p)[:, None])
+    assert rt.reference.periodic_error(rt.periodic(s, tol=tol), fourier_periodic(s, 64)) <= tol
+    eta = np.log(np.linalg.eigvals(transition_matrix_ivp(s)).astype(complex)) / s.period
+    assert rt.reference.exponent_error(rt.floquet(s, tol=tol).exponents, eta) <= tol

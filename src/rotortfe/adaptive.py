@@ -205,7 +205,8 @@ Limits (documented, measured on fresh random problems, not proven)
   with a rule of 2 NQ + DATA_EXTRA points.  These moments load the modes q = a + b psi
   that only K and C hold, so their error is amplified by the response
   (:func:`_periodic_amplification`, :func:`_floquet_amplification`: ~||Kbar^-1|| times
-  the loads, 4.9e4 for the soft spring above, ~3 for Eq. 49).  If error x amplification
+  the loads, 4.9e4 for the soft spring above, ~3 for Eq. 49; a mean stiffness that is
+  singular against K's variation, as for K = cos psi, is not used: MEAN_STIFFNESS_SPREAD).  If error x amplification
   exceeds DATA_TRIGGER * tol, the trial's mesh is solved again with the finer rule
   (counted in ``cost``), and the trial is accepted only if the result changed by at most
   tol; otherwise the later candidates must resolve the data.  When the amplified roundoff
@@ -323,6 +324,9 @@ DATA_TRIGGER = 0.1
 #: The relative roundoff of the low moments of resolved data (measured 6e-16 ... 1.4e-14 for
 #: Eq. 49); amplified (see _periodic_amplification), it is a floor of the error.
 DATA_ROUNDOFF = 1e-15
+#: rho(|Kbar^-1| |K|) above which the mean stiffness counts as singular against K's variation
+#: (the amplifications then do not use it; "Limits" in the module docstring).
+MEAN_STIFFNESS_SPREAD = 1e8
 
 #: Search parameters (module docstring), tuned on the development, fresh and hold-out sets.
 #: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega T / 2 pi)), omega the
@@ -691,8 +695,10 @@ def _periodic_amplification(system, r):
     vd = np.abs(r.qdot_ends).max(axis=0)
     fabs = np.abs(system.forcing(np.linspace(0.0, system.period, 64, endpoint=False))).max(axis=0)
     inv = _abs_inverse(Kbar)
-    if inv is None:
-        return np.inf
+    if inv is None or _spectral_radius(inv @ kabs) > MEAN_STIFFNESS_SPREAD:
+        # the mean stiffness is (nearly) singular against K's variation: a parametric system
+        # (K = cos psi) whose mean-load response Kbar^-1 does not describe; no amplification known
+        return 1.0
     with np.errstate(divide="ignore", invalid="ignore"):
         per_dof = (inv @ (fabs + kabs @ qd + cabs @ vd)) / qd
     per_dof = per_dof[qd > 0]
@@ -712,9 +718,12 @@ def _floquet_amplification(system, r=None):
     """
     Kbar, cabs, kabs = _data_samples(system)
     minv = np.linalg.inv(system.M)
-    omega = float(np.sqrt(np.abs(np.linalg.eigvals(minv @ Kbar)).min()))
     stiff = _spectral_radius(np.abs(minv) @ kabs)
-    stiff = (np.inf if stiff > 0.0 else 0.0) if omega == 0.0 else stiff / (2.0 * omega)
+    omega2 = float(np.abs(np.linalg.eigvals(minv @ Kbar)).min())
+    # (a mean stiffness (nearly) singular against K's variation, K = cos psi: the frequencies are
+    # set by the variation, ~sqrt(rho(|M^-1| |K|)))
+    omega = np.sqrt(max(omega2, stiff / MEAN_STIFFNESS_SPREAD))
+    stiff = 0.0 if stiff == 0.0 else stiff / (2.0 * omega)
     return stiff + _spectral_radius(np.abs(minv) @ cabs) / 2.0
 
 
