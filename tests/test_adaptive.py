@@ -350,11 +350,12 @@ def test_floquet_tol_is_met_when_one_element_aliases_the_stiffness(k1, tol):
     assert r.stable
 
 
+@pytest.mark.parametrize("delta", [0.0, 3e-8, 1e-5])
 @pytest.mark.parametrize("tol", [1e-4, 1e-8])
-def test_a_zero_mean_stiffness_is_not_taken_for_an_infinite_amplification(tol):
-    # K = cos psi: the mean stiffness is singular; the data check's amplification had 8e16 and
-    # refused tol 1e-8 ("limited by roundoff to about 81")
-    s = rt.LinearSystem(1.0, 0.1, lambda p: np.cos(p)[:, None, None], lambda p: np.cos(2 * p)[:, None])
+def test_a_small_mean_stiffness_is_not_taken_for_a_huge_amplification(tol, delta):
+    # K = delta + cos psi: the data check's amplification used Kbar^-1 ~ 1 / delta and refused tol
+    # 1e-8 ("limited by roundoff to about 81" at delta = 0, 1.2e-7 at 3e-8), where (2, 20) meets 1.2e-11
+    s = rt.LinearSystem(1.0, 0.1, lambda p: (delta + np.cos(p))[:, None, None], lambda p: np.cos(2 * p)[:, None])
     assert rt.reference.periodic_error(rt.periodic(s, tol=tol), fourier_periodic(s, 64)) <= tol
     eta = np.log(np.linalg.eigvals(transition_matrix_ivp(s)).astype(complex)) / s.period
     assert rt.reference.exponent_error(rt.floquet(s, tol=tol).exponents, eta) <= tol

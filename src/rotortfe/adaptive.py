@@ -205,8 +205,9 @@ Limits (documented, measured on fresh random problems, not proven)
   with a rule of 2 NQ + DATA_EXTRA points.  These moments load the modes q = a + b psi
   that only K and C hold, so their error is amplified by the response
   (:func:`_periodic_amplification`, :func:`_floquet_amplification`: ~||Kbar^-1|| times
-  the loads, 4.9e4 for the soft spring above, ~3 for Eq. 49; a mean stiffness that is
-  singular against K's variation, as for K = cos psi, is not used: MEAN_STIFFNESS_SPREAD).  If error x amplification
+  the loads, 4.9e4 for the soft spring above, ~3 for Eq. 49; a mean stiffness small against
+  K's variation, as for K = delta + cos psi, counts at most MEAN_STIFFNESS_SPREAD = 100 times
+  below it).  If error x amplification
   exceeds DATA_TRIGGER * tol, the trial's mesh is solved again with the finer rule
   (counted in ``cost``), and the trial is accepted only if the result changed by at most
   tol; otherwise the later candidates must resolve the data.  When the amplified roundoff
@@ -324,9 +325,9 @@ DATA_TRIGGER = 0.1
 #: The relative roundoff of the low moments of resolved data (measured 6e-16 ... 1.4e-14 for
 #: Eq. 49); amplified (see _periodic_amplification), it is a floor of the error.
 DATA_ROUNDOFF = 1e-15
-#: rho(|Kbar^-1| |K|) above which the mean stiffness counts as singular against K's variation
-#: (the amplifications then do not use it; "Limits" in the module docstring).
-MEAN_STIFFNESS_SPREAD = 1e8
+#: The most that the mean stiffness Kbar may count for below K's variation in the amplifications:
+#: rho(|Kbar^-1| |K|) is capped at this ("Limits" in the module docstring).
+MEAN_STIFFNESS_SPREAD = 100.0
 
 #: Search parameters (module docstring), tuned on the development, fresh and hold-out sets.
 #: pilot: (a, b, c), the pilot is (1, round(a + b log10(1/tol) + c omega T / 2 pi)), omega the
@@ -695,14 +696,18 @@ def _periodic_amplification(system, r):
     vd = np.abs(r.qdot_ends).max(axis=0)
     fabs = np.abs(system.forcing(np.linspace(0.0, system.period, 64, endpoint=False))).max(axis=0)
     inv = _abs_inverse(Kbar)
-    if inv is None or _spectral_radius(inv @ kabs) > MEAN_STIFFNESS_SPREAD:
-        # the mean stiffness is (nearly) singular against K's variation: a parametric system
-        # (K = cos psi) whose mean-load response Kbar^-1 does not describe; no amplification known
-        return 1.0
+    spread = np.inf if inv is None else _spectral_radius(inv @ kabs)
+    if not np.isfinite(spread):
+        return 1.0  # (K = cos psi exactly: no mean stiffness, see below)
     with np.errstate(divide="ignore", invalid="ignore"):
         per_dof = (inv @ (fabs + kabs @ qd + cabs @ vd)) / qd
     per_dof = per_dof[qd > 0]
-    return float(per_dof.max()) if np.isfinite(per_dof).all() else np.inf
+    alpha = float(per_dof.max()) if np.isfinite(per_dof).all() else np.inf
+    # a mean stiffness small against K's variation (K = delta + cos psi) does not set the
+    # response to a mean load, the variation does: Kbar^-1 counts at most MEAN_STIFFNESS_SPREAD
+    # times |K|^-1 (a cut-off at 1e8 refused tol 1e-8 for delta = 3e-8 ... 1e-7 ("floor"
+    # 1.2e-7) where (2, 20) met 1.2e-11)
+    return alpha * min(1.0, MEAN_STIFFNESS_SPREAD / spread) if spread > 0.0 else alpha
 
 
 def _spectral_radius(A):
@@ -720,8 +725,8 @@ def _floquet_amplification(system, r=None):
     minv = np.linalg.inv(system.M)
     stiff = _spectral_radius(np.abs(minv) @ kabs)
     omega2 = float(np.abs(np.linalg.eigvals(minv @ Kbar)).min())
-    # (a mean stiffness (nearly) singular against K's variation, K = cos psi: the frequencies are
-    # set by the variation, ~sqrt(rho(|M^-1| |K|)))
+    # (a mean stiffness small against K's variation, K = delta + cos psi: the frequencies are then
+    # set by the variation, ~sqrt(rho(|M^-1| |K|)), counted down to 1 / MEAN_STIFFNESS_SPREAD of it)
     omega = np.sqrt(max(omega2, stiff / MEAN_STIFFNESS_SPREAD))
     stiff = 0.0 if stiff == 0.0 else stiff / (2.0 * omega)
     return stiff + _spectral_radius(np.abs(minv) @ cabs) / 2.0
