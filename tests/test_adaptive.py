@@ -359,3 +359,17 @@ def test_a_small_mean_stiffness_is_not_taken_for_a_huge_amplification(tol, delta
     assert rt.reference.periodic_error(rt.periodic(s, tol=tol), fourier_periodic(s, 64)) <= tol
     eta = np.log(np.linalg.eigvals(transition_matrix_ivp(s)).astype(complex)) / s.period
     assert rt.reference.exponent_error(rt.floquet(s, tol=tol).exponents, eta) <= tol
+
+
+def test_a_narrow_pulse_both_gauss_rules_miss_is_seen_by_its_harmonics():
+    # K = 2 + 20 exp(-((psi - 2) / 0.03)^2): both the trial's 13 points and the check's 2 NQ + 8 fell
+    # between the pulse's; periodic(tol=1e-4) returned (1, 13), 0.15 off, and floquet(tol=1e-4)
+    # gave up after 12 trials.  The finer rule now follows the data's harmonics (~330 here)
+    pulse = lambda p: np.exp(-((np.mod(p, 2 * np.pi) - 2.0) / 0.03) ** 2)  # noqa: E731
+    s = rt.LinearSystem(1.0, 0.1, lambda p: (2.0 + 20.0 * pulse(p))[:, None, None], lambda p: np.cos(p)[:, None])
+    assert 200 < rt.adaptive.data_harmonics(s) < 600
+    ref = rt.periodic(s, 256, 16)  # 4 elements per pulse width
+    r = rt.periodic(s, tol=1e-4)
+    assert rt.reference.periodic_error(r, ref) <= 1e-4
+    f = rt.floquet(s, tol=1e-4)
+    assert rt.reference.exponent_error(f.exponents, rt.floquet(s, 256, 16).exponents) <= 1e-4

@@ -202,7 +202,10 @@ Limits (documented, measured on fresh random problems, not proven)
   3e-4 cos 10 pi psi (T = 1) on (1, 4) was called unstable (max Re eta +7.4e-4, exact
   -1.01e-3).  So before a trial is accepted, :func:`data_error` compares the Legendre
   moments of degrees 0 .. DATA_DEGREE of C, K and F on every element by the trial's rule
-  with a rule of 2 NQ + DATA_EXTRA points.  These moments load the modes q = a + b psi
+  with a finer rule: 2 NQ + DATA_EXTRA points, or more where the data's harmonics
+  (:func:`data_harmonics`, from an FFT of samples over the period) span a larger angle on an
+  element (:func:`fine_rule`; a stiffness pulse 0.03 wide fell between the points of both
+  rules of (1, 13), which returned 0.15 off for tol 1e-4).  These moments load the modes q = a + b psi
   that only K and C hold, so their error is amplified by the response
   (:func:`_periodic_amplification`, :func:`_floquet_amplification`: ~||Kbar^-1|| times
   the loads, 4.9e4 for the soft spring above, ~3 for Eq. 49; a mean stiffness small against
@@ -321,6 +324,12 @@ _VELOCITY_ROUNDOFF = 8.0
 #: finer rule agrees to tol.
 DATA_DEGREE = 2
 DATA_EXTRA = 8
+#: The finer rule's size follows the data's harmonics above this fraction of the largest (a
+#: narrow stiffness pulse fell between the points of both rules: (1, 13) was 0.15 off for tol
+#: 1e-4, data_error 1.2e-6), sampled with up to DATA_SAMPLES_MAX points, and is at most DATA_FINE_MAX.
+DATA_SPECTRUM = 1e-10
+DATA_SAMPLES_MAX = 4096
+DATA_FINE_MAX = 512
 DATA_TRIGGER = 0.1
 #: The relative roundoff of the low moments of resolved data (measured 6e-16 ... 1.4e-14 for
 #: Eq. 49); amplified (see _periodic_amplification), it is a floor of the error.
@@ -639,19 +648,56 @@ def _data_moments(system, nt, nq, forcing):
     return out
 
 
-def data_error(system, nt, ns, nq=None, forcing=True):
+def data_harmonics(system, forcing=True):
+    """The highest harmonic (cycles per period) of C, K (and F) above DATA_SPECTRUM of the largest.
+
+    From the FFT of samples at 256, 512, ... DATA_SAMPLES_MAX equally spaced points, doubled
+    until the harmonics above 0.4 of the Nyquist one are below that level; data that never gets
+    there (a kink or a jump) gives the last Nyquist harmonic.  Eq. 49: 2; a pulse
+    exp(-((psi - 2) / 0.03)^2): ~330.
+    """
+    parts = [("C", system._c, system.damping), ("K", system._k, system.stiffness)]
+    if forcing:
+        parts.append(("F", system._f, system.forcing))
+    parts = [(f, v) for _, f, v in parts if not f.is_constant]
+    if not parts:
+        return 0
+    n = 256
+    while True:
+        psi = system.period * np.arange(n) / n
+        values = np.concatenate([v(psi).reshape(n, -1) for _, v in parts], axis=1)
+        spectrum = np.abs(np.fft.rfft(values, axis=0)).max(axis=1)
+        above = np.flatnonzero(spectrum > DATA_SPECTRUM * spectrum.max())
+        top = int(above.max()) if above.size else 0
+        if top < 0.4 * (n // 2) or n >= DATA_SAMPLES_MAX:
+            return top
+        n *= 2
+
+
+def fine_rule(nq, nt, harmonics):
+    """Gauss points of the finer rule of :func:`data_error` on NT elements: 2 NQ + DATA_EXTRA, or more
+    for data whose harmonics span a larger angle a = pi harmonics / NT over an element (the
+    Legendre coefficients of exp(i a tau) fall off from degree ~e a / 2), at most DATA_FINE_MAX."""
+    a = np.pi * harmonics / nt
+    return int(min(DATA_FINE_MAX, max(2 * nq + DATA_EXTRA, np.ceil((np.e * a / 2 + DATA_EXTRA) / 2) + nq)))
+
+
+def data_error(system, nt, ns, nq=None, forcing=True, harmonics=None):
     """How well the trial's Gauss rule integrates the data: the largest relative error of the low moments.
 
     max over elements, degrees k = 0 .. DATA_DEGREE and entries of |int P_k d(psi)| by the NQ
-    points of the trial against 2 NQ + DATA_EXTRA points, relative to max |d| of that
+    points of the trial against :func:`fine_rule` (2 NQ + DATA_EXTRA points, more for data with
+    many harmonics, ``harmonics`` from :func:`data_harmonics`), relative to max |d| of that
     coefficient (C, K, F each).  Smooth data resolved by the element gives roundoff (Eq. 49 on
     (1, 16): 8e-15); data the rule aliases gives O(1): cos 7 psi on (1, 7) 0.83, whose aliased
     mean force made the response 2e4 off.  The error of these moments acts on the modes
     q = a + b psi that only the (possibly weak) K and C hold, so the response amplifies it.
     """
     nq = ns if nq is None else nq
+    if harmonics is None:
+        harmonics = data_harmonics(system, forcing)
     coarse = _data_moments(system, nt, nq, forcing)
-    fine = _data_moments(system, nt, 2 * nq + DATA_EXTRA, forcing)
+    fine = _data_moments(system, nt, fine_rule(nq, nt, harmonics), forcing)
     worst = 0.0
     for name, (m, _) in coarse.items():
         mf, scale = fine[name]
@@ -744,6 +790,7 @@ class _DataGuard:
     def __init__(self, system, tol, nq, forcing, amplification, check, what):
         self.system, self.tol, self.nq, self.forcing, self.what = system, tol, nq, forcing, what
         self.amplification, self.check = amplification, check
+        self.harmonics = data_harmonics(system, forcing)
         self.alpha = None
         self.errors = {}
         self.active = False
@@ -766,7 +813,7 @@ class _DataGuard:
     def _error(self, nt, ns):
         key = (nt, ns)
         if key not in self.errors:
-            self.errors[key] = data_error(self.system, nt, ns, self.nq, self.forcing)
+            self.errors[key] = data_error(self.system, nt, ns, self.nq, self.forcing, self.harmonics)
         return self.errors[key]
 
     def least(self, nt_max):
@@ -935,7 +982,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
 
     def check(r):  # the same mesh with a rule that resolves the data better (_DataGuard)
-        fine = periodic_linear(system, r.nt, r.ns, 2 * r.nq + DATA_EXTRA, method, rcond_min)
+        fine = periodic_linear(system, r.nt, r.ns, fine_rule(r.nq, r.nt, data.harmonics), method, rcond_min)
         qmax = float(np.max(np.abs(r.q_nodes)))
         vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
         return max(float(np.max(np.abs(fine.q_nodes - r.q_nodes))) / qmax,
@@ -1012,7 +1059,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
         return est, (log_e, -prior, r.nt, r.ns, 1.0), np.log(tol)
 
     def check(r):  # the same mesh with a rule that resolves the data better (_DataGuard)
-        fine = transition_correction(system, r.nt, r.ns, 2 * r.nq + DATA_EXTRA).transition_matrix
+        fine = transition_correction(system, r.nt, r.ns, fine_rule(r.nq, r.nt, data.harmonics)).transition_matrix
         lam = np.linalg.eigvals(fine)
         # each exponent against the nearest of the finer rule's (multipliers compared: no branch of log)
         ratio = r.multipliers[:, None] / lam[None, :]
