@@ -95,7 +95,7 @@ def _condense(B, f, M, minv, factors=False, first=0, shift=None, balance=None):
     inertia part, ~NS^2 / h times the result, is kept out of a cancellation, and the roundoff
     stops growing like 1 / h: q'' + 0.1 q' + 4 q = 0 with T = 0.01 on (128, 10) had Phi
     9.3e-8 off, 5e-15 now; the forced response on (2048, 10) 1.7e-9, 1.2e-14; q'' + q = 0,
-    exactly conservative, lost det Phi = 1 by 1e-13 on (32, 16), by 6e-15 now.  (With the
+    exactly conservative, lost det Phi = 1 by 1.3e-12 on (32, 16), by 6e-15 now.  (With the
     shift alone the two identities were treated unequally and det Phi drifted by 5e-13 on
     (8, 12).)  Without them (element matrices without their C and K, e.g. Newton's Jacobian
     blocks) the absolute displacements are solved for.
