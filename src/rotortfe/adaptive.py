@@ -277,6 +277,7 @@ from . import _validate
 from .basis import nodes as _nodes
 from .errors import AccuracyWarning, ConvergenceError, InputTypeError
 from .estimate import (
+    ROUNDOFF_ABSOLUTE,
     bubble_correction,
     exponent_errors,
     exponent_roundoff,
@@ -1061,9 +1062,13 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
     def check(r):  # the same mesh with a rule that resolves the data better (_DataGuard)
         fine = transition_correction(system, r.nt, r.ns, fine_rule(r.nq, r.nt, data.harmonics)).transition_matrix
         lam = np.linalg.eigvals(fine)
-        # each exponent against the nearest of the finer rule's (multipliers compared: no branch of log)
-        ratio = r.multipliers[:, None] / lam[None, :]
-        return float(np.abs(np.log(ratio)).min(axis=1).max()) / system.period
+        # each exponent against the nearest of the finer rule's (multipliers compared: no branch of
+        # log); multipliers below roundoff of the largest (e.g. underflowed to 0) have no digits to compare
+        mine = r.multipliers[np.abs(r.multipliers) > ROUNDOFF_ABSOLUTE * np.abs(r.multipliers).max()]
+        lam = lam[np.abs(lam) > ROUNDOFF_ABSOLUTE * np.abs(lam).max()]
+        with np.errstate(divide="ignore"):
+            ratio = np.abs(np.log(mine[:, None] / lam[None, :].astype(complex)))
+        return float(ratio.min(axis=1).max()) / system.period
 
     data = _DataGuard(system, tol, nq, False, lambda r: _floquet_amplification(system), check,
                       "floquet(tol=...)")
