@@ -352,3 +352,34 @@ def test_march_of_a_nonlinear_system_names_unknown_options():
     s = rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.1 * v - np.cos(p)[:, None])
     with pytest.raises(rt.errors.InputTypeError, match=r"unexpected keyword argument\(s\) \['x0'\] for marching"):
         rt.march(s, [0.0], [0.0], 8, 6, x0=None)
+
+
+def _duffing_g(q, v, p):
+    return 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None]
+
+
+def test_an_analytic_jacobian_that_disagrees_with_g_is_refused_by_entry():
+    # a slip in dg/dq (3 q^2 written 1.5 q^2) made Newton slower and linearize/floquet silently wrong
+    wrong = lambda q, v, p: ((1.0 + 0.75 * q**2)[:, :, None], np.full((len(p), 1, 1), 0.2))  # noqa: E731
+    with pytest.raises(InputError, match=r"dg\[0\]/dq\[0\] = .* against .*check_jacobian=False"):
+        rt.NonlinearSystem(1.0, _duffing_g, jacobian=wrong)
+    right = lambda q, v, p: ((1.0 + 1.5 * q**2)[:, :, None], np.full((len(p), 1, 1), 0.2))  # noqa: E731
+    assert rt.NonlinearSystem(1.0, _duffing_g, jacobian=right).jacobian_method == "analytic"
+    assert rt.NonlinearSystem(1.0, _duffing_g, jacobian=wrong, check_jacobian=False).jacobian_method == "analytic"
+    with pytest.raises(InputTypeError, match="`check_jacobian` must be True or False"):
+        rt.NonlinearSystem(1.0, _duffing_g, jacobian=right, check_jacobian="no")
+
+
+def test_a_jacobian_with_swapped_indices_is_refused():
+    # dg_dq[:, i, k] = dg_i / dq_k: a transposed coupling term is wrong for a non-symmetric one
+    def g(q, v, p):
+        return np.stack([q[:, 0] + 0.5 * q[:, 1] ** 2 + 0.1 * v[:, 0], q[:, 1] + 0.1 * v[:, 1] - np.cos(p)], axis=1)
+
+    def transposed(q, v, p):
+        jq = np.zeros((len(p), 2, 2))
+        jq[:, 0, 0] = jq[:, 1, 1] = 1.0
+        jq[:, 1, 0] = q[:, 1]  # belongs at [0, 1]
+        return jq, np.broadcast_to(0.1 * np.eye(2), (len(p), 2, 2)).copy()
+
+    with pytest.raises(InputError, match=r"dg\[[01]\]/dq\[[01]\]"):
+        rt.NonlinearSystem(np.eye(2), g, jacobian=transposed)

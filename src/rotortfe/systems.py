@@ -378,6 +378,49 @@ def _complex_step_ok(g, nd, period):
     return bool((np.abs(cs - fd) <= tol[None, :, None]).all())
 
 
+_JACOBIAN_RTOL = 1e-4  # a user's analytic Jacobian against central differences (~1e-10): wrong, not inexact
+
+
+def _check_analytic_jacobian(g, jacobian, nd, period):
+    """Raise InputError if ``jacobian`` disagrees with central differences of g at the probe states.
+
+    The states and the tolerance per equation are those of :func:`_complex_step_ok`, the
+    relative part _JACOBIAN_RTOL.  A g or jacobian that fails (raises, returns a wrong shape or
+    non-finite values) at the probe states cannot be checked there, and is left to the calls
+    of the solvers, which check shapes and finiteness.
+    """
+    rng = np.random.default_rng(_PROBE_SEED)
+    shape = (_PROBE_POINTS, nd)
+    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    psi = rng.uniform(0.0, period, _PROBE_POINTS)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            g0 = np.asarray(g(q, qdot, psi), dtype=float)
+            jq, jv = jacobian(q, qdot, psi)
+            given = np.concatenate([np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)], axis=2)
+            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi, unit_floor=True), axis=2)
+    except Exception:  # noqa: BLE001 - cannot be checked here
+        return
+    want = (_PROBE_POINTS, nd, 2 * nd)
+    if g0.shape != shape or given.shape != want or not (np.isfinite(given).all() and np.isfinite(fd).all()):
+        return
+    tol = _JACOBIAN_RTOL * np.abs(fd).max(axis=(0, 2)) + _PROBE_GTOL * np.abs(g0).max(axis=0)  # (ND,)
+    excess = np.abs(given - fd) / np.maximum(tol, np.finfo(float).tiny)[None, :, None]
+    k, i, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
+    if excess[k, i, j] <= 1.0:
+        return
+    wrt = f"q[{j}]" if j < nd else f"q'[{j - nd}]"
+    raise InputError(
+        f"`jacobian` disagrees with central differences of `g`: dg[{i}]/d{wrt} = {given[k, i, j]:.6g} against "
+        f"{fd[k, i, j]:.6g} at psi = {psi[k]:.4g}, q = {np.round(q[k], 4).tolist()}, q' = {np.round(qdot[k], 4).tolist()} "
+        f"(tolerance {tol[i]:.1e} for equation {i}).  Newton would converge slowly with it, and linearize/floquet "
+        "take it as exact.  Correct it (order: dg_dq[:, i, k] = dg_i/dq_k), or leave `jacobian` out (complex step or "
+        "finite differences), or pass check_jacobian=False if it is right where the solution goes."
+    )
+
+
 def _describe(value):
     """'ndarray of shape (3, 3)', 'tuple of length 3', 'NoneType': what a callable returned."""
     if isinstance(value, np.ndarray):
@@ -448,6 +491,14 @@ class NonlinearSystem:
         and Jacobian share most of their work (the flap-lag blade's span
         integrals).  Newton's iteration calls it where it needs both at one point.
         It must agree with ``g`` and ``jacobian``; needs ``jacobian``.
+    check_jacobian : bool
+        Compare a given ``jacobian`` with central differences of ``g`` at the probe states
+        above (default True) and raise InputError naming the worst entry if they disagree
+        by more than 1e-4 of that equation's Jacobian: Newton would only converge slower,
+        but :func:`rotortfe.linearize` and so the Floquet exponents take it as exact.  A g
+        or jacobian that fails at the probe states is not checked.  The package's flap-lag
+        blade passes False (its Jacobian is tested against complex step in the test suite,
+        and the trim builds many systems).
 
     Attributes
     ----------
@@ -460,6 +511,7 @@ class NonlinearSystem:
     jacobian: Callable | None = None
     period: float = 2 * np.pi
     g_and_jacobian: Callable | None = None
+    check_jacobian: bool = True
     jacobian_method: str = field(init=False)
 
     def __post_init__(self):
@@ -474,8 +526,12 @@ class NonlinearSystem:
             raise InputTypeError("`g_and_jacobian` must be None or a callable returning (g, dg_dq, dg_dqdot).")
         if self.g_and_jacobian is not None and self.jacobian is None:
             raise InputError("`g_and_jacobian` needs `jacobian` too: the two must be the same analytic Jacobian.")
+        if not isinstance(self.check_jacobian, (bool, np.bool_)):
+            raise InputTypeError(f"`check_jacobian` must be True or False, got {self.check_jacobian!r}.")
         if self.jacobian is not None:
             method = "analytic"
+            if self.check_jacobian:
+                _check_analytic_jacobian(self.g, self.jacobian, M.shape[0], self.period)
         elif _complex_step_ok(self.g, M.shape[0], self.period):
             method = "complex-step"
         else:

@@ -261,5 +261,7 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
                     nu_zeta=nu_zeta, gamma=gamma, a=a, zeta_beta=zeta_beta, zeta_zeta=zeta_zeta,
                     inertia=inertia)
     if jacobian == "analytic":
-        return NonlinearSystem(np.eye(2), model.g, model.jacobian, g_and_jacobian=model.g_and_jacobian)
+        # (its Jacobian is tested against complex step in tests/test_flaplag.py; the trim builds many systems)
+        return NonlinearSystem(np.eye(2), model.g, model.jacobian, g_and_jacobian=model.g_and_jacobian,
+                               check_jacobian=False)
     return NonlinearSystem(np.eye(2), model.g)
