@@ -349,6 +349,15 @@ _PROBE_RTOL = 1e-5  # central differences are good to ~1e-10 relative: 1e-5 leav
 _PROBE_GTOL = 1e-8  # floor relative to |g|: FD roundoff is ~eps |g| / h = 2e-10 |g|
 
 
+def _probe_states(nd, period):
+    """The fixed probe states of the Jacobian checks: q, qdot (_PROBE_POINTS, ND), psi (_PROBE_POINTS,)."""
+    rng = np.random.default_rng(_PROBE_SEED)
+    shape = (_PROBE_POINTS, nd)
+    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    return q, qdot, rng.uniform(0.0, period, _PROBE_POINTS)
+
+
 def _complex_step_ok(g, nd, period):
     """Is the complex-step Jacobian of g right, i.e. is g complex-analytic?
 
@@ -359,11 +368,8 @@ def _complex_step_ok(g, nd, period):
     at the probe states cannot be checked: finite differences then, which need no
     analyticity.
     """
-    rng = np.random.default_rng(_PROBE_SEED)
     shape = (_PROBE_POINTS, nd)
-    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    psi = rng.uniform(0.0, period, _PROBE_POINTS)
+    q, qdot, psi = _probe_states(nd, period)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
@@ -389,11 +395,8 @@ def _check_analytic_jacobian(g, jacobian, nd, period):
     non-finite values) at the probe states cannot be checked there, and is left to the calls
     of the solvers, which check shapes and finiteness.
     """
-    rng = np.random.default_rng(_PROBE_SEED)
     shape = (_PROBE_POINTS, nd)
-    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    psi = rng.uniform(0.0, period, _PROBE_POINTS)
+    q, qdot, psi = _probe_states(nd, period)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
