@@ -302,8 +302,8 @@ def _local_solutions(system, nt, ns, nq, banded):
     pattern = _banded_pattern(system, eb, C, K, banded)
     unit = np.broadcast_to(np.eye(n2)[:nd], (nt, 1, nd, n2))
     if pattern is not None:
-        V, shift, balance = pattern_blocks(eb, h, M, C, K, *pattern, sums=True)
-        T, _, Y, band = _condense_banded(V, f, M, minv, *pattern, nodal=True, factors=True, shift=shift, balance=balance)
+        V, *sums = pattern_blocks(eb, h, M, C, K, *pattern, sums=True)
+        T, _, Y, band = _condense_banded(V, f, M, minv, *pattern, nodal=True, factors=True, sums=sums)
         # A = [[S, 0], [B_end, -I]] (unknowns p_1..p_(NS-1), P_end): A^T (z, y) = (alpha e_end, beta)
         # gives y = -beta = z(end) and S^T z = alpha e_end - B_end^T z(end)
         c = np.zeros((nt, nd, ns, n2))
@@ -311,8 +311,8 @@ def _local_solutions(system, nt, ns, nq, banded):
         c[:, :, ns - 1, :] = beta
         z_nodes = band.solve_transposed(c).transpose(0, 2, 1, 3)  # (NT, NS, ND, 2ND)
     else:
-        B, shift, balance = element_blocks(eb, h, M, C, K, sums=True)
-        T, _, Y, lu = _condense(B, f, M, minv, factors=True, shift=shift, balance=balance)
+        B, *sums = element_blocks(eb, h, M, C, K, sums=True)
+        T, _, Y, lu = _condense(B, f, M, minv, factors=True, sums=sums)
         b = np.swapaxes(B[:, m:, nd:], 1, 2) @ beta  # -B_end^T z(end), z(end) = -beta
         b[:, m - nd :] += alpha
         Z = lu.solve_transposed(b)  # (NT, m, 2ND)

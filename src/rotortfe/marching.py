@@ -83,12 +83,12 @@ class Transfer:
     matrices: ElementMatrices
 
 
-def _condense(B, f, M, minv, factors=False, first=0, shift=None, balance=None):
+def _condense(B, f, M, minv, factors=False, first=0, sums=None):
     """T, g, Y of the elements whose blocks are B (n, NS*ND, NS*ND), f (n, NS*ND) (see Transfer).
 
-    ``shift`` (n, NS*ND, ND) and ``balance`` (n, ND, NS*ND), the sums of B over its nodes and
-    over its test functions formed from C and K (:func:`rotortfe.element.element_blocks` with
-    ``sums=True``): the interior unknowns are then the
+    ``sums`` = (shift, balance), shapes (n, NS*ND, ND) and (n, ND, NS*ND): the sums of B over
+    its nodes and over its test functions formed from C and K (:func:`rotortfe.element.element_blocks`
+    with ``sums=True``).  With them the interior unknowns are then the
     displacements relative to the start node, d_j = p_j - q_a (right-hand side -shift q_a
     instead of -B_(:, 0) q_a), and the end momentum comes from the element's momentum
     balance (the sum of its equations) instead of from its last equation.  Either way B's
@@ -117,7 +117,8 @@ def _condense(B, f, M, minv, factors=False, first=0, shift=None, balance=None):
     # (np.multiply by -1, not np.negative(..., out=): numpy 2.4's negative writes wrong values
     # for an input stride of 64 bytes into a strided out, which B[:, :m, :nd] is for NS ND = 8:
     # Eq. 49 at (NT, NS) = (1, 8) came out 7.5e-3 off; tests/test_periodic.py scans the meshes)
-    np.multiply(B[:, :m, :nd] if shift is None else shift[:, :m], -1.0, out=rhs[:, :, :nd])  # start displacement q_a
+    shift, balance = (None, None) if sums is None else sums
+    np.multiply(B[:, :m, :nd] if sums is None else shift[:, :m], -1.0, out=rhs[:, :, :nd])  # start displacement q_a
     rhs[:, nd:, nd:n2] = 0.0
     np.multiply(M, -1.0, out=rhs[:, :nd, nd:n2])  # -G_0(0) P_start, P_start = M q'_a
     np.multiply(f[:, :m], -1.0, out=rhs[:, :, n2])
@@ -143,7 +144,7 @@ def _condense(B, f, M, minv, factors=False, first=0, shift=None, balance=None):
             raise _singular(first + e for e in range(nt) if np.linalg.matrix_rank(S[e]) < m) from None
     Bend = B[:, m:, :]  # the equation of G_(NS-1): gives the end momentum (Eq. 33)
     # (P_end | const) = Bend[:, :, nd:] (Y_state | Y_const) + (Bend[:, :, :nd] q_a | f_end)
-    if balance is None:
+    if sums is None:
         P = Bend[:, :, nd:] @ Y
         P[:, :, :nd] += Bend[:, :, :nd]
         P[:, :, n2] += f[:, m:]
@@ -152,8 +153,7 @@ def _condense(B, f, M, minv, factors=False, first=0, shift=None, balance=None):
         P[:, :, :nd] += shift.reshape(nt, m // nd + 1, nd, nd).sum(axis=1)  # sum_j balance_j = sum_i shift_i
         P[:, :, nd:n2] += M
         P[:, :, n2] += f.reshape(nt, m // nd + 1, nd).sum(axis=1)
-    if shift is not None:  # back to absolute displacements: p_j = q_a + d_j
-        Y[:, :, :nd] += _stacked_eye(m // nd, nd)
+        Y[:, :, :nd] += _stacked_eye(m // nd, nd)  # back to absolute displacements: p_j = q_a + d_j
     TG = np.empty((nt, n2, n2 + 1))
     TG[:, :nd] = Y[:, m - nd : m]
     np.matmul(minv, P, out=TG[:, nd:])  # end velocity = M^-1 P_end (Eq. 34)
@@ -282,12 +282,12 @@ def banded_pays(ns, nd, kl_dof, ku_dof):
     return 4.0 * banded < dense
 
 
-def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first=0, shift=None, balance=None):
+def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first=0, sums=None):
     """T, g, Y (see Transfer) from the pattern entries V (NS, NS, n, npat) of B (:func:`pattern_blocks`).
 
-    ``shift``, ``balance`` (NS, n, npat), from :func:`rotortfe.element.pattern_blocks` with
-    ``sums=True``: displacements relative to the start node and
-    the end momentum from the momentum balance, as in :func:`_condense` (both or neither).
+    ``sums`` = (shift, balance), each (NS, n, npat), from :func:`rotortfe.element.pattern_blocks`
+    with ``sums=True``: displacements relative to the start node and the end momentum from the
+    momentum balance, as in :func:`_condense`.
 
     Unknowns are ordered DOF-major, (p_1 .. p_(NS-1), P_end) of DOF 0, then of
     DOF 1, ...: with the equation of G_(NS-1) appended (sum_j B_(NS-1) j p_j -
@@ -330,7 +330,7 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     abT[Uend, kl + ku] = -1.0 if w is None else np.tile(-w * w, n)
     rT = np.zeros((nc, n, nd, ns))  # right-hand sides, transposed: rT[c, e, d, i]
     Ri = np.arange(ns)[:, None, None]
-    rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -(V[:, 0] if shift is None else shift)  # q_a
+    rT[cols[None, None, :], np.arange(n)[None, :, None], rows[None, None, :], Ri] = -(V[:, 0] if sums is None else sums[0])  # q_a
     rT[nd:n2, :, :, 0] = -M.T[:, None, :]  # -G_0(0) P_start, P_start = M q'_a
     rT[n2] = -f.reshape(n, ns, nd).transpose(0, 2, 1)
     if w is not None:
@@ -343,16 +343,17 @@ def _condense_banded(V, f, M, minv, rows, cols, nodal=True, factors=False, first
     X = x.T.reshape(nc, n, nd, ns)
     if w is not None:
         X = X * w[None, None, :, None]  # the unknowns of DOF d
-    if shift is None:
+    if sums is None:
         P = X[:, :, :, n1].transpose(1, 2, 0)  # end momentum; end velocity M^-1 P (Eq. 34)
     else:
         # the momentum balance: P_end = P_start + sum_j balance_j p_j + sum_i f_i (as _condense);
         # the band's own P_end unknown comes from the last equation, whose inertia terms cancel
+        shift, balance = sums
         part = np.einsum("jep,cepj->epc", balance[1:], X[:, :, cols, :n1])  # (n, npat, nc)
         to_rows = np.zeros((nd, npat))
         to_rows[rows, np.arange(npat)] = 1.0  # (sum over the entries of each row: a GEMM, not np.add.at)
         P = to_rows @ part
-        np.add.at(P[:, :, :nd], (slice(None), rows, cols), shift.sum(axis=0))  # sum_j balance_j = sum_i shift_i
+        P[:, rows, cols] += shift.sum(axis=0)  # sum_j balance_j = sum_i shift_i ((rows, cols) pairs are distinct)
         P[:, :, nd:n2] += M
         P[:, :, n2] += f.reshape(n, ns, nd).sum(axis=1)
         d = np.arange(nd)
@@ -438,17 +439,17 @@ def _condense_coefficients(system, eb, h, C, K, f, minv, banded, nodal, dense_ch
     M = system.M
     pattern = _banded_pattern(system, eb, C, K, banded)
     if pattern is not None:
-        V, shift, balance = pattern_blocks(eb, h, M, C, K, *pattern, sums=True)
-        return _condense_banded(V, f, M, minv, *pattern, nodal, first=first, shift=shift, balance=balance)
+        V, *sums = pattern_blocks(eb, h, M, C, K, *pattern, sums=True)
+        return _condense_banded(V, f, M, minv, *pattern, nodal, first=first, sums=sums)
     n = C.shape[0]
     if n <= dense_chunk:
-        B, shift, balance = element_blocks(eb, h, M, C, K, sums=True)
-        T, g, Y = _condense(B, f, M, minv, first=first, shift=shift, balance=balance)
+        B, *sums = element_blocks(eb, h, M, C, K, sums=True)
+        T, g, Y = _condense(B, f, M, minv, first=first, sums=sums)
         return T, g, (Y if nodal else None)
 
     def part(a):
-        B, shift, balance = element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk], sums=True)
-        return _condense(B, f[a : a + dense_chunk], M, minv, first=first + a, shift=shift, balance=balance)
+        B, *sums = element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk], sums=True)
+        return _condense(B, f[a : a + dense_chunk], M, minv, first=first + a, sums=sums)
 
     parts = [part(a) for a in range(0, n, dense_chunk)]  # memory bound only; each part one vectorized pass
     T, g, Y = (np.concatenate(x) for x in zip(*parts))
