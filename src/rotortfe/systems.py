@@ -349,13 +349,34 @@ _PROBE_RTOL = 1e-5  # central differences are good to ~1e-10 relative: 1e-5 leav
 _PROBE_GTOL = 1e-8  # floor relative to |g|: FD roundoff is ~eps |g| / h = 2e-10 |g|
 
 
-def _probe_states(nd, period):
-    """The fixed probe states of the Jacobian checks: q, qdot (_PROBE_POINTS, ND), psi (_PROBE_POINTS,)."""
+def _probe(g, candidate, nd, period, rtol):
+    """Compare ``candidate(q, qdot, psi) -> (dg_dq, dg_dqdot)`` with central differences of g at fixed probe states.
+
+    The states: _PROBE_POINTS pseudo-random (q, qdot) of both signs and magnitudes over
+    _PROBE_DECADES, psi in [0, period).  Returns (excess, given, fd, tol, states), excess
+    (n, ND, 2 ND) = |given - fd| / tol with tol (ND,) = rtol times that equation's largest |fd|
+    plus _PROBE_GTOL times its largest |g|; or None if g or the candidate fails (raises,
+    returns a wrong shape or non-finite values) there: then nothing can be said.
+    """
     rng = np.random.default_rng(_PROBE_SEED)
     shape = (_PROBE_POINTS, nd)
     q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
     qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    return q, qdot, rng.uniform(0.0, period, _PROBE_POINTS)
+    psi = rng.uniform(0.0, period, _PROBE_POINTS)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
+            g0 = np.asarray(g(q, qdot, psi), dtype=float)
+            jq, jv = candidate(q, qdot, psi)
+            given = np.concatenate([np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)], axis=2)
+            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi, unit_floor=True), axis=2)
+    except Exception:  # noqa: BLE001 - any failure: cannot be checked here
+        return None
+    if g0.shape != shape or given.shape != (*shape, 2 * nd) or not (np.isfinite(given).all() and np.isfinite(fd).all()):
+        return None
+    tol = rtol * np.abs(fd).max(axis=(0, 2)) + _PROBE_GTOL * np.abs(g0).max(axis=0)  # (ND,) per equation
+    excess = np.abs(given - fd) / np.maximum(tol, np.finfo(float).tiny)[None, :, None]
+    return excess, given, fd, tol, (q, qdot, psi)
 
 
 def _complex_step_ok(g, nd, period):
@@ -363,25 +384,13 @@ def _complex_step_ok(g, nd, period):
 
     Propagating an imaginary part is not enough: np.abs, np.maximum, np.where or a
     cast to float keep (or drop) it with the wrong derivative.  So compare with
-    central differences at a few probe states, per equation, against a tolerance
-    relative to that equation's Jacobian and g.  A g that fails or is not finite
+    central differences at the probe states (:func:`_probe`), per equation, against a
+    tolerance relative to that equation's Jacobian and g.  A g that fails or is not finite
     at the probe states cannot be checked: finite differences then, which need no
     analyticity.
     """
-    shape = (_PROBE_POINTS, nd)
-    q, qdot, psi = _probe_states(nd, period)
-    try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
-            g0 = np.asarray(g(q, qdot, psi), dtype=float)
-            cs = np.concatenate(_complex_step_jacobians(g, q, qdot, psi), axis=2)  # (n, ND, 2 ND)
-            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi, unit_floor=True), axis=2)
-    except Exception:  # noqa: BLE001 - any failure means: use finite differences
-        return False
-    if g0.shape != (_PROBE_POINTS, nd) or not (np.isfinite(cs).all() and np.isfinite(fd).all()):
-        return False
-    tol = _PROBE_RTOL * np.abs(fd).max(axis=(0, 2)) + _PROBE_GTOL * np.abs(g0).max(axis=0)  # (ND,) per equation
-    return bool((np.abs(cs - fd) <= tol[None, :, None]).all())
+    probe = _probe(g, lambda q, v, p: _complex_step_jacobians(g, q, v, p), nd, period, _PROBE_RTOL)
+    return probe is not None and bool((probe[0] <= 1.0).all())
 
 
 _JACOBIAN_RTOL = 1e-4  # a user's analytic Jacobian against central differences (~1e-10): wrong, not inexact
@@ -390,27 +399,14 @@ _JACOBIAN_RTOL = 1e-4  # a user's analytic Jacobian against central differences 
 def _check_analytic_jacobian(g, jacobian, nd, period):
     """Raise InputError if ``jacobian`` disagrees with central differences of g at the probe states.
 
-    The states and the tolerance per equation are those of :func:`_complex_step_ok`, the
-    relative part _JACOBIAN_RTOL.  A g or jacobian that fails (raises, returns a wrong shape or
-    non-finite values) at the probe states cannot be checked there, and is left to the calls
-    of the solvers, which check shapes and finiteness.
+    As :func:`_complex_step_ok` (:func:`_probe`), with the relative tolerance _JACOBIAN_RTOL.  A
+    g or jacobian that fails at the probe states cannot be checked there, and is left to the
+    calls of the solvers, which check shapes and finiteness.
     """
-    shape = (_PROBE_POINTS, nd)
-    q, qdot, psi = _probe_states(nd, period)
-    try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")
-            g0 = np.asarray(g(q, qdot, psi), dtype=float)
-            jq, jv = jacobian(q, qdot, psi)
-            given = np.concatenate([np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)], axis=2)
-            fd = np.concatenate(_fd_jacobians(g, q, qdot, psi, unit_floor=True), axis=2)
-    except Exception:  # noqa: BLE001 - cannot be checked here
+    probe = _probe(g, jacobian, nd, period, _JACOBIAN_RTOL)
+    if probe is None:
         return
-    want = (_PROBE_POINTS, nd, 2 * nd)
-    if g0.shape != shape or given.shape != want or not (np.isfinite(given).all() and np.isfinite(fd).all()):
-        return
-    tol = _JACOBIAN_RTOL * np.abs(fd).max(axis=(0, 2)) + _PROBE_GTOL * np.abs(g0).max(axis=0)  # (ND,)
-    excess = np.abs(given - fd) / np.maximum(tol, np.finfo(float).tiny)[None, :, None]
+    excess, given, fd, tol, (q, qdot, psi) = probe
     k, i, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
     if excess[k, i, j] <= 1.0:
         return
