@@ -210,9 +210,11 @@ ARMIJO = 1e-4
 MAX_HALVINGS = 12
 
 
-def _unit_scale(*changes):
-    """min(1, max|change|) over ``changes`` = R(x + s) - R(x): the residual scale of a unit state (s = 1)
-    and of a change of the state by its own size (s = its scale per DOF, :func:`rotortfe.systems._state_scales`).
+def _unit_scale(residual, x, r_x, sigma):
+    """min(1, max|R(x + s) - R(x)|) over s = 1 and s = ``sigma``: the residual scale of a unit state and
+    of a change of the state by its own size (sigma (ND,), its scale per DOF, :func:`rotortfe.systems._state_scales`).
+
+    ``r_x`` = R(x), already at hand.
 
     For :func:`_newton`.  The residual carries the units of M q' (and of g), the state those of
     q: with the literal 1 of the tests, M and g both scaled by 1e-9 (the same physics) took the
@@ -221,9 +223,8 @@ def _unit_scale(*changes):
     equations are scaled by 1e-13 was 130 % off.  Never above 1, so systems of ordinary scale
     are tested as before, and a far-off start (states of 1e16) cannot loosen the test.
     """
-    sizes = [float(np.abs(c).max()) for c in changes]
-    sizes = [x for x in sizes if np.isfinite(x) and x > 0.0]
-    return min([1.0, *sizes])
+    sizes = [float(np.abs(np.ravel(residual(x + s)) - np.ravel(r_x)).max()) for s in (1.0, sigma)]
+    return min([1.0, *(z for z in sizes if np.isfinite(z) and z > 0.0)])
 
 
 def _terms_scale(residual, x):
@@ -334,10 +335,11 @@ def periodic_nonlinear(
     tol : float
         Convergence when max|R| <= tol * max(u, min(max|R(initial guess)|, max|R(0)|))
         (R(0): the residual of the zero state, the size of the forcing; a start far
-        off does not loosen the test; u = max|R(sigma) - R(0)|, sigma the size of each
-        DOF over the initial guess: the residual scale of a change of the state by its own
-        size, so that the test depends neither on the units of the state nor on those of
-        the equations) or a full Newton step is below tol * max|x| (:func:`_newton`).
+        off does not loosen the test; u = min(1, max|R(1) - R(0)|, max|R(sigma) - R(0)|),
+        sigma the size of each DOF over the initial guess: the residual scale of a unit
+        state and of a change of the state by its own size, so that the test depends
+        neither on the units of the state nor on those of the equations, :func:`_unit_scale`)
+        or a full Newton step is below tol * max|x| (:func:`_newton`).
     max_iterations : int
         Newton iterations from each start; for ``solver='lm'`` the budget is
         100 * max_iterations residual evaluations (MINPACK's ``max_nfev``).
@@ -408,9 +410,7 @@ def periodic_nonlinear(
 
     def unit():  # (two residual evaluations, once)
         if not units:
-            r0 = np.ravel(residual_at_zero())
-            changes = [np.ravel(d.periodic_residual((zero + s)[None])[0]) - r0 for s in (1.0, sigma)]
-            units.append(_unit_scale(*changes))
+            units.append(_unit_scale(lambda y: d.periodic_residual(y[None])[0], zero, residual_at_zero(), sigma))
         return units[0]
 
     def terms(x):  # the roundoff scale of the residual at x (_newton)
@@ -662,8 +662,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
         y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
         h_el = []
         if k == 0:  # (the elements share h and M: one scale serves them all)
-            r_y = res(y)[:-1]
-            unit = _unit_scale(res(y + 1.0)[:-1] - r_y, res(y + _state_scales(np.vstack([q[None], y])))[:-1] - r_y)
+            unit = _unit_scale(lambda z: res(z)[:-1], y, res(y)[:-1], _state_scales(np.vstack([q[None], y])))
         if solver == "newton":
             def evaluate(y):
                 r = res(y)
