@@ -39,8 +39,10 @@ light DOF's end momentum is the small difference of its element's momentum balan
 falls like h, not with NS.  That floor (x _VELOCITY_ROUNDOFF = 8) is part of the estimate,
 and a trial above tol / 2 sets the least NT of the next one.  Measured (this system,
 tol 1e-4, 1e-6, 1e-8): eps = 1e-8 meets all three (the last at (1159, 6); before, 6.1e-8
-for tol 1e-8 was returned); eps = 1e-10 meets 1e-4, misses 1e-6 (7.2e-6 at (1177, 9)) and
-gives up at 1e-8 (before: 1.3e-4 returned for 1e-4, gave up at the others).  The local systems are not counted in
+for tol 1e-8 was returned); eps = 1e-10 meets 1e-4 and 1e-6 (3.2e-7 at (1159, 6)) and
+gives up at 1e-8 (before: 1.3e-4 returned for 1e-4, gave up at the others).  The maxima of
+|C|, |K|, |F| in T_d are taken over 64 samples of the period (over 16 when this was first
+measured, eps = 1e-10 then missed tol 1e-6: 7.2e-6 at (1177, 9)).  The local systems are not counted in
 ``cost`` (they are not trial solves: 2 ND NT unknowns in total, against the
 NS ND NT of the trial).  For the decay used by the prediction, sigma is half
 the log ratio of the bubble coefficients to the last two Legendre
@@ -433,31 +435,35 @@ def periodic_estimate(system, result):
         Legendre coefficients of q_h to the two bubble coefficients, for the
         prediction of finer meshes.  (0.0, -inf) if q_h = 0.
     """
+    est, sigma, _ = _periodic_estimate(system, result, _data_extent(system))
+    return est, sigma
+
+
+def _periodic_estimate(system, result, extent):
+    """(estimate, sigma) of :func:`periodic_estimate` and the end velocities' roundoff floor in it (0 for q_h = 0)."""
     qmax = np.max(np.abs(result.q_nodes))
     if qmax == 0.0:
-        return 0.0, -np.inf
+        return 0.0, -np.inf, 0.0
     c, at_nodes, dv = bubble_correction(system, result.element_nodes, extra=_EXTRA, end_velocities=True)
     est = _S_PERIODIC * float(np.max(np.abs(at_nodes))) / qmax
     vmax = max(float(np.max(np.abs(result.qdot_ends))), 2 * np.pi / system.period * qmax)
     est_v = _S_PERIODIC * float(np.max(np.abs(dv))) / vmax
     if est_v > _VELOCITY_GATE * est:  # the end velocities lost their superconvergence (module docstring)
         est = est_v
-    est = max(est, _velocity_roundoff(system, result, vmax))
+    floor = _velocity_roundoff(system, result, vmax, extent)
+    est = max(est, floor)
     last = float(_coefficients(result.element_nodes)[:, -2:].max()) / qmax
     bubble = float(np.max(np.abs(c))) / qmax
     tiny = 1e-300
     sigma = 0.5 * (np.log(max(bubble, tiny)) - np.log(max(last, tiny)))
-    return est, float(sigma)
+    return est, float(sigma), floor
 
 
-def _velocity_roundoff(system, result, vmax):
+def _velocity_roundoff(system, result, vmax, extent):
     """The roundoff floor of the end velocities relative to ``vmax`` (_VELOCITY_ROUNDOFF): ~1e-14 for ordinary
     masses, 1e-6 for a DOF of mass 1e-8 on one element."""
-    _, cabs, kabs = _data_samples(system, 16)
-    psi = np.linspace(0.0, system.period, 16, endpoint=False)
-    fabs = np.abs(system.forcing(psi)).max(axis=0)
     qd, vd = np.abs(result.q_nodes).max(axis=0), np.abs(result.qdot_ends).max(axis=0)
-    terms = system.period / result.nt * (kabs @ qd + cabs @ vd + fabs)
+    terms = system.period / result.nt * (extent.kabs @ qd + extent.cabs @ vd + extent.fabs)
     velocity = np.abs(np.linalg.inv(system.M)) @ terms
     return _VELOCITY_ROUNDOFF * float(np.finfo(float).eps) * float(velocity.max()) / vmax
 
@@ -636,17 +642,20 @@ def _moment_rule(nq):
     return tau, weighted
 
 
+def _varying_data(system, forcing):
+    """[(name, callable of psi)] of the coefficients C, K (and F) that depend on psi (constants are exact for any rule)."""
+    parts = [("C", system._c, system.damping), ("K", system._k, system.stiffness)]
+    if forcing:
+        parts.append(("F", system._f, system.forcing))
+    return [(name, values) for name, coefficient, values in parts if not coefficient.is_constant]
+
+
 def _data_moments(system, nt, nq, forcing):
     """{name: (moments (NT, DATA_DEGREE + 1, n), scale)} of the non-constant C, K (and F) by nq Gauss points."""
     tau, weighted = _moment_rule(nq)
     psi = (system.period / nt * (np.arange(nt)[:, None] + 0.5 * (tau + 1.0))).reshape(-1)
-    parts = [("C", system._c, system.damping), ("K", system._k, system.stiffness)]
-    if forcing:
-        parts.append(("F", system._f, system.forcing))
     out = {}
-    for name, coefficient, values in parts:
-        if coefficient.is_constant:  # (integrated exactly by any rule)
-            continue
+    for name, values in _varying_data(system, forcing):
         v = values(psi).reshape(nt, nq, -1)
         out[name] = (np.einsum("qk,eqj->ekj", weighted, v), float(np.abs(v).max()))
     return out
@@ -660,10 +669,7 @@ def data_harmonics(system, forcing=True):
     there (a kink or a jump) gives the last Nyquist harmonic.  Eq. 49: 2; a pulse
     exp(-((psi - 2) / 0.03)^2): ~330.
     """
-    parts = [("C", system._c, system.damping), ("K", system._k, system.stiffness)]
-    if forcing:
-        parts.append(("F", system._f, system.forcing))
-    parts = [(f, v) for _, f, v in parts if not f.is_constant]
+    parts = _varying_data(system, forcing)
     if not parts:
         return 0
     n = 256
@@ -710,11 +716,21 @@ def data_error(system, nt, ns, nq=None, forcing=True, harmonics=None):
     return worst
 
 
-def _data_samples(system, points=64):
-    """Kbar, K averaged over the period, and the entrywise max |C|, |K| over ``points`` samples."""
+@dataclass(frozen=True)
+class _DataExtent:
+    """The data over the period at 64 samples: Kbar, the mean of K (ND, ND), and the entrywise maxima of
+    |C|, |K| (ND, ND) and |F| (ND,).  Computed once per search (:func:`_data_extent`)."""
+
+    Kbar: np.ndarray
+    cabs: np.ndarray
+    kabs: np.ndarray
+    fabs: np.ndarray
+
+
+def _data_extent(system, points=64):
     psi = np.linspace(0.0, system.period, points, endpoint=False)
-    C, K = system.damping(psi), system.stiffness(psi)
-    return K.mean(axis=0), np.abs(C).max(axis=0), np.abs(K).max(axis=0)
+    C, K, F = system.damping(psi), system.stiffness(psi), system.forcing(psi)
+    return _DataExtent(K.mean(axis=0), np.abs(C).max(axis=0), np.abs(K).max(axis=0), np.abs(F).max(axis=0))
 
 
 def _abs_inverse(A):
@@ -727,7 +743,7 @@ def _abs_inverse(A):
     return inv if np.isfinite(inv).all() else None
 
 
-def _periodic_amplification(system, r):
+def _periodic_amplification(extent, r):
     """How much the response amplifies an error of the low moments of the data, relative to q_h.
 
     The moments' errors act as loads on q = a + b psi, which only K (and C) hold: relative
@@ -739,12 +755,11 @@ def _periodic_amplification(system, r):
     (q'' + 0.1 q' + 1e-4 q = cos 10 pi psi, T = 1) has 1e7: a moment error of 1e-15 there is
     a response error of 1e-8.
     """
-    Kbar, cabs, kabs = _data_samples(system)
+    Kbar, cabs, kabs, fabs = extent.Kbar, extent.cabs, extent.kabs, extent.fabs
     qd = np.abs(r.q_nodes).max(axis=0)
     if not qd.any():
         return 1.0
     vd = np.abs(r.qdot_ends).max(axis=0)
-    fabs = np.abs(system.forcing(np.linspace(0.0, system.period, 64, endpoint=False))).max(axis=0)
     inv = _abs_inverse(Kbar)
     spread = np.inf if inv is None else _spectral_radius(inv @ kabs)
     if not np.isfinite(spread):
@@ -764,14 +779,14 @@ def _spectral_radius(A):
     return float(np.abs(np.linalg.eigvals(A)).max())
 
 
-def _floquet_amplification(system, r=None):
+def _floquet_amplification(system, extent):
     """How much an exponent moves (1/rad) for a relative error of the low moments of C and K.
 
     A relative error eps of K shifts the frequencies sqrt(eig(M^-1 Kbar)) by about eps rho(|M^-1|
     |K|) / (2 omega_min), one of C the decay rates by eps rho(|M^-1| |C|) / 2 (rho the spectral
     radius, of the entrywise |.|: unchanged by a change of units of the DOFs).
     """
-    Kbar, cabs, kabs = _data_samples(system)
+    Kbar, cabs, kabs = extent.Kbar, extent.cabs, extent.kabs
     minv = np.linalg.inv(system.M)
     stiff = _spectral_radius(np.abs(minv) @ kabs)
     omega2 = float(np.abs(np.linalg.eigvals(minv @ Kbar)).min())
@@ -786,7 +801,7 @@ class _DataGuard:
     """Accept a trial whose Gauss rule may misintegrate the data only after a check with a finer rule.
 
     ``amplification(result)`` (from the last trial whose estimate met tol) scales the limit of :func:`data_error`; ``check(result) -> change`` solves the trial's mesh
-    again with 2 NQ + DATA_EXTRA points and returns the change of the result in the units of
+    again with the finer rule (:func:`fine_rule`) and returns the change of the result in the units of
     tol.  Once a trial has needed the check and failed it, later candidates must resolve the
     data (``least``).
     """
@@ -969,15 +984,12 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
 
     estimated = []
     floor_nt = []  # the least NT whose end-velocity roundoff floor meets tol / 2 (it falls like h)
+    extent = _data_extent(system)
 
     def estimate(r):
-        est, sigma = periodic_estimate(system, r)
-        qmax = float(np.max(np.abs(r.q_nodes)))
-        if qmax > 0.0:
-            vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
-            floor = _velocity_roundoff(system, r, vmax)
-            if floor > 0.5 * tol:
-                floor_nt[:] = [int(np.ceil(r.nt * floor / (0.5 * tol)))]
+        est, sigma, floor = _periodic_estimate(system, r, extent)
+        if floor > 0.5 * tol:
+            floor_nt[:] = [int(np.ceil(r.nt * floor / (0.5 * tol)))]
         est = _near_resonance(est, tol, r.rcond, lambda: resonance_amplification(system, r.nt, r.ns, r.nq),
                               pilot=not estimated)
         estimated.append(est)
@@ -992,7 +1004,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         return max(float(np.max(np.abs(fine.q_nodes - r.q_nodes))) / qmax,
                    float(np.max(np.abs(fine.qdot_ends - r.qdot_ends))) / vmax)
 
-    data = _DataGuard(system, tol, nq, True, lambda r: _periodic_amplification(system, r), check,
+    data = _DataGuard(system, tol, nq, True, lambda r: _periodic_amplification(extent, r), check,
                       "periodic(tol=...)")
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "periodic(tol=...)", PERIODIC_SEARCH,
                                    nt_multiple=nt_multiple, data=data,
@@ -1073,7 +1085,8 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
             ratio = np.abs(np.log(mine[:, None] / lam[None, :].astype(complex)))
         return float(ratio.min(axis=1).max()) / system.period
 
-    data = _DataGuard(system, tol, nq, False, lambda r: _floquet_amplification(system), check,
+    extent = _data_extent(system)
+    data = _DataGuard(system, tol, nq, False, lambda r: _floquet_amplification(system, extent), check,
                       "floquet(tol=...)")
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, system, "floquet(tol=...)", FLOQUET_SEARCH,
                                    cycles=lambda: cycles, nt_multiple=nt_multiple, data=data)
