@@ -453,3 +453,14 @@ def test_the_sums_of_the_element_blocks_are_the_sums_of_B():
     np.testing.assert_allclose(vbalance, balance.reshape(nt, nd, ns, nd)[:, rows, :, cols].transpose(2, 1, 0),
                                atol=1e-13 * scale)
     np.testing.assert_allclose(V, pattern_blocks(eb, h, s.M, C, K, rows, cols), rtol=0, atol=0)
+
+
+def test_a_long_chain_of_elements_keeps_the_periodic_response_to_roundoff():
+    # the README's claim: blade_chain(10) on (3000, 10) is 1.3e-14 from the Fourier reference (2e-8
+    # while the condensation solved for absolute displacements)
+    from rotortfe.reference import fourier_periodic
+
+    s = rt.models.blade_chain(nd=10)
+    r = rt.periodic(s, 3000, 10)
+    q = fourier_periodic(s).q(r.psi_nodes)
+    assert np.abs(r.q_nodes - q).max() <= 1e-12 * np.abs(q).max()
