@@ -155,6 +155,57 @@ def test_strongly_growing_modes_are_not_taken_for_resonance(c):
         assert r.rcond > 0.1
 
 
+def _unstable_2dof(c, scale):
+    """A 2-DOF system whose DOF 0 has damping c < 0 (a growing mode), in units 1/scale and scale,
+    forced by cos psi; with constant coefficients its periodic response is exact: Re(X e^(i psi))."""
+    M0, K0 = np.array([[1.0, 0.2], [0.2, 1.5]]), np.array([[4.0, 1.0], [-0.5, 9.0]])
+    C0, F0 = np.array([[c, 0.3], [-0.2, 0.05]]), np.array([1.0, -0.5])
+    D = np.diag([1 / scale, scale])
+    M, C, K, F = D @ M0 @ D, D @ C0 @ D, D @ K0 @ D, D @ F0
+    s = rt.LinearSystem(M, C, K, lambda p, F=F: np.cos(p)[:, None] * F[None, :])
+    return s, np.linalg.solve(-M + 1j * C + K, F)
+
+
+def _exact_error(r, X):
+    """max over nodes and element ends of |q_h - q| and |q'_h - q'|, per DOF relative to |X_d|."""
+    q = np.real(np.exp(1j * r.psi_nodes)[:, None] * X[None, :])
+    v = np.real(1j * np.exp(1j * r.psi_ends)[:, None] * X[None, :])
+    return max(np.max(np.abs(r.q_nodes - q) / np.abs(X)), np.max(np.abs(r.qdot_ends - v) / np.abs(X)))
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e6])
+@pytest.mark.parametrize("c, nt, ns", [(-10.0, 2, 30), (-10.0, 3, 24), (-10.0, 8, 16), (-3.0, 2, 30)])
+def test_an_element_that_multiplies_a_mode_by_more_than_100_is_solved_assembled(scale, c, nt, ns):
+    # the element maps carry the other modes with a roundoff of eps times the growth (1.2e2 .. 2.8e13
+    # per element here), which no solve of the chain recovers: the structured route returned 2.6e-3
+    # ((2, 30), c = -10), 5.7e-6 ((3, 24), units 1e6) and 3.8e-11 ((8, 16), units 1e6) off
+    s, X = _unstable_2dof(c, scale)
+    r = rt.periodic(s, nt, ns)
+    assert r.method == "sparse"
+    assert _exact_error(r, X) < 1e-12
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e6])
+@pytest.mark.parametrize("nt, ns", [(4, 20), (32, 10)])
+def test_single_shooting_gives_way_to_the_chain_lu_for_a_mode_growing_1e4_per_period(scale, nt, ns):
+    # shooting through Phi_h ~ 1.5e4 closed the chain to 7e-12 .. 3e-11 and was 5e-12 .. 1.1e-11 off,
+    # below the old closure tolerance of 1e-9; the chain LU is 1e-14 .. 8e-13 off
+    s, X = _unstable_2dof(-3.0, scale)
+    r = rt.periodic(s, nt, ns)
+    assert r.method == "structured"
+    assert _exact_error(r, X) < 1.5e-12
+
+
+def test_a_stiff_oscillator_keeps_the_structured_route():
+    # its element maps have a norm of ~1e3 (the growth gate's cheap bound) but multipliers of modulus 1
+    w = 1e3
+    s = rt.LinearSystem(1.0, 0.01, w * w, lambda p: np.cos(p)[:, None])
+    r = rt.periodic(s, 800, 16)
+    assert r.method == "structured"
+    X = 1 / (w * w - 1 + 0.01j)
+    assert np.abs(r.q_nodes[:, 0] - np.real(np.exp(1j * r.psi_nodes) * X)).max() < 1e-12 * abs(X)
+
+
 def test_periodicity_rcond_measures_the_distance_of_multipliers_from_one():
     from rotortfe.floquet import periodicity_rcond
 
@@ -397,9 +448,12 @@ def test_assembled_routes_are_equilibrated_when_the_units_differ(method):
         M, C, K, F = D @ M0 @ D, D @ C0 @ D, D @ K0 @ D, D @ F0
         X = np.linalg.solve(-M + 1j * C + K, F)  # q = Re(X e^(i psi))
         s = rt.LinearSystem(M, C, K, lambda p, F=F: np.cos(p)[:, None] * F[None, :])
-        r = rt.periodic(s, 48, 12, method=method)
+        # 'auto': (4, 24) multiplies the growing mode by 5e6 per element, so the structured route
+        # gives way to the assembled one (the fallback is what this case checks).  (On (48, 12) it
+        # fell back only when I - Phi_h came out exactly singular, which roundoff decided.)
+        r = rt.periodic(s, *((4, 24) if method == "auto" else (48, 12)), method=method)
         if method == "auto":
-            assert r.method == "sparse" or scale == 1.0  # (the fallback is what this case checks)
+            assert r.method == "sparse"
         q = np.real(np.exp(1j * r.psi_nodes)[:, None] * X[None, :])
         v = np.real(1j * np.exp(1j * r.psi_ends)[:, None] * X[None, :])
         # per DOF, relative to that DOF's amplitude (its units)

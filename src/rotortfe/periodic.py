@@ -19,7 +19,10 @@ block: a block-cyclic chain.  Three routes solve it:
   :mod:`rotortfe.marching`) and solve the cyclic chain of 2ND end states,
   (I - Phi_h) s_0 = sum_e T_(NT-1)...T_(e+1) g_e, checked by the closure of
   the chain and re-solved as a block-cyclic sparse LU of the 2ND NT end states
-  when single shooting loses digits (:func:`solve_transfer`).  O(NT (NS ND)^3)
+  when single shooting loses digits (:func:`solve_transfer`); when a single
+  element multiplies a mode by more than ``ELEMENT_GROWTH`` (100: only strongly
+  unstable systems), its map has lost the other modes to roundoff, and
+  ``'auto'`` solves assembled (``'sparse'``) instead.  O(NT (NS ND)^3)
   work, O(NT NS ND^2) memory (condensed in chunks), never a global matrix;
   when M, C, K couple the DOFs in a narrow band (e.g. a blade chain) the
   condensation is banded instead, O(NT NS ND bw (bw + 2ND)) for bandwidth bw
@@ -454,7 +457,8 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
     product_Phi = None
     if route == "structured":  # chunked condensation: never all element matrices at once
         try:
-            p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min, system.period)
+            p, u, Phi, rcond = solve_transfer(_transfer_chunked(system, nt, ns, nq), rcond_min, system.period,
+                                                      system.M)
         except _ShootingFailed as exc:
             route, product_Phi = "sparse", exc.Phi
     if route != "structured":
@@ -476,9 +480,21 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
 
 
 
-#: Closure mismatch |s_NT - s_0| (relative to the largest end state) above which the
-#: structured route re-solves the cyclic chain by sparse LU instead of single shooting.
-CLOSURE_TOL = 1e-9
+#: Closure mismatch |s_NT - s_0| (relative to the largest end state, both in the units of
+#: :func:`_state_scales`) above which the structured route re-solves the cyclic chain by sparse
+#: LU instead of single shooting.  Measured: stable and mildly unstable systems close to
+#: 1e-16 .. 3e-14 (Eq. 49, a 10-blade chain, 2-DOF systems growing 18x a period); one growing
+#: 1.5e4x a period closed to 7e-12 .. 3e-11, and its shooting was 2e-12 .. 1e-11 off, the
+#: chain LU 3e-13 .. 1e-12.  (At 1e-9, the value until 2026-12, such errors went through.)
+CLOSURE_TOL = 1e-12
+
+#: Spectral radius of one element's transfer map above which the structured route gives way
+#: to the assembled one.  A map that multiplies one mode by g carries the others with an
+#: absolute roundoff of eps g or more, which no solve of the chain recovers: 2-DOF systems with
+#: g = 123, 2.4e3, 5.5e6, 9.6e8 per element came out 2.8e-12, 5e-13, 6e-9, 3e-6 off by the chain
+#: LU (and 2.6e-3 by shooting, at g = 2.8e13), the assembled route 2e-14 .. 4e-13 off on the same
+#: meshes.  Stable systems have g <= 1; only strongly unstable ones pay the assembled route.
+ELEMENT_GROWTH = 100.0
 
 
 def _affine_march(T, g, s0):
@@ -493,13 +509,40 @@ def _affine_march(T, g, s0):
     return out
 
 
-def _chain_lu(T, g):
+def _state_scales(M, period):
+    """Scales z = S s of the end state s = (q, q') that undo the units of the DOFs, shape (2ND,).
+
+    sqrt|M_dd| for q_d (a change of units q = D p scales M_dd by 1 / D_d^2) and that times
+    T / 2 pi for q'_d (both halves then in one unit, as in
+    :func:`rotortfe.floquet.periodicity_rcond`).  None when M is None or all scales are equal:
+    a uniform scale changes neither the relative tests nor the pivoting that use them.
+    """
+    if M is None:
+        return None
+    tau = 1.0 if period is None else period / (2 * np.pi)
+    if M.shape == (1, 1):  # (Python floats: the paper's 1-DOF solves pay ~1 us, not ~8)
+        d = math.sqrt(abs(float(M[0, 0]))) or 1.0
+        return None if tau == 1.0 else np.array([d, d * tau])
+    d = np.sqrt(np.abs(np.diag(M)))
+    d = np.where(d > 0, d, 1.0)
+    if tau == 1.0 and d.min() == d.max():
+        return None
+    return np.concatenate([d, d * tau])
+
+
+def _chain_lu(T, g, scales=None):
     """The cyclic chain s_(e+1) = T_e s_e + g_e, s_NT = s_0, by sparse LU of its (2ND NT) matrix.
 
     Block rows e = 0..NT-1: -T_e s_e + s_(e+1) = g_e (s_NT = s_0: the corner block).
     Partial pivoting across elements keeps it accurate where single shooting
-    loses digits (states growing by many orders within the period).
+    loses digits (states growing by many orders within the period).  Solved for
+    z = S s with ``scales`` S (:func:`_state_scales`), so that pivoting does not depend on
+    the units: a 2-DOF system in units 1e-6 and 1e6 came out 3.9e-11 off unscaled, 1.1e-12
+    scaled (5e-13 in its own units).
     """
+    if scales is not None:
+        z = _chain_lu(scales[None, :, None] * T / scales[None, None, :], scales[None, :] * g)
+        return z / scales[None, :]
     nt, n, _ = T.shape
     e = np.arange(nt)
     r = np.arange(n)
@@ -568,7 +611,24 @@ def _det_I_minus(Phi):
     return float(np.linalg.det(np.eye(Phi.shape[0]) - Phi))
 
 
-def solve_transfer(tr, rcond_min, period=None):
+def _check_element_growth(T, scales, Phi):
+    """Raise :class:`_ShootingFailed` (with ``Phi``) when an element map has a multiplier above ``ELEMENT_GROWTH``.
+
+    The spectral radius is at most the scaled infinity norm ||S T_e S^-1||, itself at most 2ND
+    times the largest scaled entry: one cheap pass over the maps decides nearly always.  Only the
+    elements above the gate by the norm have their eigenvalues computed (a stiff oscillator's map
+    has a large norm and multipliers of modulus 1).
+    """
+    absT = np.abs(T) if scales is None else np.abs(T) * (scales[:, None] / scales[None, :])
+    if not absT.max() * T.shape[1] > ELEMENT_GROWTH:  # (also for NaN: a non-finite map is decided later)
+        return
+    flagged = T[absT.sum(axis=2).max(axis=1) > ELEMENT_GROWTH]
+    if len(flagged) and (not np.isfinite(flagged).all()
+                         or np.abs(np.linalg.eigvals(flagged)).max() > ELEMENT_GROWTH):
+        raise _ShootingFailed(Phi)
+
+
+def solve_transfer(tr, rcond_min, period=None, M=None):
     """The structured route: the cyclic chain of the 2ND end states from the element maps.
 
     Single shooting first: Phi_h = T_(NT-1) ... T_0 and the affine part
@@ -581,14 +641,19 @@ def solve_transfer(tr, rcond_min, period=None):
     chain no longer closes.  The closure mismatch |s_NT - s_0| is therefore
     checked, and above ``CLOSURE_TOL`` (relative) the chain of 2ND NT end
     states is re-solved as one block-cyclic sparse system (:func:`_chain_lu`,
-    LU with pivoting across elements), which does not march.
+    LU with pivoting across elements), which does not march.  Neither can
+    recover what an element's map itself lost: when one element multiplies a mode
+    by more than ``ELEMENT_GROWTH``, the assembled route solves instead
+    (:class:`_ShootingFailed`).
 
     Returns (p, u, Phi, rcond) as :func:`solve_matrices`; ``period`` scales q' in the
-    uniqueness test (:func:`rotortfe.floquet.periodicity_rcond`).
+    uniqueness test (:func:`rotortfe.floquet.periodicity_rcond`) and, with ``M`` (ND, ND),
+    the state in the closure and growth tests and in the chain LU (:func:`_state_scales`).
     """
     T, g = tr.T, tr.g
     nt, n, _ = T.shape
     nd = n // 2
+    scales = _state_scales(M, period)
     if nt == 1:  # (no product: the map of the one element; ~4 us at the paper's meshes)
         Phi, x = T[0], g[0]
     else:
@@ -602,6 +667,7 @@ def solve_transfer(tr, rcond_min, period=None):
             whole = product(aug)
         Phi = whole[:n, :n]
         x = whole[:n, n]
+    _check_element_growth(T, scales, Phi)
     if n == 2:
         s = _solve_I_minus_2x2(Phi, x)
     else:
@@ -617,14 +683,15 @@ def solve_transfer(tr, rcond_min, period=None):
         raise _ShootingFailed(Phi)
     rcond = _uniqueness(Phi, rcond_min, period=period)
     starts = _affine_march(T, g, s)
-    scale = np.abs(starts).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
-    if not np.isfinite(scale) or np.abs(starts[-1] - s).max() > CLOSURE_TOL * max(scale, 1e-300):
+    z = starts if scales is None else starts * scales
+    scale = np.abs(z).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
+    if not np.isfinite(scale) or np.abs(z[-1] - z[0]).max() > CLOSURE_TOL * max(scale, 1e-300):
         if nt == 1:
             # one element's map T holds the growing mode only (q'' - 6 q' + q = cos psi + 0.5 on
             # (1, 30): |T| ~ 1e16 buries the other mode, q0 = 0.617 where it is 0.5), and the
             # chain of one end state is that same system: the assembled route solves all nodes
             raise _ShootingFailed(Phi)
-        starts = _chain_lu(T, g)
+        starts = _chain_lu(T, g, scales)
     ns1 = tr.Y.shape[1] // nd
     p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
     p = p.reshape(nt, ns1, nd)
@@ -645,7 +712,7 @@ def solve_matrices(em, M, route, rcond_min):
     period = em.h * nt
     if route == "structured":
         try:
-            return solve_transfer(transfer_from_matrices(em, M), rcond_min, period)
+            return solve_transfer(transfer_from_matrices(em, M), rcond_min, period, M)
         except _ShootingFailed:
             route = "sparse"  # and solved assembled below
     rows, cols, vals, b = _coo(em, M)
