@@ -197,13 +197,14 @@ def test_single_shooting_gives_way_to_the_chain_lu_for_a_mode_growing_1e4_per_pe
 
 
 def test_a_stiff_oscillator_keeps_the_structured_route():
-    # its element maps have a norm of ~1e3 (the growth gate's cheap bound) but multipliers of modulus 1
+    # its element maps have a norm of ~1e3 (the growth gate's cheap bound) but multipliers of modulus 1.
+    # (Its roundoff floor: 1.6e-13 .. 3.7e-12 on six meshes of 100 .. 1000 elements, by either route.)
     w = 1e3
     s = rt.LinearSystem(1.0, 0.01, w * w, lambda p: np.cos(p)[:, None])
     r = rt.periodic(s, 800, 16)
     assert r.method == "structured"
     X = 1 / (w * w - 1 + 0.01j)
-    assert np.abs(r.q_nodes[:, 0] - np.real(np.exp(1j * r.psi_nodes) * X)).max() < 1e-12 * abs(X)
+    assert np.abs(r.q_nodes[:, 0] - np.real(np.exp(1j * r.psi_nodes) * X)).max() < 1e-11 * abs(X)
 
 
 def test_periodicity_rcond_measures_the_distance_of_multipliers_from_one():

@@ -10,6 +10,8 @@ from .errors import InputError, InputTypeError
 
 def count(value, name, minimum=1, maximum=None):
     """Return ``value`` as an int, checking it is an integer in [minimum, maximum]."""
+    if type(value) is int and value >= minimum and (maximum is None or value <= maximum):
+        return value  # (the common case without the ABC checks: ~1 us of every small solve)
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         # bool is an Integral (and a Real), but True as a count is a mistake, not a 1
         if isinstance(value, (bool, np.bool_)):
@@ -35,6 +37,9 @@ def flag(value, name):
 
 def real(value, name, minimum=None, maximum=None, strict_min=False, strict_max=False):
     """Return ``value`` as a finite float within the given bounds."""
+    if (type(value) is float and math.isfinite(value) and (minimum is None or value > minimum)
+            and (maximum is None or value < maximum)):
+        return value  # (strictly inside the bounds: the common case without the ABC checks)
     is_scalar_array = isinstance(value, np.ndarray) and value.ndim == 0 and np.isrealobj(value)
     if isinstance(value, bool) or not (isinstance(value, numbers.Real) or is_scalar_array):
         raise InputTypeError(f"`{name}` must be a real number, got {type(value).__name__} {value!r}.")

@@ -71,8 +71,8 @@ def check_memory(nt, ns, nd, floats_per_element):
     """
     per_element = 8 * floats_per_element
     memory = physical_memory()
-    if memory is None:
-        return
+    if memory is None or nt * per_element <= memory:
+        return  # (before the message is formatted: ~1 us of every small solve)
     dof = "DOF" if nd == 1 else "DOFs"
     require_memory(nt * per_element, f"nt = {nt} elements (ns = {ns}, {nd} {dof})", "nt",
                    largest=memory // per_element, memory=memory)
@@ -146,18 +146,46 @@ def reference_tensors(ns, nq):
     return S, W, Wf
 
 
-@lru_cache(maxsize=128)
-def _with_sums(ns, nq):
-    """W of :func:`reference_tensors` with 2 NS more columns: the sums of each block over its nodes
-    (rows 0 .. NQ-1 zero, then w H_i: only K survives) and over its test functions (w dH_j, then w H_j)."""
+@lru_cache(maxsize=256)
+def _gemm_weights(ns, nq, sums):
+    """The weights of the one GEMM that forms the element blocks: shape (2 NQ + 1, NS*NS [+ 2 NS]).
+
+    Rows 0 .. NQ-1 multiply -C (w H_i dH_j), rows NQ .. 2NQ-1 multiply -jac K (w H_i H_j), and the
+    last row multiplies M / jac (S_ij, the inertia): B = W^T (-C; -jac K; M / jac) with no separate
+    sign or inertia pass (each was a full pass over B; at the paper's one-element meshes together
+    ~7 of the ~40 us of the blocks).  With ``sums`` 2 NS more columns: the sums of each block over
+    its nodes (w H_i in the K rows: M and C drop out exactly, their weights sum to 0) and over its
+    test functions (w dH_j, then w H_j; no inertia: the sum of the dH_i is 0).
+    """
     eb = element_basis(ns, nq)
     w, H, dH = eb.weights, eb.H, eb.dH
-    _, W, _ = reference_tensors(ns, nq)
-    over_nodes = np.concatenate([np.zeros((nq, ns)), w[:, None] * H])
-    over_tests = np.concatenate([w[:, None] * dH, w[:, None] * H])
-    out = np.concatenate([W, over_nodes, over_tests], axis=1)
+    S, W, _ = reference_tensors(ns, nq)
+    out = np.concatenate([W, S.reshape(1, ns * ns)])
+    if sums:
+        over_nodes = np.concatenate([np.zeros((nq, ns)), w[:, None] * H, np.zeros((1, ns))])
+        over_tests = np.concatenate([w[:, None] * dH, w[:, None] * H, np.zeros((1, ns))])
+        out = np.concatenate([out, over_nodes, over_tests], axis=1)
     out.setflags(write=False)
     return out
+
+
+def _gemm_operand(h, M, C, K, rows=None, cols=None):
+    """(-C; -jac K; M / jac) at the Gauss points, shape (2 NQ + 1, NT * ND*ND) (or NT * npat at the
+    pattern entries ``rows``, ``cols``): the right operand of :func:`_gemm_weights`."""
+    nt, nq = C.shape[:2]
+    jac = 0.5 * h  # dpsi = (h/2) dtau
+    if rows is None:
+        width = C.shape[2] * C.shape[3]
+        c, k, m = C.reshape(nt, nq, width), K.reshape(nt, nq, width), M.reshape(width)
+    else:
+        width = len(rows)
+        c, k, m = C[:, :, rows, cols], K[:, :, rows, cols], M[rows, cols]
+    CK = np.empty((2 * nq + 1, nt, width))
+    # (np.multiply by -1, not np.negative(out=): see marching._condense)
+    np.multiply(c.transpose(1, 0, 2), -1.0, out=CK[:nq])
+    np.multiply(k.transpose(1, 0, 2), -jac, out=CK[nq : 2 * nq])
+    np.multiply(m, 1.0 / jac, out=CK[2 * nq])  # (broadcast over the elements)
+    return CK.reshape(2 * nq + 1, nt * width)
 
 
 def element_blocks(eb, h, M, C, K, sums=False):
@@ -189,27 +217,17 @@ def element_blocks(eb, h, M, C, K, sums=False):
     """
     nt, nq, nd, _ = C.shape
     ns = eb.ns
-    S, W, _ = reference_tensors(ns, nq)
-    if sums:
-        W = _with_sums(ns, nq)
-    jac = 0.5 * h  # dpsi = (h/2) dtau
-    # one GEMM for all elements: (NS*NS [+ 2 NS], 2NQ) @ (2NQ, NT*ND*ND)
-    CK = np.empty((2 * nq, nt, nd * nd))
-    CK[:nq] = C.reshape(nt, nq, nd * nd).transpose(1, 0, 2)
-    np.multiply(K.reshape(nt, nq, nd * nd).transpose(1, 0, 2), jac, out=CK[nq:])
-    Xall = (W.T @ CK.reshape(2 * nq, nt * nd * nd)).reshape(-1, nt, nd, nd)
-    X = Xall[: ns * ns].reshape(ns, ns, nt, nd, nd)
-    B = np.empty((nt, ns, nd, ns, nd))
-    np.multiply(X.transpose(2, 0, 3, 1, 4), -1.0, out=B)  # (not np.negative(out=): see marching._condense)
-    B += (S / jac)[None, :, None, :, None] * M[None, None, :, None, :]  # inertia (same every element)
-    B = B.reshape(nt, ns * nd, ns * nd)
+    # one GEMM for all elements: (NS*NS [+ 2 NS], 2NQ+1) @ (2NQ+1, NT*ND*ND).  (In this orientation
+    # the element count is the GEMM's N: OpenBLAS then sums every entry in the same order however
+    # many elements a chunk holds, and the chunked condensation stays bit-identical; with the
+    # elements as M it did not.)
+    X = (_gemm_weights(ns, nq, bool(sums)).T @ _gemm_operand(h, M, C, K)).reshape(-1, nt, nd, nd)
+    B = X[: ns * ns].reshape(ns, ns, nt, nd, nd).transpose(2, 0, 3, 1, 4).reshape(nt, ns * nd, ns * nd)
     if not sums:
         return B
-    shift = np.empty((nt, ns, nd, nd))
-    np.multiply(Xall[ns * ns : ns * ns + ns].transpose(1, 0, 2, 3), -1.0, out=shift)
-    balance = np.empty((nt, nd, ns, nd))
-    np.multiply(Xall[ns * ns + ns :].transpose(1, 2, 0, 3), -1.0, out=balance)
-    return B, shift.reshape(nt, ns * nd, nd), balance.reshape(nt, nd, ns * nd)
+    shift = X[ns * ns : ns * ns + ns].transpose(1, 0, 2, 3).reshape(nt, ns * nd, nd)
+    balance = X[ns * ns + ns :].transpose(1, 2, 0, 3).reshape(nt, nd, ns * nd)
+    return B, shift, balance
 
 
 def coupling_pattern(M, C, K):
@@ -254,18 +272,10 @@ def pattern_blocks(eb, h, M, C, K, rows, cols, sums=False):
     """
     nt, nq = C.shape[:2]
     ns = eb.ns
-    jac = 0.5 * h
     npat = len(rows)
-    S, W, _ = reference_tensors(ns, nq)
-    if sums:
-        W = _with_sums(ns, nq)
-    CK = np.empty((2 * nq, nt, npat))
-    CK[:nq] = C[:, :, rows, cols].transpose(1, 0, 2)
-    np.multiply(K[:, :, rows, cols].transpose(1, 0, 2), jac, out=CK[nq:])
-    Vall = (W.T @ CK.reshape(2 * nq, nt * npat)).reshape(-1, nt, npat)
-    np.multiply(Vall, -1.0, out=Vall)  # (not np.negative(out=): see marching._condense)
+    CK = _gemm_operand(h, M, C, K, rows, cols)
+    Vall = (_gemm_weights(ns, nq, bool(sums)).T @ CK).reshape(-1, nt, npat)  # (signs and inertia as in element_blocks)
     V = Vall[: ns * ns].reshape(ns, ns, nt, npat)
-    V += (S / jac)[:, :, None, None] * M[rows, cols][None, None, None, :]  # inertia, as in element_blocks
     if not sums:
         return V
     return V, Vall[ns * ns : ns * ns + ns], Vall[ns * ns + ns :]

@@ -63,6 +63,7 @@ at (1, 6): rcond 1.2).
 import math
 import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
@@ -764,6 +765,21 @@ def solve_matrices(em, M, route, rcond_min):
     return p, u, Phi, rcond
 
 
+@lru_cache(maxsize=64)
+def _mesh_times(period, nt, ns):
+    """psi of the nodes (NT*(NS-1),) and of the element ends (NT+1,) of a mesh, read-only (cached).
+
+    Every result gets views of them (a view of a read-only array cannot be made writable): the
+    paper's small solves repeat the same mesh, and these were ~4 us of each.
+    """
+    h = period / nt
+    psi_nodes = (h * (np.arange(nt)[:, None] + node_fractions(ns)[None, :])).reshape(-1)
+    psi_ends = h * np.arange(nt + 1)
+    for a in (psi_nodes, psi_ends):
+        a.setflags(write=False)
+    return psi_nodes, psi_ends
+
+
 def package(system, nt, ns, nq, p, u, Phi, rcond, route, cls=PeriodicResult, **extra):
     """Build the result from nodal values p (NT, NS-1, ND) and end velocities u (NT+1, ND)."""
     nd = system.nd
@@ -771,13 +787,13 @@ def package(system, nt, ns, nq, p, u, Phi, rcond, route, cls=PeriodicResult, **e
     first = np.concatenate([pend[-1:], pend[:-1]])  # p^e_0 = end of element e-1
     element_nodes = np.concatenate([first[:, None], p], axis=1)  # (NT, NS, ND)
     h = system.period / nt
-    psi_nodes = (h * (np.arange(nt)[:, None] + node_fractions(ns)[None, :])).reshape(-1)
+    psi_nodes, psi_ends = (a.view() for a in _mesh_times(system.period, nt, ns))
     return cls(
         q0=pend[-1].copy(),
         qdot0=u[-1].copy(),
         psi_nodes=psi_nodes,
         q_nodes=element_nodes[:, :-1].reshape(-1, nd),
-        psi_ends=h * np.arange(nt + 1),
+        psi_ends=psi_ends,
         qdot_ends=np.array(u),
         transition_matrix=Phi,
         rcond=float(rcond),

@@ -8,6 +8,7 @@ immutable; they evaluate their coefficients on arrays of psi in one call so that
 the element matrices can be built for all quadrature points at once.
 """
 
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -180,7 +181,9 @@ class _Coefficient:
                     f"`{self.name}`(psi) must return shape {want} for psi of shape ({n},), got {out.shape}; "
                     "vectorize it over psi."
                 )
-        if not np.isfinite(out).all():  # (the method, not np.all: ~1 us less on every coefficient call)
+        # a finite sum means finite entries (inf and NaN propagate); only when the sum is not finite (or
+        # overflows) the entries are tested: ~2 us less on each of the three coefficient calls of a solve
+        if not math.isfinite(np.add.reduce(out, axis=None)) and not np.isfinite(out).all():
             bad = psi.reshape(-1)[~np.all(np.isfinite(out.reshape(n, -1)), axis=1)]
             raise InputError(f"`{self.name}`(psi) returned non-finite values, first at psi = {float(bad[0])!r}.")
         return out
