@@ -264,3 +264,21 @@ def test_a_resolved_instability_is_not_reported():
         warnings.simplefilter("error", rt.errors.AccuracyWarning)
         r = rt.floquet(s, 4, 10)
     assert r.max_real > 0.05
+
+
+def test_a_growth_rate_the_elements_cannot_follow_warns():
+    # q'' - 11 q' + q = 0 grows at 10.908 per rad; on (4, 8) (Re lambda h / (2 (NS - 1)) = 1.2) an element
+    # cannot follow it: floquet gave max Re eta = 3.95 and march a growth of 5e8 for 4.9e27, silently
+    s = rt.LinearSystem(1.0, -11.0, 1.0)
+    exact = max(np.roots([1.0, -11.0, 1.0]).real)
+    with pytest.warns(AccuracyWarning, match="does not resolve the fastest growing mode"):
+        f = rt.floquet(s, 4, 8)
+    assert f.max_real < 0.5 * exact  # (what the warning is about)
+    with pytest.warns(AccuracyWarning, match="does not resolve the fastest growing mode"):
+        rt.march(s, [1.0], [0.0], 4, 8)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        f = rt.floquet(s, 32, 12)  # resolved (0.1): no such warning, and the rate is right
+    assert not [w for w in caught if "growing mode" in str(w.message)]  # (the other multiplier is 0: warned)
+    assert f.max_real == pytest.approx(exact, rel=1e-10)
+

@@ -422,6 +422,13 @@ STIFF_RESOLUTION = 50.0
 #: :func:`check_stiff_modes` (spurious instabilities were seen from 0.98 on).
 OSCILLATION_RESOLUTION = 0.8
 
+#: Re(lambda) h / (2 (NS - 1)) above which a growing mode counts as unresolved by
+#: :func:`check_stiff_modes`: an element of degree NS - 1 cannot follow e^(lambda psi) there and
+#: its multiplier saturates.  Measured on q'' + c q' + q = 0, c = -2 ... -40, 96 meshes (NT 1 ... 32,
+#: NS 4 ... 16): the largest exponent was at most 1.4 % low below 0.5, up to 26 % low from 0.5 to
+#: 0.75, and 60 - 100 % low above 1 (q'' - 40 q' = 0 on (8, 8): 4.47 against 40).
+GROWTH_RESOLUTION = 0.5
+
 
 def eigenvalue_bound(system, points=8):
     """An upper bound of |lambda| of the state matrix A(psi) over the period: max sqrt(||A||_1 ||A||_inf), 1/rad.
@@ -462,7 +469,8 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
     h = system.period / nt
     bound = h * eigenvalue_bound(system, points)
     resolved = None if ns is None else OSCILLATION_RESOLUTION * 2.0 * (ns - 1)  # the largest omega h resolved
-    if bound <= STIFF_RESOLUTION and (resolved is None or bound <= resolved):
+    growth_resolved = None if ns is None else GROWTH_RESOLUTION * 2.0 * (ns - 1)  # the largest Re(lambda) h
+    if bound <= STIFF_RESOLUTION and (resolved is None or bound <= min(resolved, growth_resolved)):
         return
     lam = state_eigenvalues(system, points)
     decay = float(np.max(-lam.real))
@@ -473,6 +481,16 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             f"(decay rate {decay:.3g} 1/rad, h |Re lambda| = {h * decay:.3g} on {nt} elements): the time elements "
             "are not A-stable for such modes and can show a spurious instability there.  Check with a finer "
             f"mesh before trusting the instability (nt >= {need} resolves the mode; fewer often suffice).",
+            AccuracyWarning, stacklevel=stacklevel)
+        return
+    growth = float(np.max(lam.real))
+    if growth_resolved is not None and h * growth > growth_resolved:
+        need = int(np.ceil(system.period * growth / growth_resolved))
+        warnings.warn(
+            f"the mesh does not resolve the fastest growing mode (growth rate Re lambda = {growth:.3g} per rad, "
+            f"Re lambda h / 2 = {h * growth / 2:.3g} on {nt} elements of degree NS - 1 = {ns - 1}): an element "
+            "cannot follow it, and the computed growth falls short, by up to 100 % (max Re eta, and a march's "
+            f"growth).  Refine before trusting the rate (nt >= {need} at this ns, or a larger ns).",
             AccuracyWarning, stacklevel=stacklevel)
         return
     omega = float(np.max(np.abs(lam.imag)))
