@@ -71,8 +71,8 @@ def check_memory(nt, ns, nd, floats_per_element):
     """
     per_element = 8 * floats_per_element
     memory = physical_memory()
-    if memory is None or nt * per_element <= memory:
-        return  # (before the message is formatted: ~1 us of every small solve)
+    if memory is None:
+        return
     dof = "DOF" if nd == 1 else "DOFs"
     require_memory(nt * per_element, f"nt = {nt} elements (ns = {ns}, {nd} {dof})", "nt",
                    largest=memory // per_element, memory=memory)
