@@ -373,3 +373,32 @@ def test_a_narrow_pulse_both_gauss_rules_miss_is_seen_by_its_harmonics():
     assert rt.reference.periodic_error(r, ref) <= 1e-4
     f = rt.floquet(s, tol=1e-4)
     assert rt.reference.exponent_error(f.exponents, rt.floquet(s, 256, 16).exponents) <= 1e-4
+
+
+def _near_resonance_beside_a_growing_mode(ca):
+    """Mode a: q'' + ca q' + q (growing for ca < 0); mode b: q'' + 1e-3 q' + 4 q forced at 2/rev
+    (rcond 3e-3; q_b' (0) = 1000 exactly); rotated so that both DOFs mix them."""
+    c, s = np.cos(0.6), np.sin(0.6)
+    Q = np.array([[c, -s], [s, c]])
+    return rt.LinearSystem(np.eye(2), Q @ np.diag([ca, 1e-3]) @ Q.T, Q @ np.diag([1.0, 4.0]) @ Q.T,
+                           lambda p: Q[:, 1][None, :] * np.cos(2 * p)[:, None]), Q
+
+
+def test_a_growing_mode_far_from_1_does_not_set_the_resonance_floor():
+    # the amplified multiplier roundoff counted every mode, and eps ||Phi||: mode a (a defective pair
+    # growing 535x a period at ca = -2) claimed a floor of 2.6e-6 and tol = 1e-8 was refused, where
+    # fixed meshes are right to 3e-11; at ca = -6 every fixed mesh warned of an unresolved resonance
+    # (ratio 48 - 400) for responses right to 2e-12 .. 2e-11
+    from rotortfe.errors import ConvergenceError
+
+    s, Q = _near_resonance_beside_a_growing_mode(-2.0)
+    r = rt.periodic(s, tol=1e-8)
+    assert abs((Q.T @ r.qdot0)[1] - 1000.0) / 1000.0 <= 1e-8
+    s, Q = _near_resonance_beside_a_growing_mode(-6.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", rt.errors.AccuracyWarning)
+        r = rt.periodic(s, 32, 12)
+    assert abs((Q.T @ r.qdot0)[1] - 1000.0) / 1000.0 < 1e-11
+    # where Phi_h cannot carry the multiplier near 1, error control says so instead of "no discretization"
+    with pytest.raises(ConvergenceError, match="cannot be estimated"):
+        rt.periodic(s, tol=1e-8)

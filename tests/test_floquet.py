@@ -282,3 +282,16 @@ def test_a_growth_rate_the_elements_cannot_follow_warns():
     assert not [w for w in caught if "growing mode" in str(w.message)]  # (the other multiplier is 0: warned)
     assert f.max_real == pytest.approx(exact, rel=1e-10)
 
+
+def test_the_roundoff_floor_of_a_huge_transition_matrix_is_finite():
+    # q'' - 60 q' + q on (128, 12): Phi ~ 5e163, whose squared Frobenius norm overflowed, so every
+    # exponent's floor was inf and stability_boundary refused the bracket (-60, 1) as "zero to roundoff"
+    from rotortfe.floquet import exponent_roundoff
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)  # (the other multiplier is 0)
+        f = rt.floquet(rt.LinearSystem(1.0, -60.0, 1.0), 128, 12)
+        floor = exponent_roundoff(f)
+        assert floor[np.argmax(f.exponents.real)] < 1e-12
+        b = rt.stability_boundary(lambda c: rt.LinearSystem(1.0, c, 1.0), (-60.0, 1.0), nt=128, ns=12)
+    assert abs(b.value) < 1e-10

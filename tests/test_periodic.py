@@ -196,6 +196,50 @@ def test_single_shooting_gives_way_to_the_chain_lu_for_a_mode_growing_1e4_per_pe
     assert _exact_error(r, X) < 1.5e-12
 
 
+def _resonance_behind_a_growing_mode(damping_b):
+    """Mode a: q'' - 11 q' + q (x5.8e29 a period); mode b: q'' + damping_b q' + 4 q forced at 2/rev, rotated."""
+    c, s = np.cos(0.6), np.sin(0.6)
+    Q = np.array([[c, -s], [s, c]])
+    return rt.LinearSystem(np.eye(2), Q @ np.diag([-11.0 if damping_b == 0 else -8.0, damping_b]) @ Q.T,
+                           Q @ np.diag([1.0, 4.0]) @ Q.T, lambda p: Q[:, 1][None, :] * np.cos(2 * p)[:, None]), Q
+
+
+def test_a_resonance_behind_a_growing_mode_is_not_hidden_by_the_chain_lu():
+    # shooting did not close, the chain LU solved, and the uniqueness test still read Phi_h, whose
+    # multipliers near 1 drowned under the 1e29 mode: rcond 1.0 and q0 ~ 1e14 returned with no
+    # warning, where there is no periodic solution (the sparse route raised, rcond 5e-12)
+    s, _ = _resonance_behind_a_growing_mode(0.0)
+    with pytest.raises(NoUniquePeriodicSolution):
+        rt.periodic(s, 64, 10)
+    # lightly damped (1e-9): q_b' (0) = 1e9; (12, 5) is far off and said nothing (rcond 1.0)
+    s, Q = _resonance_behind_a_growing_mode(1e-9)
+    with pytest.warns(rt.errors.AccuracyWarning, match="cannot be estimated"):  # (Phi_h holds it in roundoff)
+        r = rt.periodic(s, 12, 5)
+    assert r.rcond < 1e-6
+    with pytest.warns(rt.errors.AccuracyWarning, match="cannot be estimated"):
+        r = rt.periodic(s, 32, 5)  # (resolved enough: 2e-3 off, as the sparse route)
+    assert (Q.T @ r.qdot0)[1] == pytest.approx(1e9, rel=3e-3)
+    # and the rcond of a growing system solved by the chain is its true one (was 1.0)
+    r = rt.periodic(rt.LinearSystem(1.0, -11.0, 1.0, lambda p: np.cos(p)[:, None]), 16, 12)
+    lam = np.exp(2 * np.pi * np.roots([1.0, -11.0, 1.0]))
+    assert r.rcond == pytest.approx(np.min(np.abs(1 - lam) / np.maximum(1, np.abs(lam))), rel=1e-9)
+
+
+def test_the_resonance_check_of_a_strongly_growing_system_warns_instead_of_failing():
+    # q'' - 200 q' + q = cos psi: one multiplier 0.97 (rcond 0.03 < 0.1, so the check runs), the other
+    # e^1256.  The check's Phi_h overflowed and periodic() raised NumericalError for a well-posed
+    # problem; on (16, 12) it claimed an unresolved resonance.  The answer is q = -sin(psi) / 200.
+    s = rt.LinearSystem(1.0, -200.0, 1.0, lambda p: np.cos(p)[:, None])
+    for nt in (16, 64):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            r = rt.periodic(s, nt, 12)
+        messages = [str(w.message) for w in caught]
+        assert len(messages) == 1 and "cannot be estimated" in messages[0], messages  # (no overflow warnings)
+        assert r.qdot0[0] == pytest.approx(-0.005, rel=1e-11)
+        assert abs(r.q0[0]) < 1e-14
+
+
 def test_a_stiff_oscillator_keeps_the_structured_route():
     # its element maps have a norm of ~1e3 (the growth gate's cheap bound) but multipliers of modulus 1.
     # (Its roundoff floor: 1.6e-13 .. 3.7e-12 on six meshes of 100 .. 1000 elements, by either route.)

@@ -268,6 +268,7 @@ Limits (documented, measured on fresh random problems, not proven)
   :class:`~rotortfe.errors.ConvergenceError` is raised.
 """
 
+import math
 import warnings
 from dataclasses import dataclass, fields
 from functools import lru_cache
@@ -941,6 +942,14 @@ def _near_resonance(est, tol, rcond, amplification, pilot):
     if est > tol or (rcond >= RESONANCE_CHECK and not pilot):
         return est
     amplified, floor = amplification()
+    if math.isinf(amplified) and math.isinf(floor):
+        raise ConvergenceError(
+            f"periodic(tol=...): a Floquet multiplier lies near 1 (rcond(I - Phi_h) = {rcond:.1e}), and how well "
+            "the mesh resolves its distance from 1 cannot be estimated: another mode grows so much over the period "
+            "that Phi_h carries the multipliers near 1 only in its roundoff.  Solve on fixed meshes "
+            "(periodic(system, nt, ns)) and compare two of them.",
+            residual=np.inf,
+        )
     if max(est, amplified) <= tol < floor:
         raise ConvergenceError(
             f"periodic(tol=...): the response is limited by roundoff to about {floor:.1e} relative, above "
@@ -990,7 +999,10 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         est, sigma, floor = _periodic_estimate(system, r, extent)
         if floor > 0.5 * tol:
             floor_nt[:] = [int(np.ceil(r.nt * floor / (0.5 * tol)))]
-        est = _near_resonance(est, tol, r.rcond, lambda: resonance_amplification(system, r.nt, r.ns, r.nq),
+        # (all multipliers for the pilot, whose rcond may not show a resonance; else those near 1)
+        near = RESONANCE_CHECK if r.rcond < RESONANCE_CHECK else None
+        est = _near_resonance(est, tol, r.rcond,
+                              lambda: resonance_amplification(system, r.nt, r.ns, r.nq, near=near, rcond=r.rcond),
                               pilot=not estimated)
         estimated.append(est)
         if est == 0.0:

@@ -369,7 +369,7 @@ def exponent_errors(floquet_result, correction, *, roundoff=True):
     return np.maximum(est, exponent_roundoff(floquet_result)) if roundoff else est
 
 
-def resonance_amplification(system, nt, ns, nq=None):
+def resonance_amplification(system, nt, ns, nq=None, near=None, rcond=None):
     """Estimated relative error of a periodic response from the multipliers' distance to 1.
 
     The periodic state solves (I - Phi_h) s_0 = x mode by mode, (1 - Lambda_k) s_k = x_k
@@ -379,6 +379,16 @@ def resonance_amplification(system, nt, ns, nq=None):
     |Lambda_k| T d eta_k from the dual-weighted exponent errors of :func:`exponent_errors`:
     one :func:`transition_correction`, about the cost of a second condensation (1 ms for
     Eq. 49 at (1, 14)).
+
+    With ``near``, only the multipliers near 1, |1 - Lambda_k| / max(1, |Lambda_k|) < ``near``
+    (:func:`rotortfe.periodic.check_resonance` asks only when rcond(I - Phi_h) is below that):
+    the others are amplified by less than 1 / near, as in any well-posed system, and counting
+    them let a far mode's ill-conditioned multiplier (a defective pair growing 535x a period)
+    stand for a "roundoff floor" of 2.6e-6 of a response that is right to 1e-11.  When none is
+    near 1 although the solve's ``rcond`` (from (I - Phi_h)^-1) says one is, the transition
+    matrix carries it only in its roundoff (a mode growing by many orders over the period):
+    both values are then inf.  Without ``near`` all multipliers count (a coarse pilot mesh,
+    whose multipliers may be too far off to show a resonance).
 
     Returns
     -------
@@ -398,5 +408,14 @@ def resonance_amplification(system, nt, ns, nq=None):
     scale = np.abs(lam) * system.period
     with np.errstate(divide="ignore", invalid="ignore"):
         distance = np.abs(1.0 - lam)
-        parts = (scale * exponent_errors(fr, tc, roundoff=False) / distance, scale * exponent_roundoff(fr) / distance)
-    return tuple(float(np.max(np.nan_to_num(x, nan=np.inf))) for x in parts)
+        mask = np.ones(lam.shape, bool) if near is None else distance / np.maximum(1.0, np.abs(lam)) < near
+        if not mask.any():
+            return (np.inf, np.inf) if rcond is not None and rcond < near else (0.0, 0.0)
+        # the roundoff part without eps ||Phi|| (exponent_roundoff's absolute part): that is the accuracy
+        # of Phi's eigenvalues, which the periodic solve does not take (it solves the chain of the maps,
+        # whose single shooting is checked by the chain's closure).  With a mode growing 8e15 a period it
+        # claimed a floor of 48 - 400 for responses right to 3e-13 .. 2e-11; where ||Phi|| ~ 1 it is
+        # 500x below the relative part and changes nothing
+        parts = (scale * exponent_errors(fr, tc, roundoff=False) / distance,
+                 scale * exponent_roundoff(fr, absolute=False) / distance)
+    return tuple(float(np.max(np.nan_to_num(x[mask], nan=np.inf))) for x in parts)

@@ -110,7 +110,7 @@ ROUNDOFF = 1e-13
 ROUNDOFF_ABSOLUTE = 2 * float(np.finfo(float).eps)
 
 
-def exponent_roundoff(floquet_result):
+def exponent_roundoff(floquet_result, absolute=True):
     """The roundoff floor of every exponent: kappa_k (ROUNDOFF + eps ||Phi||_F / |Lambda_k|) / T, 1/rad.
 
     kappa_k = ||y_k|| ||x_k|| / |y_k^H x_k| is the condition number of the
@@ -134,7 +134,9 @@ def exponent_roundoff(floquet_result):
     and the floor from 2e-14 to 2e-6, while the exponents agreed with the unscaled
     system's to 1e-14.
 
-    Shape (2ND,), in the order of ``floquet_result.exponents``.
+    Shape (2ND,), in the order of ``floquet_result.exponents``.  ``absolute=False`` leaves out
+    the second part, which belongs to taking the multipliers from Phi's eigenvalues and not to
+    the maps Phi is the product of (:func:`rotortfe.estimate.resonance_amplification`).
     """
     Phi = floquet_result.transition_matrix
     with np.errstate(all="ignore"):
@@ -143,10 +145,13 @@ def exponent_roundoff(floquet_result):
         V = floquet_result.eigenvectors / scale[:, None]
         W = np.linalg.inv(V)
         kappa = np.linalg.norm(W, axis=1) * np.linalg.norm(V, axis=0)
-        spread = np.linalg.norm(balanced) / np.abs(floquet_result.multipliers)
+        # ||B||_F scaled by its largest entry: squared, entries above ~1e154 overflowed, and every
+        # exponent's floor came out inf (q'' - 60 q' + q on (128, 12), Phi ~ 5e163)
+        big = np.abs(balanced).max()
+        spread = big * np.linalg.norm(balanced / big) / np.abs(floquet_result.multipliers)
     kappa = np.nan_to_num(kappa, nan=np.inf, posinf=np.inf)
     spread = np.nan_to_num(spread, nan=np.inf, posinf=np.inf)
-    return kappa * (ROUNDOFF + ROUNDOFF_ABSOLUTE * spread) / floquet_result.period
+    return kappa * (ROUNDOFF + (ROUNDOFF_ABSOLUTE * spread if absolute else 0.0)) / floquet_result.period
 
 
 def exponents_from_multipliers(multipliers, period):

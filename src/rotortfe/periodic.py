@@ -57,7 +57,10 @@ at (4, 8) (ratio 0.56: q0 = -2.3e9, q0' = 6.8e8 against 0 and 1e9) and no longer
 (ratio 1.3e-4, q0' right to 5e-8; q0 = -2.6e5, 2.6e-4 of the amplitude), nor does Eq. (49)
 (rcond 0.87, never checked).
 Not caught: a mesh so coarse that rcond itself is above 0.1 (the resonance above
-at (1, 6): rcond 1.2).
+at (1, 6): rcond 1.2).  Not estimable: when another mode grows by many orders over the
+period, Phi_h carries the multipliers near 1 only in its roundoff (or overflows); the
+estimate then cannot be formed, and the warning says so instead (q'' - 200 q' + q = cos psi,
+multipliers 0.97 and e^1256, is solved to 1e-13 all the same).
 """
 
 import math
@@ -312,8 +315,25 @@ def check_resonance(system, nt, ns, nq, rcond, stacklevel=3):
     """
     if rcond >= RESONANCE_CHECK:
         return
-    ratio = max(resonance_amplification(system, nt, ns, nq))
-    if ratio > RESONANCE_WARN:
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            ratio = max(resonance_amplification(system, nt, ns, nq, near=RESONANCE_CHECK, rcond=rcond))
+    except NumericalError:  # Phi_h overflows (q'' - 200 q' + q: e^1256); the solve itself did not need it
+        ratio = np.inf
+    if not np.isfinite(ratio):
+        # the estimate works on Phi_h, where a mode growing by many orders buries the multipliers
+        # near 1 in its roundoff (or overflows): it cannot be formed, which says nothing about the
+        # mesh (q'' - 200 q' + q = cos psi is exact to 1e-13 on (16, 12)); it was reported as an
+        # unresolved resonance, and on (64, 12) as a NumericalError of a well-posed problem
+        warnings.warn(
+            f"a Floquet multiplier lies near 1 (rcond(I - Phi_h) = {rcond:.1e}), but whether the mesh (NT, NS) = "
+            f"({nt}, {ns}) resolves its distance from 1 cannot be estimated: another mode grows so much over the "
+            "period that Phi_h carries the multipliers near 1 only in its roundoff.  The response itself does not "
+            "depend on Phi_h; to be sure of it, compare with a finer mesh.",
+            AccuracyWarning,
+            stacklevel=stacklevel,
+        )
+    elif ratio > RESONANCE_WARN:
         warnings.warn(
             f"the mesh (NT, NS) = ({nt}, {ns}) does not resolve how near the system is to resonance: a discrete "
             f"Floquet multiplier lies near 1 (rcond(I - Phi_h) = {rcond:.1e}) and its estimated error is {ratio:.1e} "
@@ -540,10 +560,16 @@ def _chain_lu(T, g, scales=None):
     z = S s with ``scales`` S (:func:`_state_scales`), so that pivoting does not depend on
     the units: a 2-DOF system in units 1e-6 and 1e6 came out 3.9e-11 off unscaled, 1.1e-12
     scaled (5e-13 in its own units).
+
+    Returns the states (NT+1, 2ND) and (I - Phi_h)^-1 (2ND, 2ND), from the same LU with 2ND
+    more right-hand sides (g = 0 but g_(NT-1) = e_k gives s_0 = (I - Phi_h)^-1 e_k), for the
+    uniqueness test: Phi_h's own multipliers near 1 drown under a growing mode (a resonance
+    behind a mode growing 1e29 a period read rcond 1.0), as in the assembled routes.  Raises
+    :class:`_ShootingFailed` when the chain's matrix is exactly singular.
     """
     if scales is not None:
-        z = _chain_lu(scales[None, :, None] * T / scales[None, None, :], scales[None, :] * g)
-        return z / scales[None, :]
+        z, inverse = _chain_lu(scales[None, :, None] * T / scales[None, None, :], scales[None, :] * g)
+        return z / scales[None, :], inverse * (scales[None, :] / scales[:, None])  # S^-1 W' S
     nt, n, _ = T.shape
     e = np.arange(nt)
     r = np.arange(n)
@@ -555,8 +581,15 @@ def _chain_lu(T, g, scales=None):
     cols = np.concatenate([cols_t.reshape(-1), cols_i.reshape(-1)])
     vals = np.concatenate([-T.reshape(-1), np.ones(nt * n)])
     A = sp.csc_matrix((vals, (rows, cols)), shape=(nt * n, nt * n))
-    z = spla.splu(A).solve(g.reshape(-1)).reshape(nt, n)
-    return np.concatenate([z, z[:1]])
+    rhs = np.zeros((nt * n, n + 1))
+    rhs[:, 0] = g.reshape(-1)
+    rhs[(nt - 1) * n :, 1:] = np.eye(n)
+    try:
+        x = spla.splu(A).solve(rhs)
+    except RuntimeError:  # "Factor is exactly singular": the assembled route decides
+        raise _ShootingFailed() from None
+    z = x[:, 0].reshape(nt, n)
+    return np.concatenate([z, z[:1]]), x[:n, 1:]
 
 
 class _ShootingFailed(Exception):
@@ -682,7 +715,6 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
         # 128 elements, Phi_h ~ e^1088, where the uniqueness test on Phi_h said "resonance");
         # the assembled route decides, from (I - Phi_h)^-1
         raise _ShootingFailed(Phi)
-    rcond = _uniqueness(Phi, rcond_min, period=period)
     starts = _affine_march(T, g, s)
     z = starts if scales is None else starts * scales
     scale = np.abs(z).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
@@ -692,7 +724,14 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
             # (1, 30): |T| ~ 1e16 buries the other mode, q0 = 0.617 where it is 0.5), and the
             # chain of one end state is that same system: the assembled route solves all nodes
             raise _ShootingFailed(Phi)
-        starts = _chain_lu(T, g, scales)
+        try:
+            starts, inverse = _chain_lu(T, g, scales)
+        except _ShootingFailed:
+            raise _ShootingFailed(Phi) from None
+        # (not from Phi_h: the chain did not close, so Phi_h's small multipliers are not to be trusted)
+        rcond = _uniqueness(Phi, rcond_min, inverse=inverse, period=period)
+    else:
+        rcond = _uniqueness(Phi, rcond_min, period=period)
     ns1 = tr.Y.shape[1] // nd
     p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
     p = p.reshape(nt, ns1, nd)
