@@ -464,3 +464,17 @@ def test_a_long_chain_of_elements_keeps_the_periodic_response_to_roundoff():
     r = rt.periodic(s, 3000, 10)
     q = fourier_periodic(s).q(r.psi_nodes)
     assert np.abs(r.q_nodes - q).max() <= 1e-12 * np.abs(q).max()
+
+
+def test_a_long_march_keeps_its_roundoff_near_eps():
+    # march condensed the element matrices of element_transfer, in absolute displacements: an element's
+    # inertia terms (~NS^2 / h times the result) cancelled, and the end state of q'' + 0.1 q' + 4 q = 0 was
+    # 1.3e-9 off on (1024, 6) and 3e-8 on (4096, 6); with the element sums 3.8e-14 and 1.5e-13
+    import scipy.linalg as sla
+
+    s = rt.LinearSystem(1.0, 0.1, 4.0)
+    exact = sla.expm(np.array([[0.0, 1.0], [-4.0, -0.1]]) * 2 * np.pi) @ [1.0, 0.0]
+    for nt in (1024, 4096):
+        m = rt.march(s, [1.0], [0.0], nt, 6)
+        end = np.array([m.q_end[0], m.qdot_end[0]])
+        assert np.abs(end - exact).max() <= 1e-12 * np.abs(exact).max(), nt

@@ -281,7 +281,10 @@ def test_imposed_periodicity_warns_above_the_stability_limit(tmp_path):
 
 @pytest.mark.parametrize("parameters, says", [
     ({"k1": 50.0, "k2": 100.0, "m2": 0.01, "nts": [8, 16, 32, 64], "nss": [2, 4]}, "unstable"),
-    ({"nts": [256, 512, 1024], "nss": [6]}, "roundoff-bound"),
+    # (either classification names roundoff: at 1024 the error used to grow past NT = 512, 3.1e-9
+    # "roundoff-bound"; with the sign and inertia in the element GEMM (5a76784) it is 6.1e-10, "at the
+    # roundoff floor at NT = 256, 1024")
+    ({"nts": [256, 512, 1024], "nss": [6]}, "roundoff"),
     ({"nts": [16], "nss": [2]}, "n/a (one NT)"),
 ], ids=["unstable", "roundoff", "one-nt"])
 def test_bilinear_formulation_fits_no_order_where_there_is_none(parameters, says, tmp_path):

@@ -725,7 +725,7 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         )
     nt, ns, nq = check_counts(nt, ns, nq)
     nd = system.nd
-    check_memory(nt, ns, nd, (ns * nd) ** 2 + 4 * nd * nd + (ns - 1) * nd * (2 * nd + 1))  # B, T, Y of every element
+    check_memory(nt, ns, nd, 4 * nd * nd + 2 * nd + (ns - 1) * nd * (2 * nd + 1))  # T, g, Y of every element
     revolutions = _validate.count(revolutions, "revolutions", minimum=1)
     max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions)
     until_periodic = _validate.flag(until_periodic, "until_periodic")  # ('no' ran 20 revolutions)
@@ -735,7 +735,11 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         system.check_periodic()
     nd = system.nd
     s = _state(q0, qdot0, nd)
-    tr = element_transfer(system, nt, ns, nq)
+    # chunked, with the element sums (displacements relative to each element's start, _condense): the
+    # roundoff grew like NT^2 through element_transfer (q'' + 0.1 q' + 4 q = 0 from (1, 0) on (1024, 6),
+    # (4096, 6): 1.3e-9, 3e-8 off the exact end state; 3.8e-14, 1.5e-13 now), and the element
+    # matrices are never all held
+    tr = _transfer_chunked(system, nt, ns, nq)
     m = (ns - 1) * nd
     states = [s]
     ends = []
@@ -769,7 +773,7 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     p = np.einsum("eij,ej->ei", Yr[:, :, : 2 * nd], starts) + Yr[:, :, 2 * nd]
     q_nodes = np.concatenate([starts[:1, :nd], p.reshape(-1, nd)])
     tau = _nodes(ns)[1:]
-    h = tr.matrices.h
+    h = system.period / nt
     e0 = h * np.arange(nt * rev)
     psi = np.concatenate([[0.0], (e0[:, None] + 0.5 * h * (tau[None, :] + 1.0)).reshape(-1)])
     allstates = np.array(states)
