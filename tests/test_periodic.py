@@ -504,3 +504,31 @@ def test_assembled_routes_are_equilibrated_when_the_units_differ(method):
         # per DOF, relative to that DOF's amplitude (its units)
         assert np.max(np.abs(r.q_nodes - q) / np.abs(X)) < 1e-11, (scale, r.method)
         assert np.max(np.abs(r.qdot_ends - v) / np.abs(X)) < 1e-11, (scale, r.method)
+
+
+def test_dofs_in_units_spread_over_1e12_lose_no_digits_to_the_inverse_of_m():
+    # M^-1 by LU with partial pivoting picks its pivots by the units: a tridiagonal 8-DOF system in
+    # units 1e-6 .. 1e6 had M^-1 9.7e-9 off, its periodic response 7.9e-9 and its Phi 5.5e-8 (the
+    # assembled routes, which do not invert M, 2e-12); equilibrated (systems.inverse_mass) 2e-15
+    import scipy.linalg as sla
+
+    rng = np.random.default_rng(46)
+    nd = 8
+    band = np.abs(np.subtract.outer(range(nd), range(nd))) <= 1
+    M0 = np.where(band, 0.3 * rng.standard_normal((nd, nd)), 0.0)
+    M0 = (M0 + M0.T) / 2 + nd * np.eye(nd)
+    K0 = np.where(band, 0.5 * rng.standard_normal((nd, nd)), 0.0) + 3 * np.eye(nd)
+    C0 = np.where(band, 0.05 * rng.standard_normal((nd, nd)), 0.0) + 0.3 * np.eye(nd)
+    F0 = rng.standard_normal(nd)
+    X0 = np.linalg.solve(-M0 + 1j * C0 + K0, F0)  # physical response Re(X0 e^(i psi))
+    D = np.diag(np.geomspace(1e-6, 1e6, nd))  # q = D^-1 p: M = D M0 D, ...
+    s = rt.LinearSystem(D @ M0 @ D, D @ C0 @ D, D @ K0 @ D, lambda p, F=D @ F0: np.cos(p)[:, None] * F[None, :])
+    r = rt.periodic(s, 20, 10)
+    physical = r.q_nodes @ D
+    exact = np.real(np.exp(1j * r.psi_nodes)[:, None] * X0[None, :])
+    assert np.abs(physical - exact).max() <= 1e-12 * np.abs(exact).max()
+    A0 = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-np.linalg.solve(M0, K0), -np.linalg.solve(M0, C0)]])
+    Dx = np.kron(np.eye(2), D)
+    Phi = Dx @ rt.floquet(s, 20, 10).transition_matrix @ np.linalg.inv(Dx)
+    exact_Phi = sla.expm(A0 * 2 * np.pi)
+    assert np.abs(Phi - exact_Phi).max() <= 1e-12 * np.abs(exact_Phi).max()

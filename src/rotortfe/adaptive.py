@@ -289,7 +289,7 @@ from .estimate import (
 )
 from .floquet import FloquetResult, eigenvalue_bound, floquet_decomposition, state_eigenvalues
 from .periodic import _METHODS, RCOND_MIN, RESONANCE_CHECK, PeriodicResult, periodic_linear
-from .systems import LinearSystem
+from .systems import LinearSystem, inverse_mass
 
 __all__ = [
     "FLOQUET_SEARCH",
@@ -465,7 +465,7 @@ def _velocity_roundoff(system, result, vmax, extent):
     masses, 1e-6 for a DOF of mass 1e-8 on one element."""
     qd, vd = np.abs(result.q_nodes).max(axis=0), np.abs(result.qdot_ends).max(axis=0)
     terms = system.period / result.nt * (extent.kabs @ qd + extent.cabs @ vd + extent.fabs)
-    velocity = np.abs(np.linalg.inv(system.M)) @ terms
+    velocity = np.abs(inverse_mass(system.M)) @ terms
     return _VELOCITY_ROUNDOFF * float(np.finfo(float).eps) * float(velocity.max()) / vmax
 
 
@@ -788,7 +788,7 @@ def _floquet_amplification(system, extent):
     radius, of the entrywise |.|: unchanged by a change of units of the DOFs).
     """
     Kbar, cabs, kabs = extent.Kbar, extent.cabs, extent.kabs
-    minv = np.linalg.inv(system.M)
+    minv = inverse_mass(system.M)
     stiff = _spectral_radius(np.abs(minv) @ kabs)
     omega2 = float(np.abs(np.linalg.eigvals(minv @ Kbar)).min())
     # (a mean stiffness small against K's variation, K = delta + cos psi: the frequencies are then

@@ -47,6 +47,7 @@ from .element import check_counts, check_memory, coefficients_at, element_blocks
 from .errors import AccuracyWarning
 from .floquet import ROUNDOFF, ROUNDOFF_ABSOLUTE, FloquetResult, exponent_roundoff, floquet_decomposition
 from .marching import _banded_pattern, _condense, _condense_banded, product
+from .systems import inverse_mass
 
 __all__ = ["ROUNDOFF", "ROUNDOFF_ABSOLUTE", "TransitionCorrection", "bubble_correction", "exponent_errors", "exponent_roundoff",
            "resonance_amplification", "transition_correction"]
@@ -293,7 +294,7 @@ def _local_solutions(system, nt, ns, nq, banded):
     n2 = 2 * nd
     m = (ns - 1) * nd
     M = system.M
-    minv = np.linalg.inv(M)
+    minv = inverse_mass(M)
     alpha = np.eye(n2)[:nd]  # w_q
     beta = minv.T @ np.eye(n2)[nd:]  # M^-T w_v
     eb = element_basis(ns, nq)

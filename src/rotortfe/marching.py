@@ -48,7 +48,7 @@ from .element import (
     system_period,
 )
 from .errors import NumericalError, SingularMatrixError
-from .systems import LinearSystem, NonlinearSystem
+from .systems import SCALE_SPREAD, LinearSystem, NonlinearSystem, inverse_mass
 
 __all__ = [
     "MarchResult",
@@ -212,8 +212,7 @@ def _solve_stack(S, rhs):
     return x[None]
 
 
-#: Spread max/min of |diag M| above which the dense condensation is equilibrated (:func:`_dof_scales`).
-SCALE_SPREAD = 100.0
+#: (:data:`rotortfe.systems.SCALE_SPREAD`: the spread of |diag M| above which the condensation is equilibrated)
 
 
 def _dof_scales(M):
@@ -458,7 +457,7 @@ def _condense_coefficients(system, eb, h, C, K, f, minv, banded, nodal, dense_ch
 
 def transfer_from_matrices(em, M):
     """Condense element matrices ``em`` (ElementMatrices) into :class:`Transfer` maps."""
-    T, g, Y = _condense(em.B, em.f, M, np.linalg.inv(M))
+    T, g, Y = _condense(em.B, em.f, M, inverse_mass(M))
     return Transfer(T, g, Y, em)
 
 
@@ -541,7 +540,7 @@ def _transfer_chunked(system, nt, ns, nq, forcing=True, chunk_bytes=CHUNK_BYTES,
     nd = system.nd
     eb = element_basis(ns, nq)
     M = system.M
-    minv = 1.0 / M if nd == 1 else np.linalg.inv(M)  # (the 1x1 case saves ~5 us per call)
+    minv = inverse_mass(M)  # (1 / M for one DOF: ~5 us less than LAPACK per call)
     n2 = 2 * nd
     m = (ns - 1) * nd
     dense_chunk = chunk = max(1, min(nt, int(chunk_bytes // _bytes_per_element(ns, nq, nd, None))))

@@ -28,7 +28,7 @@ from .element import ElementMatrices, check_counts, check_memory, element_blocks
 from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
 from .marching import MarchResult
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
-from .systems import LinearSystem, NonlinearSystem, _locked, _state_scales
+from .systems import LinearSystem, NonlinearSystem, _locked, _state_scales, inverse_mass
 
 __all__ = [
     "periodic_nonlinear",
@@ -644,7 +644,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
     T, h = system.period, system.period / nt
     tau = _nodes(ns)
     m = (ns - 1) * nd
-    minv = np.linalg.inv(system.M)
+    minv = inverse_mass(system.M)
     all_nodes, ends_v, iters, hist = [q.copy()], [v.copy()], [], []
     for k in range(nt * revolutions):  # sequential: each element starts where the last ended
         d1.psi = (k * h + 0.5 * h * (d1.eb.tau + 1.0))[None] % T + 0 * d1.psi

@@ -33,7 +33,7 @@ from .errors import (
     NumericalError,
 )
 from .floquet import FloquetModes, exponent_order, floquet_decomposition, periodicity_rcond
-from .systems import LinearSystem
+from .systems import LinearSystem, inverse_mass
 
 __all__ = [
     "IVP_GROWTH_LIMIT",
@@ -99,7 +99,7 @@ def _state_rhs(system, forced):
     columns are integrated in one ODE, so one step-size sequence serves them.
     """
     nd = system.nd
-    minv = np.linalg.inv(system.M)
+    minv = inverse_mass(system.M)
     forced = np.asarray(forced, dtype=bool)
     m = forced.size
 

@@ -26,7 +26,7 @@ from . import _validate
 from ._results import ReadOnlyArrays
 from .errors import ConvergenceError, InputTypeError
 from .floquet import floquet_decomposition
-from .systems import NonlinearSystem
+from .systems import NonlinearSystem, inverse_mass
 
 __all__ = [
     "FourierResult",
@@ -85,7 +85,7 @@ def _rhs(system, minv, variational):
 
 def _flow(system, x0, rtol, atol, variational, dense=False):
     nd = system.nd
-    minv = np.linalg.inv(system.M)
+    minv = inverse_mass(system.M)
     y0 = np.asarray(x0, dtype=float)
     if variational:
         y0 = np.concatenate([y0, np.eye(2 * nd).ravel()])
