@@ -468,16 +468,19 @@ def test_singular_element_message_lists_plain_integers():
 
 
 def test_the_sparse_fallback_keeps_the_element_maps_transition_matrix():
-    # q'' - 10 q' + q = 1 on (20, 10) falls back to the sparse route, whose Phi_h recovered from
-    # (I - Phi_h)^-1 had multipliers 1.9 and 2.3e14 for 1.03e27 and ~0
+    # q'' - 10 q' + q = 1 fell back to the sparse route on (20, 10), whose Phi_h recovered from
+    # (I - Phi_h)^-1 had multipliers 1.9 and 2.3e14 for 1.03e27 and ~0.  (Since I - Phi_h exactly
+    # singular goes to the chain LU, (20, 10) stays structured; on (4, 20) each element multiplies
+    # the growing mode by 5.6e6, above ELEMENT_GROWTH, and the fallback is taken.)
     s = rt.LinearSystem(1.0, -10.0, 1.0, 1.0)
-    r = rt.periodic(s, 20, 10)
-    assert r.method == "sparse"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", rt.errors.AccuracyWarning)  # (its decaying multiplier is at roundoff)
-        f = rt.floquet(s, 20, 10)
-    np.testing.assert_array_equal(r.transition_matrix, f.transition_matrix)
-    assert r.q0[0] == pytest.approx(1.0, rel=1e-10)
+    for nt, ns, route in ((4, 20, "sparse"), (20, 10, "structured")):
+        r = rt.periodic(s, nt, ns)
+        assert r.method == route
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rt.errors.AccuracyWarning)  # (its decaying multiplier is at roundoff)
+            f = rt.floquet(s, nt, ns)
+        np.testing.assert_array_equal(r.transition_matrix, f.transition_matrix)
+        assert r.q0[0] == pytest.approx(1.0, rel=1e-10)
 
 
 @pytest.mark.parametrize("method", ["dense", "sparse", "auto"])
@@ -532,3 +535,16 @@ def test_dofs_in_units_spread_over_1e12_lose_no_digits_to_the_inverse_of_m():
     Phi = Dx @ rt.floquet(s, 20, 10).transition_matrix @ np.linalg.inv(Dx)
     exact_Phi = sla.expm(A0 * 2 * np.pi)
     assert np.abs(Phi - exact_Phi).max() <= 1e-12 * np.abs(exact_Phi).max()
+
+
+def test_an_exactly_singular_shooting_matrix_goes_to_the_chain_lu():
+    # a DOF with damping 1e-6 next to one with K = -49 (growth 1e19 a period, ~2x per element): I - Phi_h
+    # comes out exactly singular, and the assembled route solved it with its absolute displacements,
+    # 8.6e-7 off on (64, 12); the chain LU is 1.1e-8 off (the resonant DOF alone 2.5e-9)
+    s = rt.LinearSystem(np.eye(2), np.diag([0.05, 1e-6]), np.diag([-49.0, 4.0]),
+                        lambda p: np.stack([np.cos(p) + 0.5, np.cos(2 * p)], 1))
+    r = rt.periodic(s, 64, 12)
+    assert r.method == "structured"
+    X1, X2 = 1 / (-1 + 0.05j - 49), 1 / (-4 + 2e-6j + 4)
+    assert np.abs(r.q_nodes[:, 0] - np.real(X1 * np.exp(1j * r.psi_nodes)) + 0.5 / 49).max() < 1e-12 * abs(X1)
+    assert np.abs(r.q_nodes[:, 1] - np.real(X2 * np.exp(2j * r.psi_nodes))).max() < 5e-8 * abs(X2)

@@ -709,16 +709,20 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
             s = np.linalg.solve(np.eye(n) - Phi, x)
         except np.linalg.LinAlgError:
             s = None
-    if s is None or (n > 2 and not np.isfinite(Phi).all()):  # (the 2x2 solve checks its own)
-        # I - Phi_h exactly singular in floating point: a true resonance, or modes growing so
-        # much that Phi_h's product lost its small multipliers (or overflowed: q'' = 3e4 q on
-        # 128 elements, Phi_h ~ e^1088, where the uniqueness test on Phi_h said "resonance");
-        # the assembled route decides, from (I - Phi_h)^-1
-        raise _ShootingFailed(Phi)
-    starts = _affine_march(T, g, s)
-    z = starts if scales is None else starts * scales
-    scale = np.abs(z).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
-    if not np.isfinite(scale) or np.abs(z[-1] - z[0]).max() > CLOSURE_TOL * max(scale, 1e-300):
+    # I - Phi_h exactly singular in floating point (a true resonance, or modes growing so much that
+    # Phi_h's product lost its small multipliers), or Phi_h overflowed (q'' = 3e4 q on 128 elements,
+    # Phi_h ~ e^1088): no shooting; the chain LU decides, with its rcond from (I - Phi_h)^-1.  (The
+    # assembled route decided before: for a DOF with damping 1e-6 next to one with K = -49 on (64, 12)
+    # it was 8.6e-7 off, its absolute displacements' roundoff; the chain LU 2.6e-9.)
+    shot = s is not None and (n == 2 or np.isfinite(Phi).all())  # (the 2x2 solve checks its own)
+    if shot:
+        starts = _affine_march(T, g, s)
+        z = starts if scales is None else starts * scales
+        scale = np.abs(z).max()  # (methods, not np.max: ~1 us less dispatch each at small sizes)
+        shot = np.isfinite(scale) and np.abs(z[-1] - z[0]).max() <= CLOSURE_TOL * max(scale, 1e-300)
+    if shot:
+        rcond = _uniqueness(Phi, rcond_min, period=period)
+    else:
         if nt == 1:
             # one element's map T holds the growing mode only (q'' - 6 q' + q = cos psi + 0.5 on
             # (1, 30): |T| ~ 1e16 buries the other mode, q0 = 0.617 where it is 0.5), and the
@@ -726,14 +730,13 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
             raise _ShootingFailed(Phi)
         try:
             starts, inverse = _chain_lu(T, g, scales)
-        except _ShootingFailed:
+        except _ShootingFailed:  # (exactly singular: the assembled route raises NoUniquePeriodicSolution)
             raise _ShootingFailed(Phi) from None
         # (not from Phi_h: the chain did not close, so Phi_h's small multipliers are not to be trusted)
         rcond = _uniqueness(Phi, rcond_min, inverse=inverse, period=period)
-    else:
-        rcond = _uniqueness(Phi, rcond_min, period=period)
     ns1 = tr.Y.shape[1] // nd
-    p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
+    with np.errstate(over="ignore", invalid="ignore"):  # (an overflowed response: periodic() raises NumericalError)
+        p = (tr.Y[:, :, :n] @ starts[:-1, :, None])[:, :, 0] + tr.Y[:, :, n]
     p = p.reshape(nt, ns1, nd)
     u = starts[:, nd:].copy()
     u[-1] = u[0]  # the chain closes; use the solved value at both ends
