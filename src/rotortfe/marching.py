@@ -48,7 +48,7 @@ from .element import (
     system_period,
 )
 from .errors import NumericalError, SingularMatrixError
-from .systems import SCALE_SPREAD, LinearSystem, NonlinearSystem, inverse_mass
+from .systems import LinearSystem, NonlinearSystem, _dof_scales, inverse_mass
 
 __all__ = [
     "MarchResult",
@@ -210,28 +210,6 @@ def _solve_stack(S, rhs):
     if info > 0:
         raise np.linalg.LinAlgError("Singular matrix")
     return x[None]
-
-
-#: (:data:`rotortfe.systems.SCALE_SPREAD`: the spread of |diag M| above which the condensation is equilibrated)
-
-
-def _dof_scales(M):
-    """Symmetric scaling 1/sqrt|M_ii| of the DOFs when their units differ, else None.
-
-    A change of units q = D p scales M, C, K as D M D and leaves the physics alone, but the
-    element matrices then mix magnitudes: the LU of the interior system pivots by those
-    magnitudes, and a 4-DOF system with D = diag(1e-3, 1e-1, 10, 100) came out 6e-9 off
-    against 3e-13 unscaled (periodic at (8, 16)).  Scaling the rows and columns of every
-    DOF by 1/sqrt|M_ii| (Jacobi) undoes the units.  Only when the diagonal spreads by more
-    than SCALE_SPREAD (systems of like DOFs are solved exactly as before), and only where
-    every M_ii is nonzero.
-    """
-    if M.shape[0] == 1:
-        return None
-    d = np.abs(np.diag(M))
-    if not np.all(d > 0) or d.max() <= SCALE_SPREAD * d.min():
-        return None
-    return 1.0 / np.sqrt(d)
 
 
 def _warn_if_unresolved_stiff_growth(system, T, nt, ns):

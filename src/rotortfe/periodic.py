@@ -502,7 +502,7 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
 
 
 #: Closure mismatch |s_NT - s_0| (relative to the largest end state, both in the units of
-#: :func:`_state_scales`) above which the structured route re-solves the cyclic chain by sparse
+#: :func:`_end_state_units`) above which the structured route re-solves the cyclic chain by sparse
 #: LU instead of single shooting.  Measured: stable and mildly unstable systems close to
 #: 1e-16 .. 3e-14 (Eq. 49, a 10-blade chain, 2-DOF systems growing 18x a period); one growing
 #: 1.5e4x a period closed to 7e-12 .. 3e-11, and its shooting was 2e-12 .. 1e-11 off, the
@@ -530,7 +530,7 @@ def _affine_march(T, g, s0):
     return out
 
 
-def _state_scales(M, period):
+def _end_state_units(M, period):
     """Scales z = S s of the end state s = (q, q') that undo the units of the DOFs, shape (2ND,).
 
     sqrt|M_dd| for q_d (a change of units q = D p scales M_dd by 1 / D_d^2) and that times
@@ -557,7 +557,7 @@ def _chain_lu(T, g, scales=None):
     Block rows e = 0..NT-1: -T_e s_e + s_(e+1) = g_e (s_NT = s_0: the corner block).
     Partial pivoting across elements keeps it accurate where single shooting
     loses digits (states growing by many orders within the period).  Solved for
-    z = S s with ``scales`` S (:func:`_state_scales`), so that pivoting does not depend on
+    z = S s with ``scales`` S (:func:`_end_state_units`), so that pivoting does not depend on
     the units: a 2-DOF system in units 1e-6 and 1e6 came out 3.9e-11 off unscaled, 1.1e-12
     scaled (5e-13 in its own units).
 
@@ -682,12 +682,12 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
 
     Returns (p, u, Phi, rcond) as :func:`solve_matrices`; ``period`` scales q' in the
     uniqueness test (:func:`rotortfe.floquet.periodicity_rcond`) and, with ``M`` (ND, ND),
-    the state in the closure and growth tests and in the chain LU (:func:`_state_scales`).
+    the state in the closure and growth tests and in the chain LU (:func:`_end_state_units`).
     """
     T, g = tr.T, tr.g
     nt, n, _ = T.shape
     nd = n // 2
-    scales = _state_scales(M, period)
+    scales = _end_state_units(M, period)
     if nt == 1:  # (no product: the map of the one element; ~4 us at the paper's meshes)
         Phi, x = T[0], g[0]
     else:

@@ -194,22 +194,40 @@ class _Coefficient:
 SCALE_SPREAD = 100.0
 
 
+def _dof_scales(M):
+    """Symmetric scaling 1/sqrt|M_ii| of the DOFs when their units differ, else None.
+
+    A change of units q = D p scales M, C, K as D M D and leaves the physics alone, but the
+    element matrices then mix magnitudes: the LU of the interior system pivots by those
+    magnitudes, and a 4-DOF system with D = diag(1e-3, 1e-1, 10, 100) came out 6e-9 off
+    against 3e-13 unscaled (periodic at (8, 16)).  Scaling the rows and columns of every
+    DOF by 1/sqrt|M_ii| (Jacobi) undoes the units.  Only when the diagonal spreads by more
+    than SCALE_SPREAD (systems of like DOFs are solved exactly as before), and only where
+    every M_ii is nonzero.
+    """
+    if M.shape[0] == 1:
+        return None
+    d = np.abs(np.diag(M))
+    if not np.all(d > 0) or d.max() <= SCALE_SPREAD * d.min():
+        return None
+    return 1.0 / np.sqrt(d)
+
+
 def inverse_mass(M):
     """M^-1 (ND, ND), equilibrated when the DOFs' units differ: W (W M W)^-1 W, W = diag(1 / sqrt|M_dd|).
 
     LU with partial pivoting picks its pivots by the units: a tridiagonal M in units spread
     from 1e-6 to 1e6 (8 DOFs) came out 9.7e-9 off in its own units, and the element maps of the
     structured route with it 1e-8 (the assembled routes, which do not invert M, 2e-12); equilibrated,
-    2.6e-16.  Only when |diag M| spreads by more than :data:`SCALE_SPREAD` and has no zero.
+    2.6e-16.  W from :func:`_dof_scales` (None: like DOFs, inverted as before).
     """
     M = np.asarray(M, dtype=float)
     if M.shape[0] == 1:
         return 1.0 / M
-    d = np.abs(np.diag(M))
-    if np.all(d > 0) and d.max() > SCALE_SPREAD * d.min():
-        w = 1.0 / np.sqrt(d)
-        return w[:, None] * np.linalg.inv(w[:, None] * M * w[None, :]) * w[None, :]
-    return np.linalg.inv(M)
+    w = _dof_scales(M)
+    if w is None:
+        return np.linalg.inv(M)
+    return w[:, None] * np.linalg.inv(w[:, None] * M * w[None, :]) * w[None, :]
 
 
 @dataclass(frozen=True, eq=False)
