@@ -383,3 +383,13 @@ def test_a_jacobian_with_swapped_indices_is_refused():
 
     with pytest.raises(InputError, match=r"dg\[[01]\]/dq\[[01]\]"):
         rt.NonlinearSystem(np.eye(2), g, jacobian=transposed)
+
+
+def test_the_result_names_the_route_that_solved_the_last_newton_step():
+    # q'' - 10 q' + q + 0.1 q^3 = cos psi: on 2 elements the linearization grows e^31 per element, which
+    # the structured route gives to the sparse one (ELEMENT_GROWTH); the result said 'structured'
+    g = lambda q, v, psi: -10.0 * v + q + 0.1 * q**3 - np.cos(psi)[:, None]  # noqa: E731
+    system = rt.NonlinearSystem(1.0, g)
+    coarse, fine = rt.periodic(system, 2, 16), rt.periodic(system, 64, 16)
+    assert coarse.method == "sparse" and fine.method == "structured"
+    np.testing.assert_allclose(coarse.q0, fine.q0, rtol=1e-7)

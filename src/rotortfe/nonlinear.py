@@ -149,11 +149,12 @@ class _Discrete:
         return self._with_momenta(self._weighted(qd, g.reshape(lead + (self.nd,))), x), self._blocks_from(jq, jv)
 
     def step(self, blocks, R, route, rcond_min):
-        """The correction dx (NT, NS, ND) with J dx = -R for element Jacobians ``blocks``; also Phi_h, rcond."""
+        """The correction dx (NT, NS, ND) with J dx = -R for element Jacobians ``blocks``; also Phi_h, rcond
+        and the route that solved it (:func:`rotortfe.periodic.solve_matrices`)."""
         em = ElementMatrices(blocks, R.reshape(self.nt, self.ns * self.nd), self.psi[:, 0], self.h,
                              self.nt, self.ns, self.nq, self.nd)
-        p, u, Phi, rcond = solve_matrices(em, self.system.M, route, rcond_min)
-        return np.concatenate([p, u[1:, None, :]], axis=1), Phi, rcond
+        p, u, Phi, rcond, used = solve_matrices(em, self.system.M, route, rcond_min)
+        return np.concatenate([p, u[1:, None, :]], axis=1), Phi, rcond, used
 
     def package(self, x, Phi, rcond, route, **kw):
         """The PeriodicResult (``cls=`` in ``kw``) of the unknowns x (NT, NS, ND); inverse of :func:`_unknowns`."""
@@ -390,7 +391,7 @@ def periodic_nonlinear(
 
     if x0 is None:
         try:
-            R, dx, _, _ = newton_step(zero)  # the paper's initial guess: the linearized problem
+            R, dx, _, _, _ = newton_step(zero)  # the paper's initial guess: the linearized problem
         except NoUniquePeriodicSolution as exc:
             raise NoUniquePeriodicSolution(
                 f"the default initial guess, the periodic solution of the problem linearized about q = 0, does "
@@ -418,18 +419,18 @@ def periodic_nonlinear(
 
     if solver == "newton":
         def evaluate(x):
-            R, dx, Phi, rcond = newton_step(x)
-            return float(np.abs(R).max()), lambda: dx, (Phi, rcond), float(np.linalg.norm(R))
+            R, dx, Phi, rcond, used = newton_step(x)
+            return float(np.abs(R).max()), lambda: dx, (Phi, rcond, used), float(np.linalg.norm(R))
 
         hint = NEARBY_START_HINT
         try:
-            x, history, (Phi, rcond) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale, unit, terms)
+            x, history, (Phi, rcond, used) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale, unit, terms)
         except ConvergenceError as failed:
             if x0 is not None:
                 raise
             # from the linearized guess: let the marching mode settle onto an attracting orbit first
             settled = _settled_guess(system, nt, ns, nq, x, failed)
-            x, history, (Phi, rcond) = _newton(evaluate, settled, tol, max_iterations, " (from the settled march)",
+            x, history, (Phi, rcond, used) = _newton(evaluate, settled, tol, max_iterations, " (from the settled march)",
                                                hint, forcing_scale, unit, terms)
         iterations = len(history) - 1
     else:
@@ -449,7 +450,7 @@ def periodic_nonlinear(
             sol = least_squares(fun, start.reshape(-1), jac=jac, method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15,
                                 max_nfev=100 * max_iterations)
             x = sol.x.reshape(nt, ns, nd)
-            R, _, Phi, rcond = newton_step(x)
+            R, _, Phi, rcond, _ = newton_step(x)
             res = float(np.abs(R).max())
             scale = max(unit(), min(history[0], forcing_scale()))  # (as Newton's test: see _newton)
             if res > 1e3 * tol * scale:
@@ -467,7 +468,9 @@ def periodic_nonlinear(
             # 0.03-0.12 from the linearized guess on (2, 8), (4, 10) and (8, 12), where Newton converged)
             settled = _settled_guess(system, nt, ns, nq, x, failed)
             x, Phi, rcond, iterations = levenberg_marquardt(settled, " (from the settled march)")
-    return d.package(x, Phi, rcond, route if solver == "newton" else "lm", cls=NonlinearPeriodicResult,
+    # the route of the last linear solve, whose Phi_h and rcond the result reports (until 2026-12 it read
+    # 'structured' also when that solve had given way to the sparse route)
+    return d.package(x, Phi, rcond, used if solver == "newton" else "lm", cls=NonlinearPeriodicResult,
                      solver=solver, iterations=iterations, residual_history=np.array(history))
 
 
@@ -532,8 +535,8 @@ def nearby_periodic(system, solution, systems, *, rcond_min=RCOND_MIN):
     out = []
     for other in systems:
         d.system = other  # same mesh and quadrature; only g differs
-        dx, Phi, rcond = d.step(blocks, d.periodic_residual(x) - R, "structured", rcond_min)
-        out.append(d.package(x + dx, Phi, rcond, "structured"))
+        dx, Phi, rcond, used = d.step(blocks, d.periodic_residual(x) - R, "structured", rcond_min)
+        out.append(d.package(x + dx, Phi, rcond, used))
     return out
 
 

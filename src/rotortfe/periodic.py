@@ -484,7 +484,7 @@ def periodic_linear(system, nt, ns, nq, method, rcond_min):
             route, product_Phi = "sparse", exc.Phi
     if route != "structured":
         em = element_matrices(system, nt, ns, nq)
-        p, u, Phi, rcond = solve_matrices(em, system.M, route, rcond_min)
+        p, u, Phi, rcond, route = solve_matrices(em, system.M, route, rcond_min)
         if product_Phi is not None and np.isfinite(product_Phi).all():
             # the assembled route recovers Phi_h from (I - Phi_h)^-1, which loses its large entries
             # when a mode grows (q'' - 10 q' + q = 1: eig 1.9 and 2.3e14 against 1e27 and ~0)
@@ -680,7 +680,7 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
     by more than ``ELEMENT_GROWTH``, the assembled route solves instead
     (:class:`_ShootingFailed`).
 
-    Returns (p, u, Phi, rcond) as :func:`solve_matrices`; ``period`` scales q' in the
+    Returns (p, u, Phi, rcond) as :func:`solve_matrices` (without the route); ``period`` scales q' in the
     uniqueness test (:func:`rotortfe.floquet.periodicity_rcond`) and, with ``M`` (ND, ND),
     the state in the closure and growth tests and in the chain LU (:func:`_end_state_units`).
     """
@@ -748,14 +748,15 @@ def solve_matrices(em, M, route, rcond_min):
 
     Returns nodal displacements p (NT, NS-1, ND) of nodes 1..NS-1 of every element,
     end velocities u (NT+1, ND) at psi = 0, h, ..., T, the discrete transition
-    matrix Phi_h (2ND, 2ND) and rcond of I - Phi_h.
+    matrix Phi_h (2ND, 2ND), rcond of I - Phi_h and the route that solved it ('sparse'
+    when the structured one gave way, :class:`_ShootingFailed`).
     """
     nt, ns, nd = em.nt, em.ns, em.nd
     N = nt * ns * nd
     period = em.h * nt
     if route == "structured":
         try:
-            return solve_transfer(transfer_from_matrices(em, M), rcond_min, period, M)
+            return (*solve_transfer(transfer_from_matrices(em, M), rcond_min, period, M), route)
         except _ShootingFailed:
             route = "sparse"  # and solved assembled below
     rows, cols, vals, b = _coo(em, M)
@@ -804,7 +805,7 @@ def solve_matrices(em, M, route, rcond_min):
     xsol = solve(b).reshape(nt, ns, nd)
     p = xsol[:, : ns - 1]
     u = np.concatenate([xsol[-1:, ns - 1], xsol[:, ns - 1]])
-    return p, u, Phi, rcond
+    return p, u, Phi, rcond, route
 
 
 @lru_cache(maxsize=64)
