@@ -7,8 +7,15 @@ amplitudes each, on the meshes (8, 12) and (16, 10): 40 periodic solves by
 how many converge and how many disagree with shooting (max |q_TFE - q_shooting| above 1e-6
 relative).  This backs the count in the docstring of ``rotortfe.nonlinear._newton``.
 
-    python benchmarks/nonlinear_starts.py            # all 40 (about 10 s)
-    python benchmarks/nonlinear_starts.py --quick    # the first 8
+A second line does the same for a fifth oscillator, added with the continuation start of
+``rotortfe.nonlinear._continued`` (and one of its cases, F = 2, was used while writing it):
+a hardening Duffing oscillator with negative damping forced at its linear resonance,
+q'' - 0.1 q' + q + 0.5 q^3 = F cos psi, whose periodic orbits are unstable, so no march
+settles onto them.  Before the continuation 4 of its 10 solves converged (the others stalled:
+"the Jacobian is singular or wrong there"); it prints the start each solve converged from.
+
+    python benchmarks/nonlinear_starts.py            # all 40 + 10 (about 30 s)
+    python benchmarks/nonlinear_starts.py --quick    # the first 8 + 4
 """
 
 import argparse
@@ -38,9 +45,18 @@ def problems():
     return out
 
 
-def run(limit=None, verbose=False):
-    """(converged, disagreeing, total) over the study (the first ``limit`` solves if given)."""
-    cases = [(label, s, mesh) for label, s in problems() for mesh in MESHES][:limit]
+def unstable_orbits():
+    """(label, NonlinearSystem): the anti-damped Duffing oscillator of the second line, in a fixed order."""
+    return [(f"anti-damped F={F}", rt.NonlinearSystem(
+        1.0, lambda q, qd, p, F=F: -0.1 * qd + q + 0.5 * q**3 - F * np.cos(p)[:, None])) for F in AMPLITUDES]
+
+
+def run(limit=None, verbose=False, study=problems, starts=None):
+    """(converged, disagreeing, total) over the study (the first ``limit`` solves if given).
+
+    ``starts``: optional dict, counts of the results' ``start`` (where each iteration began).
+    """
+    cases = [(label, s, mesh) for label, s in study() for mesh in MESHES][:limit]
     converged = disagree = 0
     for label, s, (nt, ns) in cases:
         try:
@@ -50,6 +66,8 @@ def run(limit=None, verbose=False):
                 print(f"  {label:<22} ({nt}, {ns}) {type(exc).__name__}: {str(exc)[:80]}")
             continue
         converged += 1
+        if starts is not None:
+            starts[r.start] = starts.get(r.start, 0) + 1
         ref = rn.periodic_shooting(s, guess=np.concatenate([r.q0, r.qdot0]))
         psi = np.linspace(0.0, s.period, 50)
         err = np.abs(r.q(psi) - ref.q(psi)).max() / max(1.0, np.abs(ref.q(psi)).max())
@@ -66,7 +84,12 @@ def main(argv=None):
     args = ap.parse_args(argv)
     converged, disagree, total = run(8 if args.quick else None, args.verbose)
     print(f"converged {converged} of {total}; disagree with shooting (> 1e-6): {disagree}")
-    return 0 if converged == total and disagree == 0 else 1
+    starts = {}
+    converged2, disagree2, total2 = run(4 if args.quick else None, args.verbose, unstable_orbits, starts)
+    print(f"unstable orbits: converged {converged2} of {total2}; disagree with shooting (> 1e-6): {disagree2}; "
+          f"starts {dict(sorted(starts.items()))}")
+    ok = converged == total and disagree == 0 and converged2 == total2 and disagree2 == 0
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -176,10 +176,19 @@ def test_newton_line_search_converges_from_the_linearized_guess(kind, F):
 
 
 def test_newton_without_a_descent_direction_says_so():
-    """F = 16: the iteration reaches a point where no step along the Newton direction lowers the residual."""
+    """F = 16: from the linearized guess the iteration reaches a point where no step along the Newton
+    direction lowers the residual (given as ``x0``, so that no other start is tried)."""
+    system = _forced("duffing", 16.0)
+    linear = rt.periodic(rt.LinearSystem(1.0, 0.1, 1.0, lambda p: 16.0 * np.cos(1.2 * p)[:, None], period=system.period), 8, 12)
     with pytest.raises(ConvergenceError, match="no step along the Newton direction") as info:
-        rt.periodic(_forced("duffing", 16.0), 8, 12)
+        rt.periodic(system, 8, 12, x0=linear)
     assert info.value.residual > 1.0 and "`x0`" in str(info.value)
+    # without x0 no march settles either, and the continuation from the linear problem reaches the orbit
+    # (an unstable one: the march could not have found it); it raised before
+    sol = rt.periodic(system, 8, 12)
+    ref = periodic_shooting(system, guess=np.concatenate([sol.q0, sol.qdot0]))
+    np.testing.assert_allclose(np.concatenate([sol.q0, sol.qdot0]), ref.x0, atol=1e-6)
+    assert sol.start == "continuation" and np.abs(np.linalg.eigvals(ref.transition_matrix)).max() > 1.0
 
 
 @pytest.mark.parametrize("cubic, q0, qdot0", [(0.2, 0.744911, 1.002009), (0.0, -0.010648, 1.395841)])
@@ -230,14 +239,6 @@ def test_newton_restarts_from_a_settled_march(name):
     psi = np.linspace(0.0, T, 40)
     np.testing.assert_allclose(r.q(psi), ref.q(psi), atol=1e-9)
     assert r.residual_history[-1] < 1e-11
-
-
-def test_a_march_that_does_not_settle_is_reported():
-    s = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.5 * q**3 - 16 * np.cos(1.2 * p)[:, None],
-                           period=2 * np.pi / 1.2)
-    with pytest.raises(ConvergenceError, match="did not settle onto a periodic orbit either"):
-        with np.errstate(all="ignore"):
-            rt.periodic(s, 2, 8)  # too coarse to march this strongly nonlinear blade
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
@@ -393,3 +394,35 @@ def test_the_result_names_the_route_that_solved_the_last_newton_step():
     coarse, fine = rt.periodic(system, 2, 16), rt.periodic(system, 64, 16)
     assert coarse.method == "sparse" and fine.method == "structured"
     np.testing.assert_allclose(coarse.q0, fine.q0, rtol=1e-7)
+
+
+def _negative_damping_duffing(c, force, k=1.0, a=1.0):
+    return rt.NonlinearSystem(1.0, lambda q, v, psi: c * v + k * q + a * q**3 - force * np.cos(psi)[:, None])
+
+
+@pytest.mark.parametrize("c, force", [(-0.2, 2.0), (-0.05, 1.0)])
+def test_newton_reaches_an_unstable_orbit_by_continuation_from_the_linear_problem(c, force):
+    # the linearized guess (amplitude force / |c| at resonance) stalls Newton and no march settles onto an
+    # unstable orbit: both raised "the Jacobian is singular or wrong"; continuation in the nonlinear part
+    system = _negative_damping_duffing(c, force)
+    sol = rt.periodic(system, 8, 12)
+    ref = periodic_shooting(system, np.concatenate([sol.q0, sol.qdot0]))
+    np.testing.assert_allclose(np.concatenate([sol.q0, sol.qdot0]), ref.x0, atol=1e-6)
+    fine = rt.periodic(system, 16, 14, x0=sol)
+    np.testing.assert_allclose(np.concatenate([fine.q0, fine.qdot0]), ref.x0, atol=1e-9)
+    # the orbit is unstable (so the march could not find it) and it is the mirror image of the damped
+    # system's stable orbit (psi -> -psi maps c to -c): q0 equal, q'0 of opposite sign
+    assert np.abs(rt.floquet(rt.linearize(system, fine), 16, 14).multipliers).max() > 1.0
+    mirror = rt.periodic(_negative_damping_duffing(-c, force), 16, 14)
+    np.testing.assert_allclose([mirror.q0[0], -mirror.qdot0[0]], [fine.q0[0], fine.qdot0[0]], atol=1e-10)
+
+
+@pytest.mark.parametrize("solver", ["newton", "lm"])
+def test_a_march_that_does_not_settle_and_a_continuation_that_stalls_are_reported(solver):
+    # a softening spring forced hard with negative damping: no march settles, and the branch from the
+    # linear problem folds.  (The hardening Duffing with F = 16 on (2, 8), which stood for a march that
+    # does not settle, is now solved by the continuation: an unstable orbit, 5e-3 from shooting's.)
+    system = _negative_damping_duffing(-0.1, 5.0, k=4.0, a=-1.0)
+    with pytest.raises(ConvergenceError, match=r"stalled at lambda = 0\.2\d* .*fold") as info:
+        rt.periodic(system, 8, 12, solver=solver)
+    assert "did not settle onto a periodic orbit either" in str(info.value) and info.value.residual > 0

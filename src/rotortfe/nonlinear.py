@@ -53,10 +53,16 @@ class NonlinearPeriodicResult(PeriodicResult):
     iterations : int
         Newton iterations, or Levenberg-Marquardt residual evaluations (not
         counting those of the finite-difference Jacobian), of the start that
-        converged (after a restart from the settled march, that one's only).
+        converged (after a restart from the settled march, that one's only; after
+        a continuation, those of its last step, at lambda = 1).
     residual_history : ndarray, shape (k,)
         Max-norm of the discrete residual at every iterate, the initial guess first
         (after a restart: of the restart's start).
+    start : str
+        Where the converged iteration started: 'x0' (the caller's guess), 'linearized'
+        (the paper's guess), 'settled march' or 'continuation' (see ``x0`` of
+        :func:`periodic_nonlinear`).  A continuation may end on an unstable orbit
+        (no march settles onto one): :func:`linearize` and :func:`rotortfe.floquet` tell.
 
     ``transition_matrix`` and ``rcond`` are those of the discrete system linearized
     about the solution (the last Newton Jacobian).
@@ -65,6 +71,7 @@ class NonlinearPeriodicResult(PeriodicResult):
     solver: str
     iterations: int
     residual_history: np.ndarray
+    start: str
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -353,7 +360,9 @@ def periodic_nonlinear(
         linearized about q = 0; if Newton (or Levenberg-Marquardt) fails from it,
         the marching mode runs from its start state until the orbit settles (at
         most 200 revolutions) and the solver restarts from the last revolution
-        (:func:`_settled_guess`).
+        (:func:`_settled_guess`); if that fails too (an unstable orbit, which no march
+        settles onto), the nonlinear part is switched on by continuation from the
+        linearized problem (:func:`_continued`).
 
     Returns
     -------
@@ -423,16 +432,9 @@ def periodic_nonlinear(
             return float(np.abs(R).max()), lambda: dx, (Phi, rcond, used), float(np.linalg.norm(R))
 
         hint = NEARBY_START_HINT
-        try:
-            x, history, (Phi, rcond, used) = _newton(evaluate, x, tol, max_iterations, "", hint, forcing_scale, unit, terms)
-        except ConvergenceError as failed:
-            if x0 is not None:
-                raise
-            # from the linearized guess: let the marching mode settle onto an attracting orbit first
-            settled = _settled_guess(system, nt, ns, nq, x, failed)
-            x, history, (Phi, rcond, used) = _newton(evaluate, settled, tol, max_iterations, " (from the settled march)",
-                                               hint, forcing_scale, unit, terms)
-        iterations = len(history) - 1
+
+        def solve(start, where=""):
+            return _newton(evaluate, start, tol, max_iterations, where, hint, forcing_scale, unit, terms)
     else:
         def fun(v):
             v = np.asarray(v)
@@ -457,21 +459,36 @@ def periodic_nonlinear(
                 raise ConvergenceError(
                     f"Levenberg-Marquardt did not converge{where} ({sol.message}): residual max-norm {res:.3e}.",
                     residual=res)
-            return x, Phi, rcond, sol.nfev
+            return x, Phi, rcond, sol.nfev, list(history)
 
+        solve = levenberg_marquardt
+    start = "linearized" if x0 is None else "x0"
+    try:
+        out = solve(x, "")
+    except ConvergenceError as failed:
+        if x0 is not None:
+            raise
+        linear = x
         try:
-            x, Phi, rcond, iterations = levenberg_marquardt(x, "")
-        except ConvergenceError as failed:
-            if x0 is not None:
-                raise
-            # as Newton: from the settled march (a forced Duffing oscillator stalled at residual
-            # 0.03-0.12 from the linearized guess on (2, 8), (4, 10) and (8, 12), where Newton converged)
-            settled = _settled_guess(system, nt, ns, nq, x, failed)
-            x, Phi, rcond, iterations = levenberg_marquardt(settled, " (from the settled march)")
-    # the route of the last linear solve, whose Phi_h and rcond the result reports (until 2026-12 it read
-    # 'structured' also when that solve had given way to the sparse route)
-    return d.package(x, Phi, rcond, used if solver == "newton" else "lm", cls=NonlinearPeriodicResult,
-                     solver=solver, iterations=iterations, residual_history=np.array(history))
+            # from the linearized guess: let the marching mode settle onto an attracting orbit first (LM as
+            # Newton: a forced Duffing oscillator stalled at residual 0.03-0.12 from the linearized guess on
+            # (2, 8), (4, 10) and (8, 12))
+            start = "settled march"
+            out = solve(_settled_guess(system, nt, ns, nq, x, failed), " (from the settled march)")
+        except ConvergenceError as second:
+            # an orbit no march settles onto (unstable, or none attracting): continuation from the linear problem
+            start = "continuation"
+            out = _continued(d, linear, solve, second)
+    if solver == "newton":
+        # route: that of the last linear solve, whose Phi_h and rcond the result reports (until 2026-12 it
+        # read 'structured' also when that solve had given way to the sparse route)
+        x, history, (Phi, rcond, route) = out
+        iterations = len(history) - 1
+    else:
+        x, Phi, rcond, iterations, history = out
+        route = "lm"
+    return d.package(x, Phi, rcond, route, cls=NonlinearPeriodicResult,
+                     solver=solver, iterations=iterations, residual_history=np.array(history), start=start)
 
 
 def nearby_periodic(system, solution, systems, *, rcond_min=RCOND_MIN):
@@ -590,6 +607,91 @@ def _settled_guess(system, nt, ns, nq, x, failed):
     raise ConvergenceError(
         f"{failed}  The marching mode from the linearized guess did not settle onto a periodic orbit either "
         f"({marched} revolutions marched; it diverged, failed, or the orbit is not attracting).",
+        residual=failed.residual,
+    ) from None
+
+
+#: First step in lambda of :func:`_continued`, and the step below which it gives up.
+CONTINUATION_STEP = 0.125
+CONTINUATION_MIN_STEP = 1.0 / 1024
+
+
+class _Homotopy:
+    """g_lambda = g_lin + lambda (g - g_lin) of a NonlinearSystem, g_lin its linearization about q = q' = 0.
+
+    The system seen by :class:`_Discrete` (the methods it calls) while :func:`_continued` moves
+    lambda from 0, where the periodic solution is the paper's linearized guess, to 1, where
+    g_lambda is g itself (``lam == 1`` calls the system's own methods: the last solve is the
+    real one, bit for bit).
+    """
+
+    def __init__(self, system):
+        self.system, self.M, self.period, self.lam = system, system.M, system.period, 0.0
+        self.nd = system.nd
+
+        def at_zero(psi):
+            zero = np.zeros((psi.size, self.nd))
+            return self.system.residual_and_jacobians(zero, zero, psi)
+
+        self._at_zero = last_psi(at_zero)  # (the Gauss points do not change between the calls)
+
+    def residual(self, q, qdot, psi):
+        return self.residual_and_jacobians(q, qdot, psi)[0] if self.lam != 1.0 else self.system.residual(q, qdot, psi)
+
+    def jacobians(self, q, qdot, psi):
+        return self.residual_and_jacobians(q, qdot, psi)[1:]
+
+    def residual_and_jacobians(self, q, qdot, psi):
+        if self.lam == 1.0:
+            return self.system.residual_and_jacobians(q, qdot, psi)
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        g, jq, jv = self.system.residual_and_jacobians(q, qdot, psi)
+        g0, jq0, jv0 = self._at_zero(psi)
+        lam, rest = self.lam, 1.0 - self.lam
+        g_lin = g0 + (jq0 @ q[:, :, None])[:, :, 0] + (jv0 @ qdot[:, :, None])[:, :, 0]
+        return lam * g + rest * g_lin, lam * jq + rest * jq0, lam * jv + rest * jv0
+
+
+def _continued(d, linear, solve, failed):
+    """``solve``'s result at lambda = 1, reached by continuation in lambda from the linearized guess.
+
+    The third start of :func:`periodic_nonlinear`, after the linearized guess and the settled
+    march: where the periodic solution is unstable (negative damping) no march settles onto it,
+    and Newton from the linearized guess may stall far from it (q'' - 0.2 q' + q + q^3 = 2 cos psi:
+    the linearized amplitude 10, the solution's 1.4).  ``g_lambda`` (:class:`_Homotopy`) carries the
+    linearized solution (lambda = 0, which ``linear`` solves exactly) to the solution; each step
+    starts from the secant prediction of the last two, doubles after a success and is cut by 4 after
+    a failure.  ``solve(start, where)`` runs the solver on ``d`` (whose system this swaps) and
+    returns a tuple whose first entry is the unknowns.  Raises ``failed`` with a note when the step
+    falls below CONTINUATION_MIN_STEP (a fold of the branch in lambda, or no solution).
+    """
+    system = d.system
+    blend = _Homotopy(system)
+    lam, x, previous, step, last_error = 0.0, linear, None, CONTINUATION_STEP, None
+    try:
+        d.system = blend
+        while True:
+            trial = min(1.0, lam + step)
+            start = x if previous is None else x + (trial - lam) / (lam - previous[0]) * (x - previous[1])
+            blend.lam = trial
+            try:
+                out = solve(start, f" (continuation at lambda = {trial:.4g})")
+            except (ConvergenceError, NoUniquePeriodicSolution, InputError) as exc:
+                last_error = exc
+                step *= 0.25
+                if step < CONTINUATION_MIN_STEP:
+                    break
+                continue
+            if trial == 1.0:
+                return out
+            previous, x, lam, step = (lam, x), out[0], trial, 2.0 * step
+    finally:
+        d.system = system
+    raise ConvergenceError(
+        f"{failed}  Continuation from the linearized problem (g_lin + lambda (g - g_lin), lambda from 0 to 1) "
+        f"stalled at lambda = {lam:.4g} (steps below {CONTINUATION_MIN_STEP:.1e}: a fold of the branch, or no "
+        f"periodic solution it leads to; last: {str(last_error).replace(NEARBY_START_HINT, '').strip()})  "
+        f"{NEARBY_START_HINT}",
         residual=failed.residual,
     ) from None
 
