@@ -110,6 +110,10 @@ sphinx:
     # (this dict replaces the one jupyter-book builds from the html: block above, so the options
     # of that block that live in it are repeated here: without them the footer text and the
     # intro's entry in the navigation were silently lost)
+    # the light/dark mode of a first visit (a template variable of pydata-sphinx-theme, not a theme
+    # option): without it the page set an empty mode and logged "Got invalid theme mode" to the console
+    html_context:
+      default_mode: auto
     html_theme_options:
       use_download_button: false
       use_fullscreen_button: false

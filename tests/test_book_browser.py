@@ -147,7 +147,9 @@ def _browse(url, tmp_path, *extra):
     return done.stdout, done.stderr
 
 
-CONSOLE_ERROR = re.compile(r'CONSOLE[^\]]*\] "((Uncaught|Failed to load resource)[^"]*)"')
+# Chromium logs every console message at INFO, console.error too: the words of an error decide
+# (the theme's "Got invalid theme mode" on a first visit went unseen with only Uncaught/Failed)
+CONSOLE_ERROR = re.compile(r'CONSOLE[^\]]*\] "([^"]*\b(?:Uncaught|Failed|[Ee]rror|[Ii]nvalid|[Cc]annot|undefined)\b[^"]*)"')
 EXTERNAL = re.compile(r'<(?:script|link|img|iframe)\b[^>]*\b(?:src|href)="((?:https?:)?//[^"]*)"', re.I)
 STATIC_MATH = re.compile(r'<(?:div|span) class="math[ "]')
 IMG = re.compile(r'<img\b[^>]*\bsrc="([^"]+)"', re.I)
