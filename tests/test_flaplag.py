@@ -445,3 +445,22 @@ def test_a_trim_continuation_that_stalls_names_where(monkeypatch):
         flaplag.trim_continued(0.5, 0.7, "moment")
     # cold, hover, steps of 0.1, then halved from 0.3 until the step would drop below 0.01
     np.testing.assert_allclose(calls, [0.5, 0.0, 0.1, 0.2, 0.3, 0.4, 0.35, 0.325, 0.3125], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("mu, ct, f_over_a", [(0.0, 0.005, 0.01), (0.3, 0.005, 0.01), (2.2, 0.005, 0.01),
+                                              (0.3, 5e-8, 0.01), (0.3, 0.005, 100.0)])
+def test_moment_trim_inflow_solves_momentum_theory_wherever_the_inflow_lies(mu, ct, f_over_a):
+    # a fixed bracket [1e-12, 10] had no sign change from mu = 2.15 on (inflow 10.6 at 2.2), for a small
+    # C_T or a large f/A: brentq's raw ValueError came out of trim()
+    from rotortfe.models.trim import moment_trim_inflow
+
+    lam, alpha = moment_trim_inflow(mu, ct, f_over_a)
+    assert lam > 0 and abs(np.tan(alpha) - 0.5 * f_over_a * mu**2 / ct) <= 1e-12 * max(1.0, np.tan(alpha))
+    assert abs(lam - mu * np.tan(alpha) - ct / (2 * np.hypot(mu, lam))) <= 1e-12 * max(1.0, lam)
+    with pytest.raises(InputError, match="`ct` must be > 0"):
+        moment_trim_inflow(mu, 0.0, f_over_a)
+
+
+def test_a_trim_beyond_the_models_range_raises_a_rotortfe_error():
+    with pytest.raises(rotortfe.errors.ConvergenceError, match="mu = 2.2"):
+        rotortfe.models.trim(2.2, method="moment")

@@ -206,10 +206,25 @@ def _gauss(m):
 
 
 def moment_trim_inflow(mu, ct, f_over_a):
-    """(lambda, alpha) of the moment trim: tan alpha = f/A mu^2 / (2 C_T), lambda from momentum theory."""
+    """(lambda, alpha) of the moment trim: tan alpha = f/A mu^2 / (2 C_T), lambda from momentum theory.
+
+    mu >= 0 (advance ratio), ct > 0 (thrust coefficient C_T), f_over_a >= 0; lambda solves
+    lambda = mu tan alpha + C_T / (2 sqrt(mu^2 + lambda^2)).
+    """
+    mu = _validate.real(mu, "mu", minimum=0.0)
+    ct = _validate.real(ct, "ct", minimum=0.0, strict_min=True)
+    f_over_a = _validate.real(f_over_a, "f_over_a", minimum=0.0)
     tan_a = 0.5 * f_over_a * mu**2 / ct
     f = lambda lam: lam - mu * tan_a - ct / (2 * np.sqrt(mu**2 + lam**2))
-    lam = brentq(f, 1e-12, 10.0, xtol=1e-15, rtol=1e-15)
+    # f < 0 at the lower end (C_T > 0), and f > 0 from mu tan alpha + 1 + C_T on (there the last
+    # term is below C_T / 2; twice mu tan alpha, so that the 1 is not lost to rounding at mu = 1e6):
+    # a fixed upper end of 10 lost the sign change from mu = 2.15 on (or for a small C_T, a large
+    # f/A), and brentq's raw ValueError came out of trim()
+    upper = max(10.0, 2.0 * mu * tan_a + 1.0 + ct)
+    if not np.isfinite(upper):
+        raise InputError(f"the moment trim's disk tilt overflows: tan(alpha) = f_over_a mu^2 / (2 C_T) = {tan_a:.3g} "
+                         f"for mu = {mu:g}, C_T = {ct:g}, f_over_a = {f_over_a:g}.")
+    lam = brentq(f, 1e-12, upper, xtol=1e-15, rtol=1e-15)
     return lam, float(np.arctan(tan_a))
 
 
@@ -537,9 +552,15 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         # full solves, whose Newton noise (1e-12) enters every further iteration: there a
         # close start keeps, e.g., the hover trim axisymmetric to 1e-12.
         start_tol = 1e-4 if backend == "tfe" else 1e-8
-        start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
-                     backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, start_tol),
-                     max_iter=max_iter, **blade_kw)
+        try:
+            start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
+                         backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, start_tol),
+                         max_iter=max_iter, **blade_kw)
+        except ConvergenceError as exc:
+            # (the message named the moment trim and its loosened tolerance only, as if that had been asked for)
+            raise ConvergenceError(
+                f"propulsive trim at mu = {mu:g}: its start, the moment trim (solved to {max(tol, start_tol):.0e}), "
+                f"failed: {exc}", residual=exc.residual) from None
         x0 = np.array([start.theta0, start.theta1c, start.theta1s, lam_m, alpha_m, 0.0])
         # x0's controls and inflow are the moment trim's last solve: reuse it, and start
         # the Newton iterations of the next solves from it
