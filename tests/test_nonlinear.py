@@ -207,10 +207,26 @@ def test_a_jacobian_that_is_not_finite_is_named():
         rt.periodic(rt.NonlinearSystem(1.0, g), 8, 12)  # was NoUniquePeriodicSolution "resonance"
 
 
+@pytest.mark.parametrize("g", [
+    lambda q, qd, p: 0.3 * qd**3 + q - 0.5 * np.cos(p)[:, None],  # damping that vanishes at q' = 0
+    lambda q, qd, p: 0.2 * qd + q**3 - np.cos(p)[:, None],  # no linear stiffness (Ueda's oscillator)
+])
+def test_without_a_linearized_guess_the_march_from_rest_gives_the_start(g):
+    # the linearized problem is resonant (or has no stiffness): both raised NoUniquePeriodicSolution
+    system = rt.NonlinearSystem(1.0, g)
+    sol = rt.periodic(system, 8, 12)
+    assert sol.start == "settled march" and sol.residual_history[-1] < 1e-11
+    ref = periodic_shooting(system, np.concatenate([sol.q0, sol.qdot0]) + 1e-3)
+    np.testing.assert_allclose(np.concatenate([sol.q0, sol.qdot0]), ref.x0, atol=1e-7)
+
+
 def test_a_resonant_linearized_guess_says_to_give_x0():
-    g = lambda q, qd, p: 0.3 * qd**3 + q - 0.5 * np.cos(p)[:, None]  # noqa: E731
-    with pytest.raises(rt.errors.NoUniquePeriodicSolution, match="default initial guess.*`x0`"):
+    # undamped: the linearized problem is resonant and no march from rest settles
+    g = lambda q, qd, p: q + 0.1 * q**3 - 0.5 * np.cos(p)[:, None]  # noqa: E731
+    with pytest.raises(rt.errors.NoUniquePeriodicSolution,
+                       match="default initial guess.*from rest did not settle.*`x0`") as info:
         rt.periodic(rt.NonlinearSystem(1.0, g), 8, 12)
+    assert info.value.rcond < 1e-10
 
 
 def test_newton_options_through_periodic():
@@ -426,3 +442,16 @@ def test_a_march_that_does_not_settle_and_a_continuation_that_stalls_are_reporte
     with pytest.raises(ConvergenceError, match=r"stalled at lambda = 0\.2\d* .*fold") as info:
         rt.periodic(system, 8, 12, solver=solver)
     assert "did not settle onto a periodic orbit either" in str(info.value) and info.value.residual > 0
+
+
+def test_a_g_and_jacobian_that_disagrees_with_g_is_refused():
+    # it returned 2 g beside a right Jacobian: Newton (which calls it) solved q'' + 2 g = 0, silently
+    g = _duffing_g
+    jac = lambda q, v, p: (1.0 + 1.5 * q[:, :, None] ** 2, np.full(q.shape + (1,), 0.2))  # noqa: E731
+    with pytest.raises(InputError, match="`g_and_jacobian` disagrees with `g`"):
+        rt.NonlinearSystem(1.0, g, jacobian=jac, g_and_jacobian=lambda q, v, p: (2.0 * g(q, v, p), *jac(q, v, p)))
+    wrong_jac = lambda q, v, p: (2.0 * jac(q, v, p)[0], jac(q, v, p)[1])  # noqa: E731
+    with pytest.raises(InputError, match="`g_and_jacobian` disagrees with `jacobian`: its dg_dq"):
+        rt.NonlinearSystem(1.0, g, jacobian=jac, g_and_jacobian=lambda q, v, p: (g(q, v, p), *wrong_jac(q, v, p)))
+    same = rt.NonlinearSystem(1.0, g, jacobian=jac, g_and_jacobian=lambda q, v, p: (g(q, v, p), *jac(q, v, p)))
+    assert same.jacobian_method == "analytic"

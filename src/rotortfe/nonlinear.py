@@ -362,7 +362,9 @@ def periodic_nonlinear(
         most 200 revolutions) and the solver restarts from the last revolution
         (:func:`_settled_guess`); if that fails too (an unstable orbit, which no march
         settles onto), the nonlinear part is switched on by continuation from the
-        linearized problem (:func:`_continued`).
+        linearized problem (:func:`_continued`).  Where the linearized problem has no
+        periodic solution (resonant, or without linear stiffness), the march starts
+        from rest instead.
 
     Returns
     -------
@@ -398,21 +400,33 @@ def periodic_nonlinear(
     def forcing_scale():
         return float(np.abs(residual_at_zero()).max())
 
+    linear = None  # the linearized problem's solution, where the continuation starts
     if x0 is None:
         try:
             R, dx, _, _, _ = newton_step(zero)  # the paper's initial guess: the linearized problem
         except NoUniquePeriodicSolution as exc:
-            raise NoUniquePeriodicSolution(
+            message = (
                 f"the default initial guess, the periodic solution of the problem linearized about q = 0, does "
                 f"not exist: {exc}  The nonlinear problem may still have one (e.g. with damping that vanishes "
-                "at q' = 0, as 0.3 q'^3): give an initial guess `x0` (a solution at nearby parameters, or of "
-                "rotortfe.reference_nonlinear.periodic_shooting).",
-                rcond=exc.rcond, threshold=exc.threshold,
-            ) from None
-        at_zero.append(R)
-        x = zero + dx
+                "at q' = 0, as 0.3 q'^3, or no linear stiffness, as q^3)")
+            try:
+                # a dissipative system's attracting orbit is where a march from rest goes (q'' + 0.2 q' + q^3
+                # = cos psi, the Ueda oscillator, raised here)
+                x = _settled_guess(system, nt, ns, nq, zero, ConvergenceError(f"{message}.", residual=None),
+                                   "from rest")
+            except ConvergenceError as failed:
+                raise NoUniquePeriodicSolution(
+                    f"{failed}  Give an initial guess `x0` (a solution at nearby parameters, or of "
+                    "rotortfe.reference_nonlinear.periodic_shooting).", rcond=exc.rcond, threshold=exc.threshold,
+                ) from None
+            start = "settled march"
+        else:
+            at_zero.append(R)
+            x = linear = zero + dx
+            start = "linearized"
     else:
         x = _guess_from(x0, d)
+        start = "x0"
     history = []
     units = []
 
@@ -462,13 +476,11 @@ def periodic_nonlinear(
             return x, Phi, rcond, sol.nfev, list(history)
 
         solve = levenberg_marquardt
-    start = "linearized" if x0 is None else "x0"
     try:
-        out = solve(x, "")
+        out = solve(x, "" if start != "settled march" else " (from the march settled from rest)")
     except ConvergenceError as failed:
-        if x0 is not None:
+        if linear is None:  # (x0, or the settled march from rest: no other start)
             raise
-        linear = x
         try:
             # from the linearized guess: let the marching mode settle onto an attracting orbit first (LM as
             # Newton: a forced Duffing oscillator stalled at residual 0.03-0.12 from the linearized guess on
@@ -574,7 +586,7 @@ SETTLE_MAX_REVOLUTIONS = 200
 SETTLE_TOL = 1e-3
 
 
-def _settled_guess(system, nt, ns, nq, x, failed):
+def _settled_guess(system, nt, ns, nq, x, failed, origin="from the linearized guess"):
     """Unknowns x (NT, NS, ND) of the last revolution of a march that has settled, for Newton's restart.
 
     Newton from the paper's linearized guess fails where the periodic solution lies on a
@@ -583,7 +595,8 @@ def _settled_guess(system, nt, ns, nq, x, failed):
     system's attracting orbit is what the marching mode (Eqs. 32-34) reaches from the
     linearized guess's start state, so the last revolution of a settled march is a start
     inside Newton's basin.  Raises ``failed`` (the first error, with a note) when the march
-    does not settle (an unstable orbit, or none) or fails itself.
+    does not settle (an unstable orbit, or none) or fails itself; ``origin`` names the march's
+    start in that note.
     """
     nd = system.nd
     q, v = x[-1, ns - 2], x[-1, ns - 1]  # the guess's state at psi = T (= at 0): end node, end velocity
@@ -605,7 +618,7 @@ def _settled_guess(system, nt, ns, nq, x, failed):
         except (ConvergenceError, NumericalError, InputError):  # (InputError: g overflowed on a diverging march)
             pass
     raise ConvergenceError(
-        f"{failed}  The marching mode from the linearized guess did not settle onto a periodic orbit either "
+        f"{failed}  The marching mode {origin} did not settle onto a periodic orbit either "
         f"({marched} revolutions marched; it diverged, failed, or the orbit is not attracting).",
         residual=failed.residual,
     ) from None

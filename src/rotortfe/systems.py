@@ -393,6 +393,15 @@ _PROBE_RTOL = 1e-5  # central differences are good to ~1e-10 relative: 1e-5 leav
 _PROBE_GTOL = 1e-8  # floor relative to |g|: FD roundoff is ~eps |g| / h = 2e-10 |g|
 
 
+def _probe_states(nd, period):
+    """The fixed probe states q, qdot (_PROBE_POINTS, ND) and psi (_PROBE_POINTS,) of the Jacobian checks."""
+    rng = np.random.default_rng(_PROBE_SEED)
+    shape = (_PROBE_POINTS, nd)
+    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
+    return q, qdot, rng.uniform(0.0, period, _PROBE_POINTS)
+
+
 def _probe(g, candidate, nd, period, rtol):
     """Compare ``candidate(q, qdot, psi) -> (dg_dq, dg_dqdot)`` with central differences of g at fixed probe states.
 
@@ -402,11 +411,8 @@ def _probe(g, candidate, nd, period, rtol):
     plus _PROBE_GTOL times its largest |g|; or None if g or the candidate fails (raises,
     returns a wrong shape or non-finite values) there: then nothing can be said.
     """
-    rng = np.random.default_rng(_PROBE_SEED)
     shape = (_PROBE_POINTS, nd)
-    q = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    qdot = rng.choice([-1.0, 1.0], shape) * 10.0 ** rng.uniform(*_PROBE_DECADES, shape)
-    psi = rng.uniform(0.0, period, _PROBE_POINTS)
+    q, qdot, psi = _probe_states(nd, period)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
@@ -462,6 +468,45 @@ def _check_analytic_jacobian(g, jacobian, nd, period):
         "take it as exact.  Correct it (order: dg_dq[:, i, k] = dg_i/dq_k), or leave `jacobian` out (complex step or "
         "finite differences), or pass check_jacobian=False if it is right where the solution goes."
     )
+
+
+#: Relative disagreement of ``g_and_jacobian`` with ``g`` and ``jacobian`` at the probe states above
+#: which :class:`NonlinearSystem` refuses it (they are meant to be the same formulas: roundoff only).
+_SAME_TOL = 1e-8
+
+
+def _check_g_and_jacobian(g, jacobian, g_and_jacobian, nd, period):
+    """Raise InputError if ``g_and_jacobian`` disagrees with ``g`` or ``jacobian`` at the probe states.
+
+    Newton calls ``g_and_jacobian`` and the march's residuals call ``g``: a g_and_jacobian
+    returning 2 g (a right Jacobian beside it) gave the periodic solution of q'' + 2 g = 0
+    without a word (q0 = 0.636 for 0.869).  Per output and equation, relative to the largest
+    |value| there; left unchecked where any of the three fails at the probe states.
+    """
+    shape = (_PROBE_POINTS, nd)
+    q, qdot, psi = _probe_states(nd, period)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            separate = [np.asarray(g(q, qdot, psi), dtype=float), *(np.asarray(j, dtype=float) for j in jacobian(q, qdot, psi))]
+            together = [np.asarray(x, dtype=float) for x in g_and_jacobian(q, qdot, psi)]
+    except Exception:  # noqa: BLE001 - any failure: cannot be checked here
+        return
+    if len(together) != 3 or any(a.shape != b.shape or not np.isfinite(a).all() or not np.isfinite(b).all()
+                                 for a, b in zip(separate, together)):
+        return
+    for name, a, b in zip(("g", "dg_dq", "dg_dqdot"), separate, together):
+        scale = np.abs(a).reshape(_PROBE_POINTS, nd, -1).max(axis=(0, 2))  # (ND,): per equation
+        excess = np.abs(a - b).reshape(_PROBE_POINTS, nd, -1) / np.maximum(_SAME_TOL * scale, np.finfo(float).tiny)[None, :, None]
+        if excess.max() > 1.0:
+            k, i, _ = np.unravel_index(int(np.argmax(excess)), excess.shape)
+            raise InputError(
+                f"`g_and_jacobian` disagrees with `{'g' if name == 'g' else 'jacobian'}`: its {name} of equation {i} "
+                f"differs by {np.abs(a - b).reshape(_PROBE_POINTS, nd, -1)[k, i].max():.3g} (relative "
+                f"{excess.max() * _SAME_TOL:.1e}) at psi = {psi[k]:.4g}, q = {np.round(q[k], 4).tolist()}, "
+                f"q' = {np.round(qdot[k], 4).tolist()}.  Both must be the same functions (Newton calls "
+                "g_and_jacobian, the residuals g); or pass check_jacobian=False if they agree where the solution goes."
+            )
 
 
 def _describe(value):
@@ -538,7 +583,8 @@ class NonlinearSystem:
         Compare a given ``jacobian`` with central differences of ``g`` at the probe states
         above (default True) and raise InputError naming the worst entry if they disagree
         by more than 1e-4 of that equation's Jacobian: Newton would only converge slower,
-        but :func:`rotortfe.linearize` and so the Floquet exponents take it as exact.  A g
+        but :func:`rotortfe.linearize` and so the Floquet exponents take it as exact.  A given
+        ``g_and_jacobian`` is compared there with ``g`` and ``jacobian`` too (to 1e-8 relative).  A g
         or jacobian that fails at the probe states is not checked.  The package's flap-lag
         blade passes False (its Jacobian is tested against complex step in the test suite,
         and the trim builds many systems).
@@ -575,6 +621,8 @@ class NonlinearSystem:
             method = "analytic"
             if self.check_jacobian:
                 _check_analytic_jacobian(self.g, self.jacobian, M.shape[0], self.period)
+                if self.g_and_jacobian is not None:
+                    _check_g_and_jacobian(self.g, self.jacobian, self.g_and_jacobian, M.shape[0], self.period)
         elif _complex_step_ok(self.g, M.shape[0], self.period):
             method = "complex-step"
         else:
