@@ -455,3 +455,29 @@ def test_a_g_and_jacobian_that_disagrees_with_g_is_refused():
         rt.NonlinearSystem(1.0, g, jacobian=jac, g_and_jacobian=lambda q, v, p: (g(q, v, p), *wrong_jac(q, v, p)))
     same = rt.NonlinearSystem(1.0, g, jacobian=jac, g_and_jacobian=lambda q, v, p: (g(q, v, p), *jac(q, v, p)))
     assert same.jacobian_method == "analytic"
+
+
+def test_linearize_checks_the_solution_against_the_system():
+    one = rt.NonlinearSystem(1.0, _duffing_g)
+    two = rt.periodic(pendulums(), 8, 10)
+    with pytest.raises(InputError, match=r"`solution`.q\(psi\) must return shape \(2, 1\)"):
+        rt.linearize(one, two)  # floquet blamed `C`(psi) for the wrong shape
+    g2 = lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(2.0 * p)[:, None]  # noqa: E731
+    other_period = rt.periodic(rt.NonlinearSystem(1.0, g2, period=np.pi), 4, 10)
+    with pytest.raises(InputError, match="`solution` has period 3.14159; `system` has 6.28319"):
+        rt.linearize(one, other_period)
+
+
+def test_a_single_precision_g_is_refused():
+    g32 = lambda q, v, p: _duffing_g(q, v, p).astype(np.float32)  # noqa: E731
+    with pytest.raises(InputTypeError, match="`g` returned float32 values"):
+        rt.periodic(rt.NonlinearSystem(1.0, g32), 8, 12)  # Newton stalled at 5e-10, "the Jacobian is wrong"
+
+
+def test_reference_nonlinear_is_an_attribute_of_a_fresh_import():
+    import subprocess
+    import sys
+
+    code = "import rotortfe as rt; print(rt.reference_nonlinear.periodic_shooting.__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "periodic_shooting", out.stderr

@@ -21,7 +21,9 @@ from .sweep import Record, sweep  # rotortfe.sweep is the function; the module: 
 __version__ = "0.1.0"
 
 
-_LAZY = ("adaptive", "studies")  # imported on first use, so that `import rotortfe` stays lean
+# imported on first use, so that `import rotortfe` stays lean (rt.reference_nonlinear, which the
+# docstrings name, raised AttributeError until something had imported it)
+_LAZY = ("adaptive", "studies", "reference_nonlinear")
 
 
 def __getattr__(name):

@@ -16,6 +16,7 @@ solution of the problem linearized about q = 0 (which is the first Newton step
 from zero).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -725,14 +726,14 @@ def _guess_from(sol, d):
     return x
 
 
-def _guess_values(out, n, nd, name):
-    """x0.q(psi) or x0.qdot(psi), checked: shape (n, ND) for the system's ND, finite."""
+def _guess_values(out, n, nd, name, what="`x0`"):
+    """x0.q(psi) or x0.qdot(psi) (``what`` names the object), checked: shape (n, ND) for the system's ND, finite."""
     out = np.asarray(out, dtype=float)
     if out.shape != (n, nd):
-        raise InputError(f"`x0`.{name}(psi) must return shape ({n}, {nd}) for {n} points (ND = {nd} of `system`), "
+        raise InputError(f"{what}.{name}(psi) must return shape ({n}, {nd}) for {n} points (ND = {nd} of `system`), "
                          f"got {out.shape}.")
     if not np.isfinite(out).all():
-        raise InputError(f"`x0`.{name}(psi) returned non-finite values (NaN or inf).")
+        raise InputError(f"{what}.{name}(psi) returned non-finite values (NaN or inf).")
     return out
 
 
@@ -845,6 +846,14 @@ def linearize(system, solution):
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
     if not (callable(getattr(solution, "q", None)) and callable(getattr(solution, "qdot", None))):
         raise InputTypeError("`solution` must have callables q(psi) and qdot(psi) (e.g. a PeriodicResult).")
+    # checked here, not at the first floquet call: a 2-DOF solution of a 1-DOF system was taken, and
+    # floquet then blamed `C`(psi) for returning the wrong shape
+    probe = np.array([0.0, 0.5 * system.period])
+    for name in ("q", "qdot"):
+        _guess_values(getattr(solution, name)(probe), probe.size, system.nd, name, what="`solution`")
+    period = getattr(solution, "period", None)
+    if isinstance(period, (int, float)) and not math.isclose(float(period), system.period, rel_tol=1e-12):
+        raise InputError(f"`solution` has period {float(period):g}; `system` has {system.period:g}.")
 
     @last_psi  # C and K are evaluated at the same points, from one Jacobian evaluation
     def jac(psi):

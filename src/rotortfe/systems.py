@@ -656,6 +656,10 @@ class NonlinearSystem:
                 raise InputTypeError(f"`{name}` returned complex values (dtype {out.dtype}) for real q, q', psi: "
                                      "g must be real (take the real part of a complex forcing).")
             out = out.real
+        if out.dtype.kind == "f" and out.dtype.itemsize < 8:
+            # (a float32 g left Newton stalled at residual 5e-10 with a message blaming the Jacobian and a fold)
+            raise InputTypeError(f"`{name}` returned {out.dtype} values: the periodic and marching solvers need g "
+                                 "in double precision (its roundoff sets the residual Newton can reach); return float64.")
         if out.shape != (n, self.nd):
             raise InputError(f"`{name}` must return {what}shape ({n}, {self.nd}), got {out.shape}.")
         if not np.all(np.isfinite(out)):
