@@ -334,8 +334,17 @@ def test_nonlinear_periodic_takes_method_and_rcond_min():
     np.testing.assert_allclose(q0["sparse"], q0["structured"], rtol=1e-10)
     with pytest.raises(InputError, match="`method` must be one of"):
         rt.periodic(duffing, 8, 10, method="bogus")
+    # rcond_min reaches every Newton step: the orbit of a weak cubic has rcond 0.27 (that of the linear
+    # problem) and is refused at 0.99 ...
+    weak = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.1 * qd + q + 0.01 * q**3 - 0.1 * np.cos(p)[:, None])
+    assert rt.periodic(weak, 8, 10).rcond < 0.3
     with pytest.raises(NoUniquePeriodicSolution):
-        rt.periodic(duffing, 8, 10, rcond_min=0.99)  # rcond of its Newton steps is about 0.27
+        rt.periodic(weak, 8, 10, rcond_min=0.99)
+    # ... while the stiffened orbit of this one has rcond 1.7: only its linearized guess (0.27) is refused,
+    # and the march from rest gives the start (it raised before)
+    sol = rt.periodic(duffing, 8, 10, rcond_min=0.99)
+    assert sol.rcond > 0.99 and sol.start == "settled march"
+    np.testing.assert_allclose(sol.q0, q0["structured"], rtol=1e-10)
 
 
 def test_qdot_at_element_ends_far_from_the_first_period(flap):
