@@ -295,3 +295,22 @@ def test_the_roundoff_floor_of_a_huge_transition_matrix_is_finite():
         assert floor[np.argmax(f.exponents.real)] < 1e-12
         b = rt.stability_boundary(lambda c: rt.LinearSystem(1.0, c, 1.0), (-60.0, 1.0), nt=128, ns=12)
     assert abs(b.value) < 1e-10
+
+
+def test_a_boundary_found_on_a_mesh_that_does_not_resolve_the_growth_warns_once():
+    # one element of NS = 3: the boundary comes out 0.885 for 1.404, and the AccuracyWarnings of the
+    # Floquet analyses that would have said so were silenced with the roundoff-level one
+    from rotortfe.errors import AccuracyWarning
+    from rotortfe.studies.stability import critical_mu
+
+    family = lambda mu: rt.models.flapping(gamma=11.2, mu=mu)  # noqa: E731
+    with pytest.warns(AccuracyWarning, match=r"may be an artefact of the mesh \(NT, NS\) = \(1, 3\)") as caught:
+        coarse = rt.stability_boundary(family, (0.5, 2.0), nt=1, ns=3)
+    assert abs(coarse.value - 1.404) > 0.3 and len(caught) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a resolving mesh: not a word
+        assert abs(rt.stability_boundary(family, (1.0, 2.0), nt=8, ns=12).value - 1.4041191719816) < 1e-9
+    with pytest.warns(AccuracyWarning) as caught:
+        critical_mu(nt=1, ns=3)
+    messages = [str(w.message) for w in caught]
+    assert len(messages) == 2 and "critical_mu's scan on the mesh" in messages[0] and "artefact" in messages[1]

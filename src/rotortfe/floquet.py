@@ -14,6 +14,7 @@ multiples of the rotor speed): use the eigenvectors to tell modes apart.
 import cmath
 import math
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -518,10 +519,41 @@ def max_real_exponent(system, nt, ns, *, nq=None):
     return _quiet_floquet(system, nt, ns, nq).max_real
 
 
-def _quiet_floquet(system, nt, ns, nq):
-    """:func:`floquet` without the AccuracyWarning of roundoff-level multipliers (for stability scans)."""
+_ROUNDOFF_LEVEL = r"\d+ of \d+ Floquet multipliers lie at roundoff level"
+
+
+@contextmanager
+def recorded_accuracy_warnings(into):
+    """Collect the AccuracyWarnings raised inside into ``into`` (a list of warnings.WarningMessage).
+
+    Except the one of roundoff-level multipliers (the most strongly decaying modes, never the
+    largest exponent), which is dropped; warnings of other categories pass as if not caught.
+    For scans that report once for many analyses.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccuracyWarning)
+        warnings.filterwarnings("ignore", message=_ROUNDOFF_LEVEL, category=AccuracyWarning)
+        yield into
+    for w in caught:
+        if issubclass(w.category, AccuracyWarning):
+            into.append(w)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
+def _quiet_floquet(system, nt, ns, nq, record=None):
+    """:func:`floquet` without the AccuracyWarning of roundoff-level multipliers (for stability scans).
+
+    The other AccuracyWarnings (a growth or an oscillation the mesh does not resolve) are
+    the scan's business: they pass, or with ``record`` (a list) are appended to it
+    (:func:`recorded_accuracy_warnings`).  (All were silenced: stability_boundary on a mesh of
+    one element of NS = 3 returned 0.885 for 1.404 without a word.)
+    """
+    if record is not None:
+        with recorded_accuracy_warnings(record):
+            return floquet(system, nt, ns, nq=nq)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", AccuracyWarning)
+        warnings.filterwarnings("ignore", message=_ROUNDOFF_LEVEL, category=AccuracyWarning)
         return floquet(system, nt, ns, nq=nq)
 
 
@@ -605,10 +637,21 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     rtol = _validate.real(rtol, "rtol", minimum=4 * np.finfo(float).eps)
     maxiter = _validate.count(maxiter, "maxiter", minimum=1)
 
+    unresolved = []  # (x, warning) of the Floquet analyses that warned
+
     def growth(x):
         """(max Re eta, max_k (Re eta_k - its roundoff floor)): the second is > 0 only where growth is resolved."""
-        r = _quiet_floquet(make_system(x), nt, ns, nq)
+        caught = []
+        r = _quiet_floquet(make_system(x), nt, ns, nq, record=caught)
+        unresolved.extend((x, w) for w in caught)
         return r.max_real, float(np.max(r.exponents.real - exponent_roundoff(r)))
+
+    def doubt():
+        if not unresolved:
+            return ""
+        x, w = unresolved[-1]
+        return (f"  The Floquet analyses warned at {len({float(x) for x, _ in unresolved})} of the parameter values "
+                f"(the last, at {float(x):.6g}: {w.message})")
 
     (fa, ga), (fb, gb) = growth(a), growth(b)
     if np.sign(ga) == np.sign(gb):
@@ -616,7 +659,7 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
         note = (f"; at {' and '.join(marginal)} it is zero to roundoff (marginally stable: all multipliers on the "
                 "unit circle, e.g. an undamped system)") if marginal else ""
         raise InputError(
-            f"max Re eta does not change sign on `bracket` ({a}, {b}): {fa:.3e} and {fb:.3e}{note}; widen it."
+            f"max Re eta does not change sign on `bracket` ({a}, {b}): {fa:.3e} and {fb:.3e}{note}; widen it.{doubt()}"
         )
     # the root of max Re eta minus its roundoff floor: for an undamped system (max Re eta = 0 to
     # roundoff on the stable side) the root of max Re eta itself would be any sign change of the noise
@@ -628,4 +671,8 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
             f"(last value {float(x)!r} after {info.function_calls + 2} Floquet analyses); raise `maxiter` or "
             "loosen `xtol`, `rtol`."
         )
+    if unresolved:
+        # once, after the search (each analysis would warn with its own numbers)
+        warnings.warn(f"the stability boundary {float(x):.6g} may be an artefact of the mesh (NT, NS) = ({nt}, {ns}):"
+                      f"{doubt()}", AccuracyWarning, stacklevel=2)
     return StabilityBoundary(float(x), (a, b), (fa, fb), info.iterations, info.function_calls + 2)

@@ -1,12 +1,13 @@
 """Flapping stability of Eq. (49) (the paper's Fig. 4): plain data for the notebooks."""
 
+import warnings
 from functools import partial
 
 import numpy as np
 
 from .. import _validate
-from ..errors import InputError
-from ..floquet import floquet, max_real_exponent, stability_boundary
+from ..errors import AccuracyWarning, InputError
+from ..floquet import floquet, max_real_exponent, recorded_accuracy_warnings, stability_boundary
 from ..models.flapping import flapping
 
 __all__ = ["critical_mu", "critical_mu_curve", "flapping_exponents"]
@@ -55,7 +56,11 @@ def critical_mu(gamma=11.2, mu_min=0.0, mu_max=2.5, n_scan=26, nt=8, ns=12):
     mu_max = _validate.real(mu_max, "mu_max", minimum=mu_min, strict_min=True)
     n_scan = _validate.count(n_scan, "n_scan", minimum=2)
     mus = np.linspace(mu_min, mu_max, n_scan)
-    f = np.array([max_real_exponent(_system(mu, gamma), nt, ns) for mu in mus])
+    with recorded_accuracy_warnings([]) as unresolved:  # one warning for the scan, not one per point
+        f = np.array([max_real_exponent(_system(mu, gamma), nt, ns) for mu in mus])
+    if unresolved:
+        warnings.warn(f"critical_mu's scan on the mesh (NT, NS) = ({nt}, {ns}): {len(unresolved)} of its {n_scan} "
+                      f"Floquet analyses warned (the last: {unresolved[-1].message})", AccuracyWarning, stacklevel=2)
     change = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0]
     if change.size == 0:
         return None
