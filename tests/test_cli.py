@@ -66,12 +66,28 @@ def _repo(tmp_path, cells):
 
 def test_run_notebooks_reports_the_failing_notebook_cell_and_error(tmp_path):
     root = _repo(tmp_path, {"good": ["x = 1", "print(x)"], "bad": ["x = 1", "raise ValueError('parameter `ns` is bad')"]})
+    (root / "book").mkdir()
+    committed = new_notebook(cells=[new_code_cell("x = 1")])
+    nbformat.write(committed, root / "book" / "bad.ipynb")
+    before = (root / "book" / "bad.ipynb").read_bytes()
     runs = cli.run_notebooks(root, progress=False, timeout=120)
     by = {r.name: r for r in runs}
     assert by["good"].ok and (root / "book" / "good.ipynb").is_file()
+    assert nbformat.read(root / "book" / "good.ipynb", as_version=4).metadata.papermill["output_path"] == "book/good.ipynb"
     assert not by["bad"].ok
     assert "cell 1" in by["bad"].error and "ValueError" in by["bad"].error and "`ns`" in by["bad"].error
-    assert (root / "book" / "bad.ipynb").is_file()  # the partly executed copy is kept
+    # the committed copy is left alone (a failure emptied its outputs); the partly executed one is kept aside
+    assert (root / "book" / "bad.ipynb").read_bytes() == before
+    assert (root / "_build" / "failed" / "bad.ipynb").is_file() and "_build/failed/bad.ipynb" in by["bad"].error
+
+
+def test_the_cell_timeout_is_whole_seconds(tmp_path, capsys):
+    # --timeout 1.5 was accepted, and papermill's kernel client then refused it with a TraitError
+    with pytest.raises(SystemExit) as info:
+        cli.main(["book", "--timeout", "1.5", "--no-build"])
+    assert info.value.code == 2 and "must be an integer >= 1" in capsys.readouterr().err
+    with pytest.raises(TypeError, match="`timeout` must be an integer"):
+        cli.run_notebooks(_repo(tmp_path, {"good": ["1"]}), progress=False, timeout=1.5)
 
 
 def test_run_notebooks_rejects_unknown_names(tmp_path):
@@ -118,8 +134,8 @@ def test_format_tables_prints_ratios_beside_the_paper():
         (["tables", "--repeats", "0"], "argument --repeats: must be an integer >= 1, got 0"),
         (["tables", "--repeats", "two"], "argument --repeats: must be an integer >= 1"),
         (["tables", "--paper", "/nonexistent.json"], "argument --paper: cannot read '/nonexistent.json'"),
-        (["book", "--timeout", "-1"], "argument --timeout: must be a finite number > 0"),
-        (["book", "--timeout", "nan"], "argument --timeout: must be a finite number > 0"),
+        (["book", "--timeout", "-1"], "argument --timeout: must be an integer >= 1, got -1"),
+        (["book", "--timeout", "nan"], "argument --timeout: must be an integer >= 1, got 'nan'"),
     ],
 )
 def test_bad_arguments_are_usage_errors(argv, message, capsys):

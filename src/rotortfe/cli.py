@@ -19,6 +19,7 @@ parameter (wrong type, out of range, not finite) into a :class:`ParameterError` 
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -179,8 +180,9 @@ def _describe_failure(exc):
     cell = getattr(exc, "cell_index", None)
     ename = getattr(exc, "ename", type(exc).__name__)
     evalue = getattr(exc, "evalue", str(exc))
-    where = f"cell {cell} (counted from 0)" if cell is not None else "before execution"
-    return f"{where}: {ename}: {evalue}"
+    if cell is None:  # (a cell timeout has no index either: it was not "before execution", as this said)
+        return f"{ename}: {evalue}"
+    return f"cell {cell} (counted from 0): {ename}: {evalue}"
 
 
 def run_notebooks(root, names=None, timeout=600, progress=True):
@@ -192,7 +194,7 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
         Repository root.
     names : list of str, optional
         Notebook stems to run (default: all of ``notebooks/*.ipynb``).
-    timeout : float
+    timeout : int
         Per-cell timeout, s.
     progress : bool
         Show a tqdm progress bar over the notebooks.
@@ -204,6 +206,7 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
     import papermill
     from tqdm import tqdm
 
+    timeout = _validate.count(timeout, "timeout")  # (papermill takes whole seconds)
     root = Path(root)
     sources = notebook_order((root / "notebooks").glob("*.ipynb"))
     if names:
@@ -215,31 +218,51 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
             raise InputError(f"unknown notebook(s) {missing}; available: {sorted(known)}.")
         sources = [p for p in sources if p.stem in set(names)]
     (root / "book").mkdir(exist_ok=True)
+    # executed into _build/executing and moved into book/ when it succeeds: a failing run (a cell
+    # timeout, a bad parameter) left the committed, nbval-checked copy without its outputs
+    executing, failed = root / "_build" / "executing", root / "_build" / "failed"
+    executing.mkdir(parents=True, exist_ok=True)
     runs = []
     bar = tqdm(sources, unit="notebook", disable=not progress, file=sys.stderr)
     for src in bar:
         bar.set_description(f"{src.stem:<24s}")
         start = time.perf_counter()
+        out, final = executing / src.name, root / "book" / src.name
         try:
             papermill.execute_notebook(
                 str(src),
-                str(root / "book" / src.name),
+                str(out),
                 parameters={},
                 cwd=str(root),
                 progress_bar=False,
                 log_output=False,
                 execution_timeout=timeout,
             )
-            coalesce_streams(root / "book" / src.name)
-            relative_papermill_paths(root / "book" / src.name, root)
+            coalesce_streams(out)
+            _record_output_path(out, final)
+            os.replace(out, final)
+            relative_papermill_paths(final, root)
             error = None
         except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
             error = _describe_failure(exc)
+            if out.is_file():  # the partly executed copy, for reading the failure
+                failed.mkdir(parents=True, exist_ok=True)
+                os.replace(out, failed / src.name)
+                error += f" (the partly executed notebook: {failed / src.name}; {final.relative_to(root)} is unchanged)"
         runs.append(NotebookRun(src.stem, time.perf_counter() - start, error))
         if error:
             tqdm.write(f"FAILED {src.name}: {error}", file=sys.stderr)
     bar.close()
     return runs
+
+
+def _record_output_path(path, final):
+    """Set papermill's recorded output path of the notebook at ``path`` to ``final`` (it is moved there)."""
+    import nbformat
+
+    nb = nbformat.read(str(path), as_version=4)
+    nb.metadata.setdefault("papermill", {})["output_path"] = str(Path(final).resolve())
+    nbformat.write(nb, str(path))
 
 
 def relative_papermill_paths(path, root):
@@ -417,16 +440,6 @@ def _positive_int(text):
     return value
 
 
-def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-    return value
-
-
 def _paper_tables_file(text):
     """The parsed ``tables.json`` at path ``text``: an object of lists of rows with NT and NS."""
     try:
@@ -472,7 +485,8 @@ def main(argv=None):
     book.add_argument("--no-execute", action="store_true", help="build from the notebooks already in book/")
     book.add_argument("--no-build", action="store_true", help="execute the notebooks only")
     book.add_argument("--no-progress", action="store_true", help="no progress bar")
-    book.add_argument("--timeout", type=_positive_float, default=600, help="per-cell timeout, s (default 600)")
+    # (an integer: papermill's kernel client refused 1.5 with a TraitError, after the run had started)
+    book.add_argument("--timeout", type=_positive_int, default=600, help="per-cell timeout, whole s (default 600)")
     book.add_argument("--root", default=None, help="repository root (default: found from the cwd)")
     book.set_defaults(func=_cmd_book, parser=book)
 
