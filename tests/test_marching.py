@@ -478,3 +478,13 @@ def test_a_long_march_keeps_its_roundoff_near_eps():
         m = rt.march(s, [1.0], [0.0], nt, 6)
         end = np.array([m.q_end[0], m.qdot_end[0]])
         assert np.abs(end - exact).max() <= 1e-12 * np.abs(exact).max(), nt
+
+
+def test_many_revolutions_need_no_max_revolutions_without_until_periodic():
+    # max_revolutions caps until_periodic; revolutions=1000 alone was refused ("must be >= 1000, got 500")
+    system = rt.models.flapping()
+    run = rt.march(system, [0.0], [0.0], 4, 8, revolutions=1000)
+    assert run.revolutions == 1000
+    np.testing.assert_allclose(run.q_end, rt.periodic(system, 4, 8).q0, rtol=1e-12)
+    with pytest.raises(rt.errors.InputError, match="`max_revolutions` must be >= 1000"):
+        rt.march(system, [0.0], [0.0], 4, 8, revolutions=1000, until_periodic=True)

@@ -704,8 +704,11 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     nd = system.nd
     check_memory(nt, ns, nd, 4 * nd * nd + 2 * nd + (ns - 1) * nd * (2 * nd + 1))  # T, g, Y of every element
     revolutions = _validate.count(revolutions, "revolutions", minimum=1)
-    max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions)
     until_periodic = _validate.flag(until_periodic, "until_periodic")  # ('no' ran 20 revolutions)
+    # (the cap is until_periodic's: revolutions=1000 alone was refused as "`max_revolutions` must be >= 1000")
+    max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions if until_periodic else 1)
+    if not until_periodic:
+        max_revolutions = max(max_revolutions, revolutions)
     if revolutions > 1 or until_periodic:
         # every revolution reuses the element matrices of psi in [0, T]: a forcing cos(1.3 psi) with
         # period 2 pi marched 3 revolutions to 1.23 where the solution is -0.144, without a word
