@@ -57,3 +57,15 @@ def test_estimate_effectivity_returns_plain_floats():
     rows = beyond.estimate_effectivity(rt.models.flapping(), nts=(1,), ns_range=(6, 6))
     assert all(type(v) is float for k, v in rows[0].items() if k not in ("nt", "ns"))
     assert np.isfinite(rows[0]["periodic_estimate"])
+
+
+def test_flaplag_stability_continues_the_trim_where_a_cold_start_fails():
+    # nu_zeta = 1 (the 1/rev lag resonance) at mu = 0.4: the cold trim fails; response() continued it
+    # from hover, stability() raised
+    from rotortfe.studies import flaplag
+
+    point = flaplag.stability(0.4, 1.0, resolve_frequency=False)
+    continued = flaplag.trim_continued(0.4, 1.0)
+    assert abs(point["controls"]["theta0"] - continued.theta0) < 1e-8 and point["max_real"] < 0
+    swept = flaplag.stability_sweep([0.3, 0.4], (1.0,), ("propulsive",))["propulsive"]["1.0"]["max_real"]
+    assert len(swept) == 2 and abs(swept[1] - point["max_real"]) < 1e-8

@@ -203,6 +203,7 @@ def stability(mu, nu_zeta, trim_method="propulsive", nt=8, ns=8, backend="auto",
     digits (gamma = 8, nu_zeta = 0.3, mu = 0.5: exponents 6e-6 and the response 6e-6 off
     against shooting at (8, 8), 1e-6 and 2e-7 at (16, 12), with a plateau near 1e-8 from
     (32, 12) on): compare with a finer mesh when more digits matter (the book uses nt = 16).
+    The trim is :func:`trim_continued`'s (continued from hover where a cold start fails).
 
     Returns
     -------
@@ -220,7 +221,16 @@ def _stability(mu, nu_zeta, trim_method, nt, ns, backend, resolve_frequency, **t
     """:func:`stability`'s dict and the Trim it linearized about."""
     _validate.choice(trim_method, "trim_method", _TRIMS)
     resolve_frequency = _validate.flag(resolve_frequency, "resolve_frequency")  # ('no' was taken as true)
-    tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
+    # continued from hover where the cold (or the sweep's previous-point) start fails, as response()
+    # does: stability(0.4, 1.0) raised where response(0.4, 1.0) trimmed
+    start, tr = trim_kw.pop("start", None), None
+    if start is not None:
+        try:
+            tr = _trim(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, start=start, **trim_kw)
+        except ConvergenceError:
+            pass  # the previous point does not lead here: from the cold start, then from hover
+    if tr is None:
+        tr = trim_continued(mu, nu_zeta, trim_method, backend=backend, nt=nt, ns=ns, **trim_kw)
     lin = linearized(tr.system, tr.solution)
     fl = floquet(lin, nt, ns)
     modes = classify_modes(fl.exponents, fl.eigenvectors)
