@@ -196,6 +196,15 @@ Limits (documented, measured on fresh random problems, not proven)
   error 4e-11, where resolving the 1000 /rev ringing would take (175, 24)).  The price
   that remains: a lightly damped fast mode of a periodic system that the harmonics do
   not reach is resolved anyway.
+* The safety factors are measured, not bounds.  A black-box probe (2026-12-17: 270 random
+  systems, ND 1-5, T 0.3-10, damping ratios 0.002-1.5, gyroscopic terms, forcing up to 6 /rev,
+  plus 24 made by hand, each at tol 1e-4 ... 1e-10) found two returned cases above tol, both
+  on one element.  periodic, tol 1e-4: true error 1.006e-4 at (1, 24), the raw bubble
+  estimate 2.16x low against the factor 2 (4 DOFs, modes up to 5.9 /rev, T = 7).  floquet,
+  tol 1e-6: true 1.66e-6 at (1, 21), estimate 5.3e-7.  There the dual-weighted correction of
+  Phi_h is 2.6x low (its error falls unevenly with NS, 1.8e-6, 2.1e-6, 6.2e-7 at NS = 20, 21,
+  22), and a nearly double multiplier pair (-0.91 +- 0.022i) amplifies it: 12.6x low against
+  the factor 4 for NT = 1 (2 DOFs, T = 7, damping ratio 0.05).  Neither is in the table's sets.
 * Data the Gauss rule cannot integrate.  Both estimates evaluate C, K and F at
   (nearly) the trial's own Gauss points, so they cannot see data that varies too
   fast for the element: one element of 7 points aliases cos 7 psi into a mean force,
