@@ -186,6 +186,8 @@ def test_nt_multiple_arguments():
         rt.floquet(system, tol=1e-6, nt_multiple=8, nt_max=4)
     with pytest.raises(InputTypeError, match="only go with `tol`"):
         rt.floquet(system, 4, 6, nt_multiple=2)
+    with pytest.raises(InputTypeError, match=r"\['nt_max'\] only go with `tol`"):
+        rt.periodic(system, 4, 6, nt_max=10)  # (said "unexpected keyword argument(s) for a LinearSystem")
 
 
 def _forced_at_resonance(c, w):

@@ -450,7 +450,11 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         # method and rcond_min serve the linear solve of every Newton step
         return periodic_nonlinear(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if kwargs:
-        raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
+        from .adaptive import SEARCH_OPTIONS
+
+        search = sorted(set(kwargs) & set(SEARCH_OPTIONS))  # (as floquet says it)
+        raise _validate.InputTypeError(f"{search} only go with `tol` (error control)." if search else
+                                       f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     _check_system(system)
     system.check_periodic()
     result = periodic_linear(system, nt, ns, nq, method, rcond_min)
