@@ -488,3 +488,26 @@ def test_many_revolutions_need_no_max_revolutions_without_until_periodic():
     np.testing.assert_allclose(run.q_end, rt.periodic(system, 4, 8).q0, rtol=1e-12)
     with pytest.raises(rt.errors.InputError, match="`max_revolutions` must be >= 1000"):
         rt.march(system, [0.0], [0.0], 4, 8, revolutions=1000, until_periodic=True)
+
+
+def test_the_march_says_why_it_stopped_and_how_far_from_periodic_it_is():
+    # the paper's rule stops Eq. 49 on (2, 2) at revolution 6, 1.1 % from the periodic state of the same
+    # discrete equations; nothing in the result said so
+    system = rt.models.flapping()
+    rough = rt.march(system, [0.0], [0.0], 2, 2, until_periodic=True)
+    assert rough.stopped_by == "change stopped decreasing" and 5e-3 < rough.periodic_gap < 5e-2
+    star = rt.periodic(system, 2, 2)
+    s_end = np.concatenate([rough.q_end, rough.qdot_end])
+    s_star = np.concatenate([star.q0, star.qdot0])
+    assert abs(rough.periodic_gap - np.abs(s_end - s_star).max() / np.abs(s_star).max()) < 1e-12
+    settled = rt.march(system, [0.0], [0.0], 4, 8, until_periodic=True)
+    assert settled.stopped_by == "change zero" and settled.periodic_gap < 1e-12
+    assert rt.march(system, [0.0], [0.0], 4, 8, revolutions=3).stopped_by == "revolutions"
+    capped = rt.march(system, [0.0], [0.0], 4, 8, until_periodic=True, max_revolutions=2)
+    assert capped.stopped_by == "max_revolutions" and capped.revolutions == 2
+    # no unique periodic state (undamped, a multiplier at 1): no gap
+    assert rt.march(rt.LinearSystem(1.0, 0.0, 1.0), [1.0], [0.0], 4, 8).periodic_gap is None
+    # a nonlinear march has none either
+    duffing = rt.NonlinearSystem(1.0, lambda q, v, p: 0.1 * v + q + q**3 - np.cos(p)[:, None])
+    nl = rt.march(duffing, [0.0], [0.0], 4, 8)
+    assert nl.stopped_by == "revolutions" and nl.periodic_gap is None

@@ -26,6 +26,7 @@ import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -593,6 +594,47 @@ def product(T):
     return T[0]
 
 
+def affine_product(T, g):
+    """Phi_h = T[n-1] ... T[0] and x, the end state over the chain from s_0 = 0, of the maps s -> T_e s + g_e.
+
+    One pairwise product of the augmented (2ND+1)-square maps [[T_e, g_e], [0, 1]]; with one map,
+    that map (no product).  T (n, k, k), g (n, k); overflow is left to the caller (inf / NaN entries).
+    """
+    nt, n, _ = T.shape
+    if nt == 1:  # (~4 us at the paper's meshes)
+        return T[0], g[0]
+    aug = np.zeros((nt, n + 1, n + 1))
+    aug[:, :n, :n] = T
+    aug[:, :n, n] = g
+    aug[:, n, n] = 1.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        whole = product(aug)
+    return whole[:n, :n], whole[:n, n]
+
+
+def periodic_gap(T, g, s0, s_end, period=None):
+    """max|s_end - s*| / max(max|s*|, max|s0|), s* the periodic state of the maps; None if it is not unique.
+
+    s* = (I - Phi_h)^-1 x (:func:`affine_product`): the periodic solution of the same discrete
+    equations, where a march that converges goes.  None when rcond(I - Phi_h) is below
+    rotortfe.periodic's RCOND_MIN (:func:`rotortfe.floquet.periodicity_rcond`; ``period`` scales q'
+    there) or the product overflows: no unique periodic state to measure against.
+    """
+    from .floquet import periodicity_rcond  # (floquet imports this module)
+    from .periodic import RCOND_MIN
+
+    Phi, x = affine_product(T, g)
+    with np.errstate(all="ignore"):
+        # (not the plain condition number: I - Phi_h = d I of an undamped resonance has condition 1)
+        if not np.isfinite(Phi).all() or not periodicity_rcond(Phi, period=period) >= RCOND_MIN:
+            return None
+        star = np.linalg.solve(np.eye(Phi.shape[0]) - Phi, x)
+    if not np.isfinite(star).all():
+        return None
+    scale = max(float(np.abs(star).max()), float(np.abs(s0).max()))
+    return float(np.abs(s_end - star).max() / scale) if scale > 0 else 0.0
+
+
 @dataclass(frozen=True, eq=False, repr=False)
 class MarchResult(ReadOnlyArrays):
     """Result of :func:`march`.
@@ -620,6 +662,16 @@ class MarchResult(ReadOnlyArrays):
         Shape functions (nodes) per element.
     nq : int
         Gauss points per element.
+    stopped_by : str
+        Why the march ended: 'revolutions' (the number asked for), or, with
+        ``until_periodic``, 'change stopped decreasing' (the paper's rule), 'change zero'
+        or 'max_revolutions'.
+    periodic_gap : float or None
+        How far the end state is from the periodic state s* of the same discrete
+        equations: max|s_end - s*| / max(max|s*|, max|s_0|) over s = (q, q'), where
+        s_0 is the start state (:func:`periodic_gap`).  Near 0 when the march has settled;
+        the paper's rule can stop far from it (complex multipliers: tens of per cent).
+        None where there is no unique periodic state, and for a NonlinearSystem.
     """
 
     q_end: np.ndarray
@@ -633,6 +685,8 @@ class MarchResult(ReadOnlyArrays):
     nt: int
     ns: int
     nq: int
+    stopped_by: str
+    periodic_gap: Any
 
 
 def _state(q0, qdot0, nd):
@@ -667,7 +721,9 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         three periods, far from any periodic state (``end_history`` shows it;
         use :func:`rotortfe.periodic` for the periodic solution of any system),
         and where the multipliers are complex the change can stall early -- the
-        paper's Table 1 entry NT = NS = 2 stopped after four periods so.
+        paper's Table 1 entry NT = NS = 2 stopped after four periods so.  The result's
+        ``stopped_by`` and ``periodic_gap`` say why it stopped and how far from the
+        periodic state of the same discrete equations.
 
     Returns
     -------
@@ -740,11 +796,14 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         if rev < revolutions:
             continue
         if not until_periodic:
+            stopped_by = "revolutions"
             break
         change = np.inf if rev == 1 else np.max(np.abs(ends[-1][:nd] - ends[-2][:nd]))
         if rev > 1 and (change >= previous_change or change == 0.0):
+            stopped_by = "change zero" if change == 0.0 else "change stopped decreasing"
             break
         if rev >= max_revolutions:
+            stopped_by = "max_revolutions"
             break
         previous_change = change
     _warn_if_unresolved_stiff_growth(system, tr.T, nt, ns)
@@ -769,4 +828,6 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         nt=nt,
         ns=ns,
         nq=nq,
+        stopped_by=stopped_by,
+        periodic_gap=periodic_gap(tr.T, tr.g, states[0], s, system.period),
     )

@@ -819,7 +819,7 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
     return NonlinearMarchResult(
         q_end=q, qdot_end=v, psi=psi, q=np.array(all_nodes), psi_ends=h * np.arange(nt * revolutions + 1),
         qdot_ends=ends_v, revolutions=revolutions, end_history=end_history, nt=nt, ns=ns, nq=nq,
-        solver=solver, iterations=np.array(iters),
+        stopped_by="revolutions", periodic_gap=None, solver=solver, iterations=np.array(iters),
         residual_history=tuple(_locked(h) for h in hist),  # (read-only copies: the tuple's arrays too)
     )
 

@@ -81,7 +81,7 @@ from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
 from .floquet import periodicity_rcond, pow2_scaled, times_pow2
-from .marching import _dof_scales, _transfer_chunked, product, transfer_from_matrices
+from .marching import _dof_scales, _transfer_chunked, affine_product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem
 
 __all__ = ["RCOND_MIN", "RESONANCE_CHECK", "RESONANCE_WARN", "PeriodicResult", "assemble", "check_resonance", "periodic",
@@ -692,19 +692,7 @@ def solve_transfer(tr, rcond_min, period=None, M=None):
     nt, n, _ = T.shape
     nd = n // 2
     scales = _end_state_units(M, period)
-    if nt == 1:  # (no product: the map of the one element; ~4 us at the paper's meshes)
-        Phi, x = T[0], g[0]
-    else:
-        # one pairwise product of the augmented maps [[T_e, g_e], [0, 1]] gives both Phi_h and
-        # the affine part over the period (the end state from s_0 = 0)
-        aug = np.zeros((nt, n + 1, n + 1))
-        aug[:, :n, :n] = T
-        aug[:, :n, n] = g
-        aug[:, n, n] = 1.0
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflowed Phi_h is handled below
-            whole = product(aug)
-        Phi = whole[:n, :n]
-        x = whole[:n, n]
+    Phi, x = affine_product(T, g)  # (an overflowed Phi_h is handled below)
     _check_element_growth(T, scales, Phi)
     if n == 2:
         s = _solve_I_minus_2x2(Phi, x)
