@@ -1,5 +1,7 @@
 """Marching mode (Eqs. 22-34) and element transfer maps."""
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -511,3 +513,17 @@ def test_the_march_says_why_it_stopped_and_how_far_from_periodic_it_is():
     duffing = rt.NonlinearSystem(1.0, lambda q, v, p: 0.1 * v + q + q**3 - np.cos(p)[:, None])
     nl = rt.march(duffing, [0.0], [0.0], 4, 8)
     assert nl.stopped_by == "revolutions" and nl.periodic_gap is None
+
+
+def test_periodic_gap_is_none_where_i_minus_phi_is_singular_in_floating_point():
+    # a stiff two-mass chain marched on meshes that cannot follow it grows ~1e30 a period: rcond of
+    # I - Phi_h from the multipliers passes, but I - Phi_h is singular in floating point, and the march
+    # raised LinAlgError (the bilinear notebook's parameter test, in CI)
+    M, C = np.diag([1.0, 0.01]), np.array([[0.1, -0.1], [-0.1, 0.1]])
+    K = np.array([[150.0, -100.0], [-100.0, 100.0]])
+    system = rt.LinearSystem(M, C, K, F=np.array([1.0, 0.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rt.errors.AccuracyWarning)  # (the spurious growth is warned about)
+        for nt, ns in ((32, 4), (64, 2)):
+            gap = rt.march(system, np.zeros(2), np.zeros(2), nt, ns).periodic_gap
+            assert gap is None or np.isfinite(gap)

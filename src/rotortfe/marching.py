@@ -628,7 +628,10 @@ def periodic_gap(T, g, s0, s_end, period=None):
         # (not the plain condition number: I - Phi_h = d I of an undamped resonance has condition 1)
         if not np.isfinite(Phi).all() or not periodicity_rcond(Phi, period=period) >= RCOND_MIN:
             return None
-        star = np.linalg.solve(np.eye(Phi.shape[0]) - Phi, x)
+        try:
+            star = np.linalg.solve(np.eye(Phi.shape[0]) - Phi, x)
+        except np.linalg.LinAlgError:  # (singular in floating point under a strongly growing mode)
+            return None
     if not np.isfinite(star).all():
         return None
     scale = max(float(np.abs(star).max()), float(np.abs(s0).max()))
