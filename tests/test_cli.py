@@ -107,6 +107,10 @@ def test_book_command_exit_code_reports_failure(tmp_path, capsys):
 def test_find_root_needs_toc_and_notebooks(tmp_path):
     with pytest.raises(ValueError, match="no rotortfe repository"):
         cli.find_root(tmp_path)
+    root = _repo(tmp_path, {"good": ["1"]})
+    assert cli.find_root(root) == root.resolve()
+    with pytest.raises(ValueError, match="must be a folder, got the file"):
+        cli.find_root(root / "_toc.yml")  # (was taken for the folder that holds it)
 
 
 # --- rotortfe tables -----------------------------------------------------------------------
@@ -151,8 +155,11 @@ def test_bad_arguments_are_usage_errors(argv, message, capsys):
     [("not json", "is not valid JSON"), ("[1, 2]", "must hold a JSON object"),
      ('{"table1_marching": [{"NT": 2}]}', "lists of rows with NT and NS"),
      # found only after the whole computation (a TypeError), or printed '-' everywhere
-     ('{"table1_marching": [{"NT": 2, "NS": 2, "displacement_error_percent": "abc"}]}', "and numbers (or null)"),
-     ('{"table1_marching": [{"NT": 2, "NS": 2, "velocity_error_percent": [1]}]}', "and numbers (or null)"),
+     ('{"table1_marching": [{"NT": 2, "NS": 2, "displacement_error_percent": "abc"}]}', "and finite numbers (or null)"),
+     ('{"table1_marching": [{"NT": 2, "NS": 2, "velocity_error_percent": [1]}]}', "and finite numbers (or null)"),
+     # Python's json reads NaN and -Infinity, which printed "nan" and a ratio of "-0"
+     ('{"table1_marching": [{"NT": 2, "NS": 2, "velocity_error_percent": NaN}]}', "and finite numbers (or null)"),
+     ('{"table1_marching": [{"NT": 2, "NS": 2, "cpu_time_s": -Infinity}]}', "and finite numbers (or null)"),
      ("{}", "(at least one)")],
 )
 def test_bad_paper_file_is_a_usage_error(tmp_path, content, message, capsys):

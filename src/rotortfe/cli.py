@@ -19,6 +19,7 @@ parameter (wrong type, out of range, not finite) into a :class:`ParameterError` 
 
 import argparse
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -164,6 +165,8 @@ class NotebookRun:
 def find_root(start=None):
     """The repository root: the first parent of ``start`` (default: cwd) holding ``_toc.yml``."""
     here = Path(start or Path.cwd()).resolve()
+    if start is not None and here.exists() and not here.is_dir():  # (a file was taken for its folder)
+        raise InputError(f"the repository root must be a folder, got the file {here}.")
     for folder in (here, *here.parents):
         if (folder / "_toc.yml").is_file() and (folder / "notebooks").is_dir():
             return folder
@@ -448,8 +451,9 @@ def _paper_tables_file(text):
         raise argparse.ArgumentTypeError(f"cannot read {text!r}: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise argparse.ArgumentTypeError(f"{text!r} is not valid JSON: {exc}") from None
-    def number(value):  # a JSON number (bool is an int in Python, not in JSON) or absent
-        return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+    def number(value):  # a finite JSON number (bool is an int in Python, not in JSON; NaN is not JSON) or absent
+        return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool)
+                                 and math.isfinite(value))
 
     fields = ("displacement_error_percent", "velocity_error_percent", "cpu_time_s")
     rows_ok = isinstance(paper, dict) and any(key in paper for key, _ in TABLE_KEYS) and all(
@@ -464,7 +468,7 @@ def _paper_tables_file(text):
         keys = " and ".join(key for key, _ in TABLE_KEYS)
         raise argparse.ArgumentTypeError(
             f"{text!r} must hold a JSON object with {keys} (at least one): lists of rows with NT and NS, "
-            f"and numbers (or null) for {', '.join(fields)}"
+            f"and finite numbers (or null) for {', '.join(fields)}"
         )
     return paper
 
