@@ -313,4 +313,10 @@ def test_a_boundary_found_on_a_mesh_that_does_not_resolve_the_growth_warns_once(
     with pytest.warns(AccuracyWarning) as caught:
         critical_mu(nt=1, ns=3)
     messages = [str(w.message) for w in caught]
-    assert len(messages) == 2 and "critical_mu's scan on the mesh" in messages[0] and "artefact" in messages[1]
+    assert len(messages) == 1 and "critical_mu on the mesh (NT, NS) = (1, 3): mu_critical = 0.8845" in messages[0]
+    # an analysis far from the root (a bracket end deep in the unstable range, growth 18.6 / rad at mu = 10)
+    # does not decide it: the boundary on (8, 12) is exact to 1e-15 and was called "an artefact"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AccuracyWarning)
+        assert abs(rt.stability_boundary(family, (1.0, 10.0), nt=8, ns=12).value - 1.4041191719816) < 1e-9
+        assert critical_mu() is not None

@@ -435,11 +435,13 @@ def test_newton_reaches_an_unstable_orbit_by_continuation_from_the_linear_proble
 
 @pytest.mark.parametrize("solver", ["newton", "lm"])
 def test_a_march_that_does_not_settle_and_a_continuation_that_stalls_are_reported(solver):
+    # (LM does not continue: its failing continuation took 67 s on (64, 12); it says that Newton would)
     # a softening spring forced hard with negative damping: no march settles, and the branch from the
     # linear problem folds.  (The hardening Duffing with F = 16 on (2, 8), which stood for a march that
     # does not settle, is now solved by the continuation: an unstable orbit, 5e-3 from shooting's.)
     system = _negative_damping_duffing(-0.1, 5.0, k=4.0, a=-1.0)
-    with pytest.raises(ConvergenceError, match=r"stalled at lambda = 0\.2\d* .*fold") as info:
+    match = r"stalled at lambda = 0\.2\d* .*fold" if solver == "newton" else "solver='newton' tries a continuation"
+    with pytest.raises(ConvergenceError, match=match) as info:
         rt.periodic(system, 8, 12, solver=solver)
     assert "did not settle onto a periodic orbit either" in str(info.value) and info.value.residual > 0
 
@@ -466,6 +468,12 @@ def test_linearize_checks_the_solution_against_the_system():
     other_period = rt.periodic(rt.NonlinearSystem(1.0, g2, period=np.pi), 4, 10)
     with pytest.raises(InputError, match="`solution` has period 3.14159; `system` has 6.28319"):
         rt.linearize(one, other_period)
+
+    class Float32Period:  # (a numpy scalar period was not compared)
+        q, qdot, period = other_period.q, other_period.qdot, np.float32(np.pi)
+
+    with pytest.raises(InputError, match="`solution` has period 3.14159"):
+        rt.linearize(one, Float32Period())
 
 
 def test_a_single_precision_g_is_refused():

@@ -353,7 +353,7 @@ def _report(runs):
     failed = [r.name for r in runs if not r.ok]
     if failed:
         print(f"\n{len(failed)} notebook(s) failed: {', '.join(failed)} "
-              f"(the partly executed copies are in book/ for inspection).")
+              f"(the partly executed copies are in _build/failed/ for inspection; book/ keeps the committed ones).")
 
 
 def _cmd_book(args):

@@ -637,21 +637,32 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     rtol = _validate.real(rtol, "rtol", minimum=4 * np.finfo(float).eps)
     maxiter = _validate.count(maxiter, "maxiter", minimum=1)
 
-    unresolved = []  # (x, warning) of the Floquet analyses that warned
+    evaluated = []  # (x, its AccuracyWarnings) of every Floquet analysis
 
     def growth(x):
         """(max Re eta, max_k (Re eta_k - its roundoff floor)): the second is > 0 only where growth is resolved."""
         caught = []
         r = _quiet_floquet(make_system(x), nt, ns, nq, record=caught)
-        unresolved.extend((x, w) for w in caught)
+        evaluated.append((float(x), caught))
         return r.max_real, float(np.max(r.exponents.real - exponent_roundoff(r)))
 
-    def doubt():
-        if not unresolved:
+    def doubt(near=None):
+        """The note on the analyses that warned: all of them, or (``near``) the closest on each side of it.
+
+        The root rests on the analyses that bracket it last; one far away (a bracket end deep in the
+        unstable range, growth 18.6 / rad at mu = 10) says nothing about it, and warned falsely."""
+        if near is None:
+            relevant = evaluated
+        else:
+            below = [e for e in evaluated if e[0] <= near]
+            above = [e for e in evaluated if e[0] >= near]
+            relevant = [min(side, key=lambda e: abs(e[0] - near)) for side in (below, above) if side]
+        warned = [(x, w[-1]) for x, w in relevant if w]
+        if not warned:
             return ""
-        x, w = unresolved[-1]
-        return (f"  The Floquet analyses warned at {len({float(x) for x, _ in unresolved})} of the parameter values "
-                f"(the last, at {float(x):.6g}: {w.message})")
+        x, w = warned[-1]
+        return (f"  The Floquet analyses warned at {len({x for x, _ in warned})} of the parameter values that decide "
+                f"it (at {x:.6g}: {w.message})")
 
     (fa, ga), (fb, gb) = growth(a), growth(b)
     if np.sign(ga) == np.sign(gb):
@@ -671,8 +682,9 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
             f"(last value {float(x)!r} after {info.function_calls + 2} Floquet analyses); raise `maxiter` or "
             "loosen `xtol`, `rtol`."
         )
-    if unresolved:
+    note = doubt(near=float(x))
+    if note:
         # once, after the search (each analysis would warn with its own numbers)
         warnings.warn(f"the stability boundary {float(x):.6g} may be an artefact of the mesh (NT, NS) = ({nt}, {ns}):"
-                      f"{doubt()}", AccuracyWarning, stacklevel=2)
+                      f"{note}", AccuracyWarning, stacklevel=2)
     return StabilityBoundary(float(x), (a, b), (fa, fb), info.iterations, info.function_calls + 2)

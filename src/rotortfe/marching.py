@@ -618,7 +618,9 @@ def periodic_gap(T, g, s0, s_end, period=None):
     s* = (I - Phi_h)^-1 x (:func:`affine_product`): the periodic solution of the same discrete
     equations, where a march that converges goes.  None when rcond(I - Phi_h) is below
     rotortfe.periodic's RCOND_MIN (:func:`rotortfe.floquet.periodicity_rcond`; ``period`` scales q'
-    there) or the product overflows: no unique periodic state to measure against.
+    there), and where single shooting cannot form s*: the product overflows, or I - Phi_h is
+    singular in floating point under a strongly growing mode (q'' - 10 q' + q = 1 on (8, 6), where
+    rotortfe.periodic's chain solve still finds the periodic state, some 1e76 away).
     """
     from .floquet import periodicity_rcond  # (floquet imports this module)
     from .periodic import RCOND_MIN
@@ -674,7 +676,8 @@ class MarchResult(ReadOnlyArrays):
         equations: max|s_end - s*| / max(max|s*|, max|s_0|) over s = (q, q'), where
         s_0 is the start state (:func:`periodic_gap`).  Near 0 when the march has settled;
         the paper's rule can stop far from it (complex multipliers: tens of per cent).
-        None where there is no unique periodic state, and for a NonlinearSystem.
+        None where there is no unique periodic state or it cannot be formed by single shooting
+        (:func:`periodic_gap`), and for a NonlinearSystem.
     """
 
     q_end: np.ndarray

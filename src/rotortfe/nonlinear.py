@@ -362,8 +362,8 @@ def periodic_nonlinear(
         the marching mode runs from its start state until the orbit settles (at
         most 200 revolutions) and the solver restarts from the last revolution
         (:func:`_settled_guess`); if that fails too (an unstable orbit, which no march
-        settles onto), the nonlinear part is switched on by continuation from the
-        linearized problem (:func:`_continued`).  Where the linearized problem has no
+        settles onto), Newton switches the nonlinear part on by continuation from the
+        linearized problem (:func:`_continued`; not 'lm').  Where the linearized problem has no
         periodic solution (resonant, or without linear stiffness), the march starts
         from rest instead.
 
@@ -489,6 +489,11 @@ def periodic_nonlinear(
             start = "settled march"
             out = solve(_settled_guess(system, nt, ns, nq, x, failed), " (from the settled march)")
         except ConvergenceError as second:
+            if solver != "newton":
+                # (LM, the paper's solver, with its finite-difference Jacobian: a failing continuation
+                # took 67 s on (64, 12) where Newton's takes 5 s; Newton's is the one to try)
+                raise ConvergenceError(f"{second}  solver='newton' tries a continuation from the linearized "
+                                       "problem as well.", residual=second.residual) from None
             # an orbit no march settles onto (unstable, or none attracting): continuation from the linear problem
             start = "continuation"
             out = _continued(d, linear, solve, second)
@@ -852,8 +857,9 @@ def linearize(system, solution):
     for name in ("q", "qdot"):
         _guess_values(getattr(solution, name)(probe), probe.size, system.nd, name, what="`solution`")
     period = getattr(solution, "period", None)
-    if isinstance(period, (int, float)) and not math.isclose(float(period), system.period, rel_tol=1e-12):
-        raise InputError(f"`solution` has period {float(period):g}; `system` has {system.period:g}.")
+    if period is not None and np.ndim(period) == 0 and np.isrealobj(period):  # (numpy scalars too)
+        if not math.isclose(float(period), system.period, rel_tol=1e-6):
+            raise InputError(f"`solution` has period {float(period):g}; `system` has {system.period:g}.")
 
     @last_psi  # C and K are evaluated at the same points, from one Jacobian evaluation
     def jac(psi):

@@ -56,16 +56,27 @@ def critical_mu(gamma=11.2, mu_min=0.0, mu_max=2.5, n_scan=26, nt=8, ns=12):
     mu_max = _validate.real(mu_max, "mu_max", minimum=mu_min, strict_min=True)
     n_scan = _validate.count(n_scan, "n_scan", minimum=2)
     mus = np.linspace(mu_min, mu_max, n_scan)
-    with recorded_accuracy_warnings([]) as unresolved:  # one warning for the scan, not one per point
-        f = np.array([max_real_exponent(_system(mu, gamma), nt, ns) for mu in mus])
-    if unresolved:
-        warnings.warn(f"critical_mu's scan on the mesh (NT, NS) = ({nt}, {ns}): {len(unresolved)} of its {n_scan} "
-                      f"Floquet analyses warned (the last: {unresolved[-1].message})", AccuracyWarning, stacklevel=2)
+    f, warned = np.empty(n_scan), []  # warned: the AccuracyWarnings of each scan point
+    for i, mu in enumerate(mus):
+        with recorded_accuracy_warnings([]) as caught:
+            f[i] = max_real_exponent(_system(mu, gamma), nt, ns)
+        warned.append(caught)
     change = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0]
+    # one warning in all (the scan's and the boundary's), on the analyses that decide the answer: the two
+    # scan points around the crossing and the boundary's own; or, without a crossing, any scan point
     if change.size == 0:
-        return None
-    k = change[0]
-    return stability_boundary(partial(_system, gamma=gamma), (mus[k], mus[k + 1]), nt=nt, ns=ns).value
+        notes = [w[-1] for w in warned if w]
+        value = None
+    else:
+        k = change[0]
+        with recorded_accuracy_warnings([]) as inner:
+            value = stability_boundary(partial(_system, gamma=gamma), (mus[k], mus[k + 1]), nt=nt, ns=ns).value
+        notes = [w[-1] for w in warned[k:k + 2] if w] + list(inner)
+    if notes:
+        found = f"mu_critical = {value:.6g}" if value is not None else "no crossing, which may be missed"
+        warnings.warn(f"critical_mu on the mesh (NT, NS) = ({nt}, {ns}): {found}, but the Floquet analyses that decide "
+                      f"it warned (the last: {notes[-1].message})", AccuracyWarning, stacklevel=2)
+    return value
 
 
 def critical_mu_curve(gammas, mu_max=2.5, nt=8, ns=12):
