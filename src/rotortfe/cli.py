@@ -242,9 +242,8 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
                 execution_timeout=timeout,
             )
             coalesce_streams(out)
-            _record_output_path(out, final)
             os.replace(out, final)
-            relative_papermill_paths(final, root)
+            relative_papermill_paths(final, root, output_path=final)
             error = None
         except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
             error = _describe_failure(exc)
@@ -259,26 +258,20 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
     return runs
 
 
-def _record_output_path(path, final):
-    """Set papermill's recorded output path of the notebook at ``path`` to ``final`` (it is moved there)."""
-    import nbformat
-
-    nb = nbformat.read(str(path), as_version=4)
-    nb.metadata.setdefault("papermill", {})["output_path"] = str(Path(final).resolve())
-    nbformat.write(nb, str(path))
-
-
-def relative_papermill_paths(path, root):
+def relative_papermill_paths(path, root, output_path=None):
     """Record papermill's input and output paths of the notebook at ``path`` relative to ``root``.
 
     papermill stores the paths it was given (absolute here), so every run from another checkout
-    changed the committed notebooks' metadata.  Returns True when the notebook was rewritten.
+    changed the committed notebooks' metadata.  ``output_path``: the path to record as the output
+    (the notebook was executed elsewhere and moved to it).  Returns True when the notebook was rewritten.
     """
     import nbformat
 
     nb = nbformat.read(str(path), as_version=4)
-    record = nb.metadata.get("papermill", {})
-    changed = False
+    record = nb.metadata.setdefault("papermill", {}) if output_path is not None else nb.metadata.get("papermill", {})
+    changed = output_path is not None
+    if changed:
+        record["output_path"] = str(Path(output_path).resolve())
     for key in ("input_path", "output_path"):
         value = record.get(key)
         if value and Path(value).is_absolute():

@@ -541,17 +541,13 @@ def recorded_accuracy_warnings(into):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
-def _quiet_floquet(system, nt, ns, nq, record=None):
+def _quiet_floquet(system, nt, ns, nq):
     """:func:`floquet` without the AccuracyWarning of roundoff-level multipliers (for stability scans).
 
-    The other AccuracyWarnings (a growth or an oscillation the mesh does not resolve) are
-    the scan's business: they pass, or with ``record`` (a list) are appended to it
-    (:func:`recorded_accuracy_warnings`).  (All were silenced: stability_boundary on a mesh of
-    one element of NS = 3 returned 0.885 for 1.404 without a word.)
+    The other AccuracyWarnings (a growth or an oscillation the mesh does not resolve) pass: they
+    are the scan's business.  (All were silenced: stability_boundary on a mesh of one element of
+    NS = 3 returned 0.885 for 1.404 without a word.)
     """
-    if record is not None:
-        with recorded_accuracy_warnings(record):
-            return floquet(system, nt, ns, nq=nq)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=_ROUNDOFF_LEVEL, category=AccuracyWarning)
         return floquet(system, nt, ns, nq=nq)
@@ -641,8 +637,8 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
 
     def growth(x):
         """(max Re eta, max_k (Re eta_k - its roundoff floor)): the second is > 0 only where growth is resolved."""
-        caught = []
-        r = _quiet_floquet(make_system(x), nt, ns, nq, record=caught)
+        with recorded_accuracy_warnings([]) as caught:
+            r = floquet(make_system(x), nt, ns, nq=nq)
         evaluated.append((float(x), caught))
         return r.max_real, float(np.max(r.exponents.real - exponent_roundoff(r)))
 

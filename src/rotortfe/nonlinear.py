@@ -654,21 +654,32 @@ class _Homotopy:
 
         self._at_zero = last_psi(at_zero)  # (the Gauss points do not change between the calls)
 
+    def _g(self, g, q, qdot, psi):
+        """g_lambda from the system's g at (q, qdot, psi)."""
+        g0, jq0, jv0 = self._at_zero(psi)
+        g_lin = g0 + (jq0 @ q[:, :, None])[:, :, 0] + (jv0 @ qdot[:, :, None])[:, :, 0]
+        return self.lam * g + (1.0 - self.lam) * g_lin
+
+    def _jacobians(self, jq, jv, psi):
+        """The Jacobians of g_lambda from the system's."""
+        _, jq0, jv0 = self._at_zero(psi)
+        return self.lam * jq + (1.0 - self.lam) * jq0, self.lam * jv + (1.0 - self.lam) * jv0
+
+    # (each evaluates only what the caller asks for: the residual alone took the Jacobians too)
     def residual(self, q, qdot, psi):
-        return self.residual_and_jacobians(q, qdot, psi)[0] if self.lam != 1.0 else self.system.residual(q, qdot, psi)
+        g = self.system.residual(q, qdot, psi)
+        return g if self.lam == 1.0 else self._g(g, q, qdot, np.asarray(psi, dtype=float).reshape(-1))
 
     def jacobians(self, q, qdot, psi):
-        return self.residual_and_jacobians(q, qdot, psi)[1:]
+        jq, jv = self.system.jacobians(q, qdot, psi)
+        return (jq, jv) if self.lam == 1.0 else self._jacobians(jq, jv, np.asarray(psi, dtype=float).reshape(-1))
 
     def residual_and_jacobians(self, q, qdot, psi):
-        if self.lam == 1.0:
-            return self.system.residual_and_jacobians(q, qdot, psi)
-        psi = np.asarray(psi, dtype=float).reshape(-1)
         g, jq, jv = self.system.residual_and_jacobians(q, qdot, psi)
-        g0, jq0, jv0 = self._at_zero(psi)
-        lam, rest = self.lam, 1.0 - self.lam
-        g_lin = g0 + (jq0 @ q[:, :, None])[:, :, 0] + (jv0 @ qdot[:, :, None])[:, :, 0]
-        return lam * g + rest * g_lin, lam * jq + rest * jq0, lam * jv + rest * jv0
+        if self.lam == 1.0:
+            return g, jq, jv
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        return (self._g(g, q, qdot, psi), *self._jacobians(jq, jv, psi))
 
 
 def _continued(d, linear, solve, failed):

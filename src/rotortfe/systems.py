@@ -483,7 +483,6 @@ def _check_g_and_jacobian(g, jacobian, g_and_jacobian, nd, period):
     without a word (q0 = 0.636 for 0.869).  Per output and equation, relative to the largest
     |value| there; left unchecked where any of the three fails at the probe states.
     """
-    shape = (_PROBE_POINTS, nd)
     q, qdot, psi = _probe_states(nd, period)
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
@@ -497,12 +496,13 @@ def _check_g_and_jacobian(g, jacobian, g_and_jacobian, nd, period):
         return
     for name, a, b in zip(("g", "dg_dq", "dg_dqdot"), separate, together):
         scale = np.abs(a).reshape(_PROBE_POINTS, nd, -1).max(axis=(0, 2))  # (ND,): per equation
-        excess = np.abs(a - b).reshape(_PROBE_POINTS, nd, -1) / np.maximum(_SAME_TOL * scale, np.finfo(float).tiny)[None, :, None]
+        diff = np.abs(a - b).reshape(_PROBE_POINTS, nd, -1)
+        excess = diff / np.maximum(_SAME_TOL * scale, np.finfo(float).tiny)[None, :, None]
         if excess.max() > 1.0:
             k, i, _ = np.unravel_index(int(np.argmax(excess)), excess.shape)
             raise InputError(
                 f"`g_and_jacobian` disagrees with `{'g' if name == 'g' else 'jacobian'}`: its {name} of equation {i} "
-                f"differs by {np.abs(a - b).reshape(_PROBE_POINTS, nd, -1)[k, i].max():.3g} (relative "
+                f"differs by {diff[k, i].max():.3g} (relative "
                 f"{excess.max() * _SAME_TOL:.1e}) at psi = {psi[k]:.4g}, q = {np.round(q[k], 4).tolist()}, "
                 f"q' = {np.round(qdot[k], 4).tolist()}.  Both must be the same functions (Newton calls "
                 "g_and_jacobian, the residuals g); or pass check_jacobian=False if they agree where the solution goes."
