@@ -504,6 +504,7 @@ def test_the_march_says_why_it_stopped_and_how_far_from_periodic_it_is():
     assert abs(rough.periodic_gap - np.abs(s_end - s_star).max() / np.abs(s_star).max()) < 1e-12
     settled = rt.march(system, [0.0], [0.0], 4, 8, until_periodic=True)
     assert settled.stopped_by == "change zero" and settled.periodic_gap < 1e-12
+    assert settled.revolutions == 20  # (the README's example prints 20, 'change zero', ~1e-16)
     assert rt.march(system, [0.0], [0.0], 4, 8, revolutions=3).stopped_by == "revolutions"
     capped = rt.march(system, [0.0], [0.0], 4, 8, until_periodic=True, max_revolutions=2)
     assert capped.stopped_by == "max_revolutions" and capped.revolutions == 2

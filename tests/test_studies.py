@@ -69,3 +69,31 @@ def test_flaplag_stability_continues_the_trim_where_a_cold_start_fails():
     assert abs(point["controls"]["theta0"] - continued.theta0) < 1e-8 and point["max_real"] < 0
     swept = flaplag.stability_sweep([0.3, 0.4], (1.0,), ("propulsive",))["propulsive"]["1.0"]["max_real"]
     assert len(swept) == 2 and abs(swept[1] - point["max_real"]) < 1e-8
+
+
+def test_the_flap_exponents_lock_part_and_lock_again_as_the_flapping_chapter_says():
+    # book/flapping_stability (gamma = 11.2): locked at 1/2 per rev from mu ~ 0.36 to 0.87, a complex pair
+    # with both real parts at -gamma/16 between 0.87 and 0.99, locked at 0 from 0.99 on
+    def exponents(mu):
+        return rt.floquet(rt.models.flapping(gamma=11.2, mu=mu), 8, 12).exponents
+
+    for mu, imag in ((0.3, None), (0.6, 0.5), (0.93, None), (1.05, 0.0)):
+        eta = exponents(mu)
+        if imag is None:  # a complex pair, damped at -gamma/16
+            np.testing.assert_allclose(eta.real, -11.2 / 16, atol=1e-9)
+            assert abs(eta[0].imag) not in (0.0, 0.5)
+        else:  # locked: one imaginary part, the real parts split
+            np.testing.assert_allclose(np.abs(eta.imag), imag, atol=1e-9)
+            assert eta[0].real - eta[1].real > 0.1
+
+
+def test_the_soft_rotor_of_the_flap_lag_stability_prose():
+    # book/flap_lag_stability: nu_zeta = 0.3 in moment trim, flap-labelled exponent -0.23 at mu = 0.5 and
+    # -0.040 at 0.58, level with the lag mode's -0.037; no (cold) trim at mu = 0.6
+    from rotortfe.studies import flaplag
+
+    at = {mu: flaplag.stability(mu, 0.3, "moment", nt=16, resolve_frequency=False) for mu in (0.5, 0.58)}
+    assert abs(at[0.5]["flap"] - (-0.23)) < 0.005 and abs(at[0.5]["lag"] - (-0.013)) < 0.001
+    assert abs(at[0.58]["flap"] - (-0.040)) < 0.0005 and abs(at[0.58]["lag"] - (-0.037)) < 0.0005
+    with pytest.raises(rt.errors.ConvergenceError, match="mu = 0.6"):
+        rt.models.trim(0.6, 0.3, "moment")
