@@ -528,3 +528,49 @@ def test_periodic_gap_is_none_where_i_minus_phi_is_singular_in_floating_point():
         for nt, ns in ((32, 4), (64, 2)):
             gap = rt.march(system, np.zeros(2), np.zeros(2), nt, ns).periodic_gap
             assert gap is None or np.isfinite(gap)
+
+
+@pytest.mark.parametrize("mass", [1.0, 3.7, 1e-4])
+@pytest.mark.parametrize("nt, ns, nq", [(1, 24, None), (1, 2, None), (4, 12, 14), (8, 9, None), (64, 6, 5)])
+def test_one_dof_condensation_is_bit_identical_to_the_general_one(mass, nt, ns, nq):
+    # _condense_one_dof repeats element_blocks + _condense without their ND x ND axes (a speed path):
+    # the same arithmetic in the same order, so the same bits, forced and unforced
+    import rotortfe.marching as marching
+    from rotortfe.basis import element_basis
+    from rotortfe.element import coefficients_at, element_blocks
+
+    base = rt.models.flapping(mu=0.4)
+    for F in (base.F, None):
+        s = rt.LinearSystem(M=[[mass]], C=base.C, K=base.K, F=F)
+        eb = element_basis(ns, ns if nq is None else nq)
+        h = s.period / nt
+        C, K, f = coefficients_at(s, eb, h, np.arange(nt))
+        B, *sums = element_blocks(eb, h, s.M, C, K, sums=True)
+        general = marching._condense(B, f, s.M, rt.systems.inverse_mass(s.M), sums=sums)
+        fast = marching._condense_one_dof(eb, h, mass, C[:, :, 0, 0], K[:, :, 0, 0], f)
+        for a, b in zip(fast, general):
+            assert a.shape == b.shape and np.array_equal(a, b)
+        # and the route that periodic() and floquet() take, also split into sub-chunks of 3 elements
+        # (compared with the general condensation of the same chunks: the GEMM and the stack solve of
+        # 3 elements and those of 8 may differ in the last bit)
+        tr = marching._transfer_chunked(s, nt, ns, nq)
+        assert all(np.array_equal(a, b) for a, b in zip((tr.T, tr.g, tr.Y), general))
+        split = marching._condense_coefficients(s, eb, h, C, K, f, None, None, True, 3)
+        parts = []
+        for a in range(0, nt, 3):
+            Bc, *sums_c = element_blocks(eb, h, s.M, C[a : a + 3], K[a : a + 3], sums=True)
+            parts.append(marching._condense(Bc, f[a : a + 3], s.M, rt.systems.inverse_mass(s.M), sums=sums_c))
+        for a, b in zip(split, (np.concatenate(x) for x in zip(*parts))):
+            assert np.array_equal(a, b)
+
+
+def test_one_dof_condensation_names_a_singular_element():
+    import rotortfe.marching as marching
+    from rotortfe.basis import element_basis
+    from rotortfe.errors import SingularMatrixError
+
+    eb = element_basis(5, 5)
+    K = np.ones((3, 5))
+    K[1] = 0.0  # with C = 0 and no inertia (M = 0, which only this private function lets through)
+    with pytest.raises(SingularMatrixError, match=r"element\(s\) \[10\]"):
+        marching._condense_one_dof(eb, 1.0, 0.0, np.zeros((3, 5)), K, np.zeros((3, 5)), first=9)

@@ -41,6 +41,7 @@ from .element import (
     ElementMatrices,
     check_counts,
     check_memory,
+    _gemm_weights,
     coefficients_at,
     coupling_pattern,
     element_blocks,
@@ -161,6 +162,46 @@ def _condense(B, f, M, minv, factors=False, first=0, sums=None):
     if factors:
         return TG[:, :, :n2], TG[:, :, n2], Y, lu
     return TG[:, :, :n2], TG[:, :, n2], Y
+
+
+def _condense_one_dof(eb, h, m_mass, C, K, f, first=0):
+    """:func:`_condense` (with the sums) of a system of one DOF, from C, K (n, NQ) and f (n, NS).
+
+    The same arithmetic in the same order (bit-identical T, g, Y, tested), on (n, NS, NS) blocks
+    formed straight from the GEMM: the ND x ND axes of :func:`rotortfe.element.element_blocks`
+    and :func:`_condense` cost their reshapes, transposes and 4-D broadcasts for nothing at
+    ND = 1.  Counted with callgrind, periodic() of Eq. 49 on (1, 23) takes 0.81 M instructions
+    a call, 0.90 M through element_blocks and _condense.  ``m_mass``: M as a float.
+    """
+    n, nq = C.shape
+    ns = eb.ns
+    m = ns - 1
+    jac = 0.5 * h
+    CK = np.empty((2 * nq + 1, n))  # the right operand of rotortfe.element._gemm_operand
+    np.multiply(C.T, -1.0, out=CK[:nq])
+    np.multiply(K.T, -jac, out=CK[nq : 2 * nq])
+    CK[2 * nq] = m_mass / jac
+    X = _gemm_weights(ns, nq, True).T @ CK  # (NS^2 + 2 NS, n): B, then shift, then balance
+    shift, balance = X[ns * ns : ns * ns + ns].T, X[ns * ns + ns :].T
+    rhs = np.empty((n, m, 3))  # columns: q_a, q'_a, constant (as in _condense)
+    np.multiply(shift[:, :m], -1.0, out=rhs[:, :, 0])
+    rhs[:, :, 1] = 0.0
+    rhs[:, 0, 1] = -m_mass
+    np.multiply(f[:, :m], -1.0, out=rhs[:, :, 2])
+    S = X[: ns * ns].T.reshape(n, ns, ns)[:, :m, 1:]
+    try:
+        Y = _solve_stack(S, rhs)
+    except np.linalg.LinAlgError:
+        raise _singular(first + e for e in range(n) if np.linalg.matrix_rank(S[e]) < m) from None
+    P = (balance[:, None, 1:] @ Y)[:, 0]
+    P[:, 0] += shift.sum(axis=1)
+    P[:, 1] += m_mass
+    P[:, 2] += f.sum(axis=1)
+    Y[:, :, 0] += 1.0  # absolute displacements p_j = q_a + d_j
+    TG = np.empty((n, 2, 3))
+    TG[:, 0] = Y[:, m - 1]
+    np.multiply(P, 1.0 / m_mass, out=TG[:, 1])
+    return TG[:, :, :2], TG[:, :, 2], Y
 
 
 @lru_cache(maxsize=32)
@@ -420,16 +461,18 @@ def _condense_coefficients(system, eb, h, C, K, f, minv, banded, nodal, dense_ch
         V, *sums = pattern_blocks(eb, h, M, C, K, *pattern, sums=True)
         return _condense_banded(V, f, M, minv, *pattern, nodal, first=first, sums=sums)
     n = C.shape[0]
+
+    def part(a, b):
+        if M.shape == (1, 1):
+            return _condense_one_dof(eb, h, float(M[0, 0]), C[a:b, :, 0, 0], K[a:b, :, 0, 0], f[a:b], first + a)
+        B, *sums = element_blocks(eb, h, M, C[a:b], K[a:b], sums=True)
+        return _condense(B, f[a:b], M, minv, first=first + a, sums=sums)
+
     if n <= dense_chunk:
-        B, *sums = element_blocks(eb, h, M, C, K, sums=True)
-        T, g, Y = _condense(B, f, M, minv, first=first, sums=sums)
+        T, g, Y = part(0, n)
         return T, g, (Y if nodal else None)
 
-    def part(a):
-        B, *sums = element_blocks(eb, h, M, C[a : a + dense_chunk], K[a : a + dense_chunk], sums=True)
-        return _condense(B, f[a : a + dense_chunk], M, minv, first=first + a, sums=sums)
-
-    parts = [part(a) for a in range(0, n, dense_chunk)]  # memory bound only; each part one vectorized pass
+    parts = [part(a, a + dense_chunk) for a in range(0, n, dense_chunk)]  # memory bound only; each part one vectorized pass
     T, g, Y = (np.concatenate(x) for x in zip(*parts))
     return T, g, (Y if nodal else None)
 

@@ -818,18 +818,24 @@ def _mesh_times(period, nt, ns):
 def package(system, nt, ns, nq, p, u, Phi, rcond, route, cls=PeriodicResult, **extra):
     """Build the result from nodal values p (NT, NS-1, ND) and end velocities u (NT+1, ND)."""
     nd = system.nd
-    pend = p[:, -1]
-    first = np.concatenate([pend[-1:], pend[:-1]])  # p^e_0 = end of element e-1
-    element_nodes = np.concatenate([first[:, None], p], axis=1)  # (NT, NS, ND)
-    h = system.period / nt
+    element_nodes = np.empty((nt, ns, nd))  # node 0 of element e is node NS-1 of element e-1
+    element_nodes[:, 1:] = p
+    element_nodes[1:, 0] = p[:-1, -1]
+    element_nodes[0, 0] = p[-1, -1]
+    q0, qdot0, qdot_ends = element_nodes[0, 0].copy(), u[-1].copy(), np.array(u)
+    for a in (element_nodes, q0, qdot0, qdot_ends):
+        # the result's own arrays, locked in place: ReadOnlyArrays then has no view to make of them.
+        # (With the two concatenations that built element_nodes, packaging took 0.135 M of the
+        # 0.92 M instructions of periodic() on Eq. 49 at (1, 24); now 0.108 M, callgrind.)
+        a.setflags(write=False)
     psi_nodes, psi_ends = (a.view() for a in _mesh_times(system.period, nt, ns))
     return cls(
-        q0=pend[-1].copy(),
-        qdot0=u[-1].copy(),
+        q0=q0,
+        qdot0=qdot0,
         psi_nodes=psi_nodes,
         q_nodes=element_nodes[:, :-1].reshape(-1, nd),
         psi_ends=psi_ends,
-        qdot_ends=np.array(u),
+        qdot_ends=qdot_ends,
         transition_matrix=Phi,
         rcond=float(rcond),
         det_I_minus_Phi=_det_I_minus(Phi),

@@ -126,6 +126,9 @@ def _first_nonfinite(jq, jv):
     return int(np.flatnonzero(~(np.isfinite(jq).all(axis=(1, 2)) & np.isfinite(jv).all(axis=(1, 2))))[0])
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 class _Coefficient:
     """A constant array or a callable of psi, evaluated with shape checks.
 
@@ -162,10 +165,12 @@ class _Coefficient:
         if self.func is None:
             return np.broadcast_to(self.const, (n,) + self.trailing)
         try:
-            out = np.asarray(self.func(psi.reshape(-1)))
-            if out.dtype.kind == "c":  # (a cast to float would drop the imaginary part with a ComplexWarning)
-                raise TypeError(f"it returned complex values (dtype {out.dtype}); C, K, F must be real")
-            out = out.astype(float, copy=False)
+            out = self.func(psi if psi.ndim == 1 else psi.reshape(-1))
+            if type(out) is not np.ndarray or out.dtype != _FLOAT64:  # (the common case skips ~1 us of casts)
+                out = np.asarray(out)
+                if out.dtype.kind == "c":  # (a cast to float would drop the imaginary part with a ComplexWarning)
+                    raise TypeError(f"it returned complex values (dtype {out.dtype}); C, K, F must be real")
+                out = out.astype(float, copy=False)
         except (TypeError, ValueError) as exc:
             raise InputTypeError(
                 f"`{self.name}` must be a callable of psi (array of shape (n,)) returning an array "
