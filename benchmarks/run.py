@@ -132,6 +132,23 @@ def periodic_error(r, ref):
     return max(rel(r.q_nodes, q), rel(r.qdot_ends, v))
 
 
+def coarsest_meshes(error_of, target, nts=(1, 2, 4, 8), ns_range=range(4, 41)):
+    """For each NT in ``nts``, the smallest NS whose ``error_of(nt, ns)`` meets ``target``: [(nt, ns, error)].
+
+    The meshes are searched, not listed by hand: rows 1 and 2 then time the cheapest mesh of each
+    NT that reaches the row's accuracy, as the baseline is timed at its loosest tolerance that does.
+    (The lists before 2026-12-17 held (1, 24) for row 1, where (1, 23) already met 1e-10.)
+    """
+    found = []
+    for nt in nts:
+        for ns in ns_range:
+            err = float(error_of(nt, ns))
+            if err <= target:
+                found.append((nt, ns, err))
+                break
+    return found
+
+
 def row_periodic(quick, target=1e-10):
     system = rt.models.flapping()
     ref = fourier_periodic(system)
@@ -139,11 +156,9 @@ def row_periodic(quick, target=1e-10):
     scale = np.array([np.max(np.abs(ref.q(grid))), np.max(np.abs(ref.qdot(grid)))])
     x_ref = np.array([ref.q0[0], ref.qdot0[0]])
     ours = []
-    for nt, ns in ((1, 24), (2, 16), (4, 12), (8, 9), (4, 13)):
-        err = periodic_error(rt.periodic(system, nt, ns), ref)
-        if err <= target:
-            t = median_time(lambda nt=nt, ns=ns: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
-            ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
+    for nt, ns, err in coarsest_meshes(lambda nt, ns: periodic_error(rt.periodic(system, nt, ns), ref), target):
+        t = median_time(lambda nt=nt, ns=ns: rt.periodic(system, nt, ns), repeat=5 if quick else 15)
+        ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
     best = min(ours, key=lambda o: o["seconds"])
     rhs = baselines.eq49_rhs()
     base = loosest_baseline(
@@ -169,11 +184,9 @@ def row_floquet(quick, target=1e-12):
     Phi_ref = baselines.eq49_transition(2.3e-14)  # DOP853 at its tightest
     cross = rt.floquet(system, 8, 16).transition_matrix  # an independent method agrees to ~1e-14
     ours = []
-    for nt, ns in ((2, 12), (2, 13), (4, 9), (4, 10), (3, 11)):
-        err = rel(rt.floquet(system, nt, ns).transition_matrix, Phi_ref)
-        if err <= target:
-            t = median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=5 if quick else 15)
-            ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
+    for nt, ns, err in coarsest_meshes(lambda nt, ns: rel(rt.floquet(system, nt, ns).transition_matrix, Phi_ref), target):
+        t = median_time(lambda nt=nt, ns=ns: rt.floquet(system, nt, ns), repeat=5 if quick else 15)
+        ours.append({"nt": nt, "ns": ns, "error": err, "seconds": t})
     best = min(ours, key=lambda o: o["seconds"])
     rhs = baselines.eq49_rhs()[0]
     base = loosest_baseline(
