@@ -530,7 +530,7 @@ def test_periodic_gap_is_none_where_i_minus_phi_is_singular_in_floating_point():
             assert gap is None or np.isfinite(gap)
 
 
-@pytest.mark.parametrize("mass", [1.0, 3.7, 1e-4])
+@pytest.mark.parametrize("mass", [1.0, 1.2, -2.0, 3.7, 1e-4])  # (1.2: m / jac and m * (1 / jac) differ)
 @pytest.mark.parametrize("nt, ns, nq", [(1, 24, None), (1, 2, None), (4, 12, 14), (8, 9, None), (64, 6, 5)])
 def test_one_dof_condensation_is_bit_identical_to_the_general_one(mass, nt, ns, nq):
     # _condense_one_dof repeats element_blocks + _condense without their ND x ND axes (a speed path):
@@ -574,3 +574,27 @@ def test_one_dof_condensation_names_a_singular_element():
     K[1] = 0.0  # with C = 0 and no inertia (M = 0, which only this private function lets through)
     with pytest.raises(SingularMatrixError, match=r"element\(s\) \[10\]"):
         marching._condense_one_dof(eb, 1.0, 0.0, np.zeros((3, 5)), K, np.zeros((3, 5)), first=9)
+
+
+def test_one_dof_condensation_is_bit_identical_on_random_systems():
+    # random masses (of either sign, 1e-6 .. 3e5), periods, meshes and Gauss points
+    import rotortfe.marching as marching
+    from rotortfe.basis import element_basis
+    from rotortfe.element import coefficients_at, element_blocks
+
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        m = float(rng.choice([1.0, -2.0, 1e-6, 3e5]) * rng.uniform(0.5, 2))
+        T = float(rng.choice([2 * np.pi, 1.0, 7.3]))
+        w, c, k = 2 * np.pi / T, rng.uniform(-0.5, 1.0, 2), rng.uniform(-1.0, 5.0, 2)
+        s = rt.LinearSystem(M=[[m]], C=lambda p: (m * (c[0] + c[1] * np.sin(w * p)))[:, None, None],
+                            K=lambda p: (m * (k[0] + k[1] * np.cos(w * p)))[:, None, None],
+                            F=lambda p: (m * np.cos(w * p))[:, None], period=T)
+        nt, ns = int(rng.choice([1, 2, 3, 8, 40])), int(rng.integers(2, 16))
+        eb = element_basis(ns, ns + int(rng.integers(0, 4)))
+        h = T / nt
+        C, K, f = coefficients_at(s, eb, h, np.arange(nt))
+        B, *sums = element_blocks(eb, h, s.M, C, K, sums=True)
+        general = marching._condense(B, f, s.M, rt.systems.inverse_mass(s.M), sums=sums)
+        fast = marching._condense_one_dof(eb, h, m, C[:, :, 0, 0], K[:, :, 0, 0], f)
+        assert all(np.array_equal(a, b) for a, b in zip(fast, general)), (m, T, nt, ns, eb.nq)
