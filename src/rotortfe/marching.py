@@ -17,7 +17,10 @@ pattern in the DOF index, detected at the Gauss points), the element equations
 ordered DOF-major are a band matrix and the condensation is one banded LU
 (:func:`_condense_banded`) instead of a dense one: O(n bw (bw + 2ND)) instead
 of O(n^3) for n = NS ND unknowns per element; :func:`transfer_chunked` picks
-it when its flop model says it pays (:func:`banded_pays`).
+it when its flop model says it pays (:func:`banded_pays`).  A system of one DOF
+(the paper's Eq. 49) is condensed by :func:`_condense_one_dof`, the dense
+condensation without the ND x ND axes, which at the paper's meshes are
+dispatch overhead only (same bits).
 """
 
 import collections
