@@ -523,8 +523,8 @@ _ROUNDOFF_LEVEL = r"\d+ of \d+ Floquet multipliers lie at roundoff level"
 
 
 @contextmanager
-def recorded_accuracy_warnings(into):
-    """Collect the AccuracyWarnings raised inside into ``into`` (a list of warnings.WarningMessage).
+def recorded_accuracy_warnings():
+    """Collect the AccuracyWarnings raised inside into the list it yields (of warnings.WarningMessage).
 
     Except the one of roundoff-level multipliers (the most strongly decaying modes, never the
     largest exponent), which is dropped; warnings of other categories pass as if not caught.
@@ -533,6 +533,7 @@ def recorded_accuracy_warnings(into):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", AccuracyWarning)
         warnings.filterwarnings("ignore", message=_ROUNDOFF_LEVEL, category=AccuracyWarning)
+        into = []
         yield into
     for w in caught:
         if issubclass(w.category, AccuracyWarning):
@@ -637,7 +638,7 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
 
     def growth(x):
         """(max Re eta, max_k (Re eta_k - its roundoff floor)): the second is > 0 only where growth is resolved."""
-        with recorded_accuracy_warnings([]) as caught:
+        with recorded_accuracy_warnings() as caught:
             r = floquet(make_system(x), nt, ns, nq=nq)
         evaluated.append((float(x), caught))
         return r.max_real, float(np.max(r.exponents.real - exponent_roundoff(r)))

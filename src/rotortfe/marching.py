@@ -42,9 +42,9 @@ from .basis import element_basis
 from .basis import nodes as _nodes
 from .element import (
     ElementMatrices,
+    _gemm_weights,
     check_counts,
     check_memory,
-    _gemm_weights,
     coefficients_at,
     coupling_pattern,
     element_blocks,

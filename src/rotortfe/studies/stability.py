@@ -58,7 +58,7 @@ def critical_mu(gamma=11.2, mu_min=0.0, mu_max=2.5, n_scan=26, nt=8, ns=12):
     mus = np.linspace(mu_min, mu_max, n_scan)
     f, warned = np.empty(n_scan), []  # warned: the AccuracyWarnings of each scan point
     for i, mu in enumerate(mus):
-        with recorded_accuracy_warnings([]) as caught:
+        with recorded_accuracy_warnings() as caught:
             f[i] = max_real_exponent(_system(mu, gamma), nt, ns)
         warned.append(caught)
     change = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0]
@@ -69,7 +69,7 @@ def critical_mu(gamma=11.2, mu_min=0.0, mu_max=2.5, n_scan=26, nt=8, ns=12):
         value = None
     else:
         k = change[0]
-        with recorded_accuracy_warnings([]) as inner:
+        with recorded_accuracy_warnings() as inner:
             value = stability_boundary(partial(_system, gamma=gamma), (mus[k], mus[k + 1]), nt=nt, ns=ns).value
         notes = [w[-1] for w in warned[k:k + 2] if w] + list(inner)
     if notes:
