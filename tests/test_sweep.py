@@ -56,6 +56,14 @@ def test_default_local_processes():
     assert [r.value for r in records] == [1, 4, 9, 16]
 
 
+
+def test_model_systems_travel_to_and_from_worker_processes():
+    """A model's system is a value a study may return (or take): it must pickle."""
+    records = rt.sweep(rt.models.flapping, {"mu": [0.1, 0.3]}, progress=False)
+    assert [r.error for r in records] == [None, None]
+    for r in records:
+        np.testing.assert_array_equal(rt.periodic(r.value, 2, 6).q0, rt.periodic(rt.models.flapping(**r.params), 2, 6).q0)
+
 def test_blas_pinned_in_workers():
     records = rt.sweep(blas_threads, [{}, {}], progress=False)
     assert [r.value for r in records] == [1, 1]

@@ -253,6 +253,45 @@ def test_a_system_keeps_its_own_read_only_arrays():
         n.M[0, 0] = 2.0
 
 
+
+@pytest.mark.parametrize("make", [
+    lambda: rt.models.flapping(mu=0.3),
+    lambda: rt.models.blade_chain(nd=3, coupling=0.3),
+    lambda: rt.models.synthetic.random_system(7),
+    lambda: rt.LinearSystem([[1.0, 0.1], [0.1, 2.0]], np.eye(2), [[3.0, 1.0], [1.0, 4.0]], [1.0, 0.5]),
+], ids=["flapping", "blade_chain", "random_system", "constant"])
+def test_model_systems_pickle_and_copy_with_read_only_arrays(make):
+    """The models held closures: pickle refused them, so no system could go to a worker process
+    (``sweep(rt.models.flapping, grid)`` failed at every point)."""
+    import copy
+    import pickle
+
+    s = make()
+    want = rt.periodic(s, 3, 7)
+    for other in (pickle.loads(pickle.dumps(s)), copy.deepcopy(s)):
+        assert other is not s and other.nd == s.nd
+        got = rt.periodic(other, 3, 7)
+        np.testing.assert_array_equal(got.element_nodes, want.element_nodes)
+        np.testing.assert_array_equal(got.qdot_ends, want.qdot_ends)
+        for name in ("M", "C", "K", "F"):
+            value = getattr(other, name)
+            if isinstance(value, np.ndarray):
+                with pytest.raises(ValueError, match="read-only"):
+                    value[...] = 0.0
+
+
+def test_a_nonlinear_system_pickles_with_a_read_only_mass():
+    import copy
+    import pickle
+
+    s = rt.models.flap_lag(mu=0.2, inflow=0.05, theta0=0.2)
+    q, qd, psi = np.full((3, 2), 0.01), np.zeros((3, 2)), np.array([0.0, 1.0, 2.0])
+    for other in (pickle.loads(pickle.dumps(s)), copy.deepcopy(s)):
+        assert other.jacobian_method == s.jacobian_method
+        np.testing.assert_array_equal(other.residual(q, qd, psi), s.residual(q, qd, psi))
+        with pytest.raises(ValueError, match="read-only"):
+            other.M[0, 0] = 2.0
+
 def test_a_complex_coefficient_callable_is_refused():
     s = rt.LinearSystem(1.0, 0.1, lambda p: (1.0 + 0j * p)[:, None, None], 1.0)
     with pytest.raises(InputTypeError, match="complex values"):

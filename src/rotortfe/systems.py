@@ -275,6 +275,12 @@ class LinearSystem:
                 # the field holds the system's own read-only copy, not the caller's array
                 object.__setattr__(self, name, coefficient.const)
 
+    def __reduce__(self):
+        # pickling (process pools, rotortfe.sweep) and deepcopy rebuild the system from its fields,
+        # so that the copy is validated and its arrays are read-only again (a plain unpickle
+        # bypasses __post_init__ and leaves them writable)
+        return (type(self), (self.M, self.C, self.K, self.F, self.period))
+
     @property
     def nd(self):
         """Number of degrees of freedom ND."""
@@ -633,6 +639,13 @@ class NonlinearSystem:
         else:
             method = "finite-difference"
         object.__setattr__(self, "jacobian_method", method)
+
+    def __setstate__(self, state):
+        # unpickling and deepcopy bypass __post_init__ (whose Jacobian checks are not repeated):
+        # restore the fields and make M read-only again
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "M", _locked(self.M))
 
     @property
     def nd(self):

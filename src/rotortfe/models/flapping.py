@@ -1,11 +1,48 @@
 """Rigid flapping blade in forward flight, the paper's test problem (Eq. 49)."""
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .. import _validate
 from ..systems import LinearSystem
 
 __all__ = ["flapping"]
+
+
+@dataclass(frozen=True)
+class _Eq49:
+    """The coefficients of Eq. (49), multiplied out: C, K, F of psi as methods.
+
+    A module-level class rather than closures, so that the system pickles: process pools and
+    :func:`rotortfe.sweep` send systems to their workers and results back.  Nondimensional;
+    psi (n,) in rad.
+    """
+
+    c0: float  # C = c0 + c1 sin psi
+    c1: float
+    k1: float  # K = 1 + k1 cos psi + k2 sin 2 psi
+    k2: float
+    f0: float  # F = f0 + (f1 + f2 sin psi) sin psi - f3 cos psi
+    f1: float
+    f2: float
+    f3: float
+
+    def damping(self, psi):
+        """C(psi), shape (n, 1, 1)."""
+        psi = np.asarray(psi, dtype=float)
+        return (self.c0 + self.c1 * np.sin(psi))[:, None, None]
+
+    def stiffness(self, psi):
+        """K(psi), shape (n, 1, 1)."""
+        psi = np.asarray(psi, dtype=float)
+        return (1.0 + np.cos(psi) * (self.k1 + 2.0 * self.k2 * np.sin(psi)))[:, None, None]  # sin 2psi = 2 sin psi cos psi
+
+    def forcing(self, psi):
+        """F(psi), shape (n, 1)."""
+        psi = np.asarray(psi, dtype=float)
+        s = np.sin(psi)
+        return (self.f0 + s * (self.f1 + self.f2 * s) - self.f3 * np.cos(psi))[:, None]
 
 
 def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_beta=1.15):
@@ -71,19 +108,6 @@ def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_be
     f0 = g8 * (theta + 4.0 / 3.0 * lambda_in)
     f1 = g8 * (8.0 / 3.0 * mu * theta + 2.0 * mu * lambda_in)
     f2 = g8 * 2.0 * mu**2 * theta
-    f3 = g8 * inflow
-
-    def damping(psi):
-        psi = np.asarray(psi, dtype=float)
-        return (c0 + c1 * np.sin(psi))[:, None, None]
-
-    def stiffness(psi):
-        psi = np.asarray(psi, dtype=float)
-        return (1.0 + np.cos(psi) * (k1 + 2.0 * k2 * np.sin(psi)))[:, None, None]  # sin 2psi = 2 sin psi cos psi
-
-    def forcing(psi):
-        psi = np.asarray(psi, dtype=float)
-        s = np.sin(psi)
-        return (f0 + s * (f1 + f2 * s) - f3 * np.cos(psi))[:, None]
-
-    return LinearSystem(M=np.eye(1), C=damping, K=stiffness, F=forcing, period=2 * np.pi)
+    f3 = float(g8 * inflow)
+    eq49 = _Eq49(c0, c1, k1, k2, f0, f1, f2, f3)
+    return LinearSystem(M=np.eye(1), C=eq49.damping, K=eq49.stiffness, F=eq49.forcing, period=2 * np.pi)

@@ -16,13 +16,82 @@ stays positive for mu < 3/4, so the chain is damped and, for the default
 parameters, stable (all Floquet exponents have Re eta < 0; tested).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .. import _validate
-from ..systems import LinearSystem
+from ..systems import LinearSystem, _locked
 from .flapping import flapping
 
 __all__ = ["blade_chain", "random_system"]
+
+
+# The coefficients are methods of module-level classes rather than closures, so that the systems
+# pickle: process pools and rotortfe.sweep send systems to their workers and results back.
+
+
+@dataclass(frozen=True, eq=False)
+class _Chain:
+    """C, K, F of the blade chain: Eq. (49) at every blade's azimuth, plus the coupling springs."""
+
+    blade: LinearSystem  # Eq. (49), one blade
+    phase: np.ndarray  # (ND,) azimuth offsets phi_k, rad
+    spring: np.ndarray  # (ND, ND) coupling stiffness
+
+    def _per_blade(self, coefficient, psi):
+        """Eq. (49)'s scalar coefficient at every blade's azimuth: (n, ND)."""
+        a = np.asarray(psi, dtype=float)[:, None] + self.phase[None, :]
+        return coefficient(a.reshape(-1)).reshape(a.shape)
+
+    def damping(self, psi):
+        """C(psi), shape (n, ND, ND), diagonal."""
+        c = self._per_blade(self.blade.damping, psi)
+        nd = self.phase.size
+        out = np.zeros(c.shape + (nd,))
+        diag = np.arange(nd)
+        out[:, diag, diag] = c
+        return out
+
+    def stiffness(self, psi):
+        """K(psi), shape (n, ND, ND), tridiagonal."""
+        k = self._per_blade(self.blade.stiffness, psi)
+        nd = self.phase.size
+        out = np.broadcast_to(self.spring, k.shape + (nd,)).copy()
+        diag = np.arange(nd)
+        out[:, diag, diag] += k
+        return out
+
+    def forcing(self, psi):
+        """F(psi), shape (n, ND)."""
+        return self._per_blade(self.blade.forcing, psi)
+
+
+@dataclass(frozen=True, eq=False)
+class _RandomCoefficients:
+    """C, K, F of :func:`random_system` (its docstring names the parts)."""
+
+    C0: np.ndarray
+    C1: np.ndarray
+    K0: np.ndarray
+    K1: np.ndarray
+    K2: np.ndarray
+    F0: np.ndarray
+    F1: np.ndarray
+    F2: np.ndarray
+    phase: float
+
+    def C(self, p):
+        """C(psi), shape (n, ND, ND)."""
+        return self.C0 + np.sin(p + self.phase)[:, None, None] * self.C1
+
+    def K(self, p):
+        """K(psi), shape (n, ND, ND)."""
+        return self.K0 + np.cos(p)[:, None, None] * self.K1 + np.sin(2 * p)[:, None, None] * self.K2
+
+    def F(self, p):
+        """F(psi), shape (n, ND)."""
+        return self.F0 + np.cos(p)[:, None] * self.F1 + np.sin(2 * p + self.phase)[:, None] * self.F2
 
 
 def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_beta=1.15):
@@ -56,30 +125,8 @@ def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04
     laplacian[0, 0] = laplacian[-1, -1] = 1.0  # free ends: one neighbour
     if nd == 1:
         laplacian[:] = 0.0
-    spring = coupling * laplacian
-    diag = np.arange(nd)
-
-    def per_blade(coefficient, psi):
-        """Eq. (49)'s scalar coefficient at every blade's azimuth: (n, ND)."""
-        a = np.asarray(psi, dtype=float)[:, None] + phase[None, :]
-        return coefficient(a.reshape(-1)).reshape(a.shape)
-
-    def damping(psi):
-        c = per_blade(blade.damping, psi)
-        out = np.zeros(c.shape + (nd,))
-        out[:, diag, diag] = c
-        return out
-
-    def stiffness(psi):
-        k = per_blade(blade.stiffness, psi)
-        out = np.broadcast_to(spring, k.shape + (nd,)).copy()
-        out[:, diag, diag] += k
-        return out
-
-    def forcing(psi):
-        return per_blade(blade.forcing, psi)
-
-    return LinearSystem(M=np.eye(nd), C=damping, K=stiffness, F=forcing, period=2 * np.pi)
+    chain = _Chain(blade, phase, _locked(coupling * laplacian))
+    return LinearSystem(M=np.eye(nd), C=chain.damping, K=chain.stiffness, F=chain.forcing, period=2 * np.pi)
 
 
 def random_system(seed):
@@ -113,13 +160,5 @@ def random_system(seed):
     F0, F1, F2 = (rng.standard_normal(nd) for _ in range(3))
     phase = rng.random() * 2 * np.pi
 
-    def C(p):
-        return C0 + np.sin(p + phase)[:, None, None] * C1
-
-    def K(p):
-        return K0 + np.cos(p)[:, None, None] * K1 + np.sin(2 * p)[:, None, None] * K2
-
-    def F(p):
-        return F0 + np.cos(p)[:, None] * F1 + np.sin(2 * p + phase)[:, None] * F2
-
-    return LinearSystem(M, C, K, F)
+    coefficients = _RandomCoefficients(*(_locked(x) for x in (C0, C1, K0, K1, K2, F0, F1, F2)), phase)
+    return LinearSystem(M, coefficients.C, coefficients.K, coefficients.F)
