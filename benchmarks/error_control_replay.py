@@ -15,6 +15,11 @@ The tables are cached in ``.benchmarks/error_control_tables.pkl`` (gitignored), 
 on a hash of the package's sources (a change to the solvers rebuilds them);
 ``--rebuild`` discards them.  The replay's summary must equal that of
 ``benchmarks/error_control.py`` for the shipped parameters (a check, printed).
+
+It also prints how many of the cases above 2x an *oracle* search would keep above 2x: the
+same pilot, then the cheapest mesh whose estimate meets tol (:func:`oracle_cost`).  At
+b8e7bb8 that was 1 of 70: the estimator accepts a mesh within the budget in all but one case,
+and the misses are the prediction's from the pilot.
 """
 
 import argparse
@@ -169,6 +174,32 @@ def replay_one(table, kind, tol, periodic_search=None, floquet_search=None):
     return cost, table.true(kind, r.nt, r.ns), tuple(t[:2] for t in trials)
 
 
+def accepted_estimate(table, kind, nt, ns):
+    """The estimate that the search compares with tol on (NT, NS) (inf for an unsolvable mesh)."""
+    e = table.entry(kind, nt, ns)
+    if e is None:
+        return np.inf
+    if kind == "periodic":
+        return e["est"]
+    factor = adaptive._S_FLOQUET_NT1 if nt == 1 else adaptive._S_FLOQUET
+    return factor * max(e["disc"], e["floor"])
+
+
+def oracle_cost(table, kind, tol, pilot):
+    """Cost of a search that knows every mesh's estimate: the pilot, then the cheapest mesh whose
+    estimate meets tol (NS >= the search's least).  A lower bound of what a better prediction from
+    the same pilot and estimator could reach; it leaves out the resolution guard, the resonance
+    term and the data check of the shipped search.  None if no mesh of the grid qualifies."""
+    pnt, pns = pilot
+    pilot_cost = pnt * pns * table.nd
+    if accepted_estimate(table, kind, pnt, pns) <= tol:
+        return pilot_cost
+    for nt, ns in error_control.GRID:
+        if ns >= adaptive._NS_MIN and nt * ns * table.nd > pilot_cost and accepted_estimate(table, kind, nt, ns) <= tol:
+            return pilot_cost + nt * ns * table.nd
+    return None
+
+
 def cheapest(table, kind, tol):
     for nt, ns in error_control.GRID:
         if table.true(kind, nt, ns) <= tol:
@@ -186,9 +217,10 @@ def replay(tables, sets=error_control.SETS, tols=error_control.TOLS, periodic_se
             for kind in kinds:
                 cost, true, trials = replay_one(table, kind, tol, periodic_search, floquet_search)
                 best = cheapest(table, kind, tol)
+                oracle = oracle_cost(table, kind, tol, trials[0]) if trials and best else None
                 cases.append({"set": name, "problem": label, "kind": kind, "tol": tol, "true_error": true,
                               "cost": cost, "cheapest": best, "ratio": cost / best if best else np.inf,
-                              "trials": trials})
+                              "oracle_ratio": oracle / best if oracle else np.inf, "trials": trials})
     return cases
 
 
@@ -207,6 +239,10 @@ def main(argv=None):
             print(f"  {c['problem']:<26} {c['kind']:<8} tol {c['tol']:.0e}  true {c['true_error']:.1e}  "
                   f"cost/cheapest {c['ratio']:.2f}  trials {list(c['trials'])}")
     print(error_control.summary(cases))
+    over = [c for c in cases if c["ratio"] > 2]
+    print(f"of the {len(over)} cases above 2x, {sum(c['oracle_ratio'] > 2 for c in over)} stay above 2x with the "
+          "oracle search (pilot + the cheapest mesh whose estimate meets tol): the rest are the prediction's, "
+          "not the estimator's")
     print(f"[{time.perf_counter() - t0:.1f} s]", file=sys.stderr)
     return 0
 

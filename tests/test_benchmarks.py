@@ -92,6 +92,9 @@ def test_error_control_replay_runs_the_shipped_search(monkeypatch, tmp_path):
                 cost, true, trials = replay.replay_one(table, kind, tol)
                 assert cost == live.cost and trials == tuple(t[:2] for t in live.trials), (label, kind, tol)
                 assert np.isfinite(true) and true <= tol
+                # the oracle search is a lower bound: the accepted mesh's estimate met tol too
+                oracle = replay.oracle_cost(table, kind, tol, trials[0])
+                assert oracle is not None and trials[0][0] * trials[0][1] * system.nd <= oracle <= cost, (label, kind, tol)
 
 
 def test_nonlinear_starts_all_converge_quick():

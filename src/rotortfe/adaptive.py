@@ -149,8 +149,16 @@ The 2x target of issue 5 is met in the median but not in every case: the
 cheapest fixed mesh is a single element of 10-24 nodes (or two of 14-24), so
 the pilot alone is 0.2-0.7 of it.  With a perfect second trial (the cheapest
 mesh whose estimate meets tol, found by hindsight) no periodic case of the
-development, fresh and hold-out sets would exceed 1.73: what is left is the
-prediction from the pilot.  A second trial that misses (slowly converging
+development, fresh and hold-out sets would exceed 1.73, and over all five sets
+and both kinds 1 of the 70 cases above 2 would stay above
+(``benchmarks/error_control_replay.py`` prints it): what is left is the
+prediction from the pilot, not the estimator.  A search that instead picks the
+candidate of least expected cost (cost x (1 + 1.15 P(miss)), P from a normal
+spread of the pilot's prediction error, 1.4 and 2.1 log units as measured on the
+tuning sets for periodic and floquet) was tried in the replay: on 35 problems
+made for the test (280 cases per kind, seeds 9701-9730 and five models) it gave
+2 and 11 cases above 2 against 3 and 12, medians 1.45 and 1.58 against 1.52 and
+1.56 -- too little for a second search rule, not adopted.  A second trial that misses (slowly converging
 problems, an unresolved pilot) costs a third one; one that overshoots by a few
 NS, or picks NT = 2 where NT = 1 was cheaper, ends at 2.05-2.6.  For floquet
 the decay after the pilot varies most (1.0 to 1.9 per degree, 10 % to 90 %):
