@@ -292,6 +292,16 @@ def test_a_nonlinear_system_pickles_with_a_read_only_mass():
         with pytest.raises(ValueError, match="read-only"):
             other.M[0, 0] = 2.0
 
+
+def test_a_linearized_system_pickles():
+    """linearize() built its C and K from closures: a flap-lag stability system could not go to a worker."""
+    import pickle
+
+    s = rt.models.flap_lag(mu=0.2, inflow=0.05, theta0=0.2)
+    lin = rt.linearize(s, rt.periodic(s, 4, 8))
+    other = pickle.loads(pickle.dumps(lin))
+    np.testing.assert_array_equal(rt.floquet(other, 6, 8).exponents, rt.floquet(lin, 6, 8).exponents)
+
 def test_a_complex_coefficient_callable_is_refused():
     s = rt.LinearSystem(1.0, 0.1, lambda p: (1.0 + 0j * p)[:, None, None], 1.0)
     with pytest.raises(InputTypeError, match="complex values"):

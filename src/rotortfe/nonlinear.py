@@ -872,12 +872,35 @@ def linearize(system, solution):
         if not math.isclose(float(period), system.period, rel_tol=1e-6):
             raise InputError(f"`solution` has period {float(period):g}; `system` has {system.period:g}.")
 
-    @last_psi  # C and K are evaluated at the same points, from one Jacobian evaluation
-    def jac(psi):
-        psi = np.asarray(psi, dtype=float).reshape(-1)
-        return system.jacobians(solution.q(psi), solution.qdot(psi, end_tol=0.0) if _takes_end_tol(solution) else solution.qdot(psi), psi)
+    perturbation = _Perturbation(system, solution)
+    return LinearSystem(system.M, perturbation.damping, perturbation.stiffness, None, system.period)
 
-    return LinearSystem(system.M, lambda psi: jac(psi)[1], lambda psi: jac(psi)[0], None, system.period)
+
+class _Perturbation:
+    """C = dg/dq' and K = dg/dq on a periodic solution, as methods of psi (n,) -> (n, ND, ND).
+
+    A class rather than closures, so that a linearized system pickles (process pools, sweep)
+    when its NonlinearSystem and solution do.
+    """
+
+    def __init__(self, system, solution):
+        self.system, self.solution = system, solution
+        self._jacobians = last_psi(self._evaluate)  # C and K are evaluated at the same points: one Jacobian evaluation
+
+    def __reduce__(self):
+        return (type(self), (self.system, self.solution))  # (the one-entry cache is not sent)
+
+    def _evaluate(self, psi):
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        solution = self.solution
+        qdot = solution.qdot(psi, end_tol=0.0) if _takes_end_tol(solution) else solution.qdot(psi)
+        return self.system.jacobians(solution.q(psi), qdot, psi)
+
+    def damping(self, psi):
+        return self._jacobians(psi)[1]
+
+    def stiffness(self, psi):
+        return self._jacobians(psi)[0]
 
 
 def _takes_end_tol(solution):
