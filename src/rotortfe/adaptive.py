@@ -538,6 +538,10 @@ def _check(system, tol, nt_max, nt_multiple):
             "give nt and ns instead."
         )
     system.check_periodic()
+    return _check_tol(tol, nt_max, nt_multiple)
+
+
+def _check_tol(tol, nt_max, nt_multiple):
     tol = _validate.real(tol, "tol", minimum=1e-11, maximum=0.1)
     nt_multiple = _validate.count(nt_multiple, "nt_multiple", minimum=1)
     nt_max = _validate.count(nt_max, "nt_max", minimum=nt_multiple)
@@ -977,6 +981,21 @@ def _near_resonance(est, tol, rcond, amplification, pilot):
     return max(est, amplified, floor)
 
 
+def _trial_estimate(system, r, extent, tol, floor_nt, pilot):
+    """(estimate, sigma) of one trial r of the periodic search: :func:`_periodic_estimate` with the
+    near-resonance term (:func:`_near_resonance`); ``floor_nt`` (a list) receives the least NT whose
+    end-velocity roundoff floor meets tol / 2 when r's floor does not."""
+    est, sigma, floor = _periodic_estimate(system, r, extent)
+    if floor > 0.5 * tol:
+        floor_nt[:] = [int(np.ceil(r.nt * floor / (0.5 * tol)))]
+    # (all multipliers for the pilot, whose rcond may not show a resonance; else those near 1)
+    near = RESONANCE_CHECK if r.rcond < RESONANCE_CHECK else None
+    est = _near_resonance(est, tol, r.rcond,
+                          lambda: resonance_amplification(system, r.nt, r.ns, r.nq, near=near, rcond=r.rcond),
+                          pilot=pilot)
+    return est, sigma
+
+
 def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MIN, nt_max=4096, nt_multiple=1):
     """Periodic response to a relative accuracy ``tol`` (NT, NS chosen; module docstring).
 
@@ -1013,14 +1032,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     extent = _data_extent(system)
 
     def estimate(r):
-        est, sigma, floor = _periodic_estimate(system, r, extent)
-        if floor > 0.5 * tol:
-            floor_nt[:] = [int(np.ceil(r.nt * floor / (0.5 * tol)))]
-        # (all multipliers for the pilot, whose rcond may not show a resonance; else those near 1)
-        near = RESONANCE_CHECK if r.rcond < RESONANCE_CHECK else None
-        est = _near_resonance(est, tol, r.rcond,
-                              lambda: resonance_amplification(system, r.nt, r.ns, r.nq, near=near, rcond=r.rcond),
-                              pilot=not estimated)
+        est, sigma = _trial_estimate(system, r, extent, tol, floor_nt, pilot=not estimated)
         estimated.append(est)
         if est == 0.0:
             return est, None, 0.0
