@@ -97,6 +97,18 @@ def test_error_control_replay_runs_the_shipped_search(monkeypatch, tmp_path):
                 assert oracle is not None and trials[0][0] * trials[0][1] * system.nd <= oracle <= cost, (label, kind, tol)
 
 
+
+def test_nonlinear_error_control_quick_run_meets_tol():
+    """benchmarks/error_control_nonlinear.py (backs the table of rotortfe.adaptive_nonlinear), smoke run."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import error_control_nonlinear
+    finally:
+        sys.path.pop(0)
+    cases = error_control_nonlinear.run(limit=2, tols=(1e-4, 1e-9))
+    assert len(cases) == 4 and all(c["true_error"] <= c["tol"] for c in cases)
+    assert "true error > tol in 0" in error_control_nonlinear.summary(cases)
+
 def test_nonlinear_starts_all_converge_quick():
     """benchmarks/nonlinear_starts.py (backs the count in rotortfe.nonlinear._newton), first 8 solves."""
     sys.path.insert(0, str(ROOT / "benchmarks"))

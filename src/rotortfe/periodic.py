@@ -388,7 +388,8 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
         Threshold of the uniqueness test on I - Phi_h (module docstring).
     tol : float, optional
         Error control instead of fixed (nt, ns): choose them from an a
-        posteriori error estimate (:mod:`rotortfe.adaptive`); LinearSystem only.
+        posteriori error estimate (:mod:`rotortfe.adaptive`; for a NonlinearSystem
+        :mod:`rotortfe.adaptive_nonlinear`).
     **kwargs
         For a NonlinearSystem: ``solver``, ``max_iterations``, ``x0`` of
         :func:`rotortfe.nonlinear.periodic_nonlinear`, and ``newton_tol``, its
@@ -399,7 +400,8 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     PeriodicResult
         With ``tol``: an :class:`~rotortfe.adaptive.AdaptivePeriodicResult` (also ``tol``,
         ``error_estimate``, ``cost``, ``trials``); for a NonlinearSystem a
-        :class:`~rotortfe.nonlinear.NonlinearPeriodicResult` (also the solver's record).
+        :class:`~rotortfe.nonlinear.NonlinearPeriodicResult` (also the solver's record), with
+        ``tol`` an :class:`~rotortfe.adaptive_nonlinear.AdaptiveNonlinearPeriodicResult`.
 
     Raises
     ------
@@ -421,11 +423,16 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
                     if isinstance(system, NonlinearSystem) else "")
             raise _validate.InputError(f"give either `tol` (error control) or `nt` and `ns`, not both{hint}.")
         from .adaptive import SEARCH_OPTIONS, periodic_adaptive
+        from .adaptive_nonlinear import NONLINEAR_OPTIONS, periodic_nonlinear_adaptive
 
-        unknown = sorted(set(kwargs) - set(SEARCH_OPTIONS))
+        nonlinear = isinstance(system, NonlinearSystem)
+        allowed = NONLINEAR_OPTIONS if nonlinear else SEARCH_OPTIONS
+        unknown = sorted(set(kwargs) - set(allowed))
         if unknown:  # (Python's own TypeError named the internal periodic_adaptive)
             raise _validate.InputTypeError(
-                f"unexpected keyword argument(s) {unknown} with `tol`; allowed: {list(SEARCH_OPTIONS)}.")
+                f"unexpected keyword argument(s) {unknown} with `tol`; allowed: {list(allowed)}.")
+        if nonlinear:
+            return periodic_nonlinear_adaptive(system, tol, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
         return periodic_adaptive(system, tol, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
     if nt is None or ns is None:
         raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
