@@ -50,6 +50,31 @@ def critical_mu(gamma=11.2, mu_min=0.0, mu_max=2.5, n_scan=26, nt=8, ns=12):
 
     A scan of ``n_scan`` points finds the first sign change, then Brent's method
     (:func:`rotortfe.stability_boundary`) refines it to 1e-12.
+
+    None means that max Re eta does not change sign on the scan: the blade is stable over
+    the whole range, or unstable over all of it (``max_real_exponent`` at ``mu_min`` tells
+    which), or a crossing lies between two scan points and back again.  The first crossing
+    may also be from unstable to stable when the blade is unstable at ``mu_min``.
+
+    Parameters
+    ----------
+    gamma : float, > 0
+        Lock number.
+    mu_min, mu_max : float, 0 <= mu_min < mu_max
+        The advance-ratio range scanned.
+    n_scan : int, >= 2
+        Scan points, equally spaced.
+    nt, ns : int
+        The mesh of every Floquet analysis (:func:`rotortfe.floquet`).
+
+    Returns
+    -------
+    float or None
+
+    Warns
+    -----
+    AccuracyWarning
+        When the Floquet analyses that decide the answer warned (once, naming the last).
     """
     gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     mu_min = _validate.real(mu_min, "mu_min", minimum=0.0)
