@@ -5,7 +5,8 @@ For every problem and tol = 1e-4, 1e-7, 1e-9, 1e-11 this runs the adaptive solve
 shooting with DOP853 (rtol 1e-13, started from a fine TFE solution and converged
 to 1e-12), and compares its cost (NS*ND*NT unknowns over all trials and quadrature
 checks) with the cheapest fixed (NT, NS), NT 1..32, NS 2..24, with the default
-rule NQ = NS, whose true error meets tol.  ``--unchecked`` also runs the search
+rule NQ = NS, whose true error meets tol, and counts the searches that ended with an
+AccuracyWarning (a failed quadrature check on the way).  ``--unchecked`` also runs the search
 without the quadrature check, to show what the check is for.
 
     python benchmarks/error_control_nonlinear.py               # all problems (a few minutes)
@@ -81,18 +82,23 @@ def run(limit=None, tols=TOLS, unchecked=False):
         cache = {}
         for tol in tols:
             t0 = time.perf_counter()
-            r = rt.periodic(system, tol=tol)
+            with warnings.catch_warnings(record=True) as caught:  # (counted in the table, not printed)
+                warnings.simplefilter("always", rt.errors.AccuracyWarning)
+                r = rt.periodic(system, tol=tol)
             seconds = time.perf_counter() - t0
+            warned = any(issubclass(w.category, rt.errors.AccuracyWarning) for w in caught)
             true = periodic_error(r, ref)
             best = cheapest(system, ref, tol, cache)
             case = {"problem": label, "tol": tol, "true_error": true, "estimate": r.error_estimate, "cost": r.cost,
                     "cheapest": best, "ratio": r.cost / best if best else np.inf, "mesh": (r.nt, r.ns, r.nq),
-                    "checks": len(r.quadrature_checks), "seconds": seconds}
+                    "checks": len(r.quadrature_checks), "warned": warned, "seconds": seconds}
             if unchecked:
                 original = adaptive_nonlinear._rule_resolves
                 adaptive_nonlinear._rule_resolves = lambda *args: True
                 try:
-                    u = rt.periodic(system, tol=tol)
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore", rt.errors.AccuracyWarning)
+                        u = rt.periodic(system, tol=tol)
                 finally:
                     adaptive_nonlinear._rule_resolves = original
                 case["unchecked_true_error"] = periodic_error(u, ref)
@@ -101,7 +107,8 @@ def run(limit=None, tols=TOLS, unchecked=False):
             extra = (f"  unchecked: true {case['unchecked_true_error']:.1e}"
                      f"{' > tol' if case['unchecked_true_error'] > tol else ''}" if unchecked else "")
             print(f"  {label:<24} tol {tol:.0e}  true {true:.1e}  est {r.error_estimate:.1e}  (NT, NS, NQ) {case['mesh']}"
-                  f"  checks {case['checks']}  cost/cheapest {case['ratio']:.2f}{flag}{extra}", flush=True)
+                  f"  checks {case['checks']}{' (warned)' if warned else ''}  cost/cheapest {case['ratio']:.2f}{flag}{extra}",
+                  flush=True)
     return cases
 
 
@@ -110,7 +117,7 @@ def summary(cases):
     over = int(np.sum(ratios > 2))
     bad = sum(c["true_error"] > c["tol"] for c in cases)
     text = (f"{len(cases)} cases: true error > tol in {bad}; cost / cheapest median {np.median(ratios):.2f}, "
-            f"worst {ratios.max():.2f}, {over} above 2")
+            f"worst {ratios.max():.2f}, {over} above 2; AccuracyWarning in {sum(c['warned'] for c in cases)}")
     if cases and "unchecked_true_error" in cases[0]:
         text += f"; without the quadrature check true error > tol in {sum(c['unchecked_true_error'] > c['tol'] for c in cases)}"
     return text

@@ -1,6 +1,7 @@
 """periodic(NonlinearSystem, tol=...): error control of nonlinear periodic solutions (rotortfe.adaptive_nonlinear)."""
 
 import pickle
+import warnings
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 import rotortfe as rt
 from rotortfe import adaptive_nonlinear
 from rotortfe.adaptive_nonlinear import AdaptiveNonlinearPeriodicResult, error_system
-from rotortfe.errors import InputError, InputTypeError
+from rotortfe.errors import AccuracyWarning, InputError, InputTypeError
 from rotortfe.models.synthetic import random_system
 from rotortfe.nonlinear import NonlinearPeriodicResult
 from rotortfe.reference import periodic_error
@@ -57,7 +58,9 @@ def test_a_linear_g_is_controlled_as_the_linear_system(make, tol):
 @pytest.mark.parametrize("tol", [1e-5, 1e-9])
 def test_smooth_nonlinear_systems_meet_tol(g, tol):
     s = rt.NonlinearSystem(1.0, g)
-    r = rt.periodic(s, tol=tol)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AccuracyWarning)  # a smooth g: nothing to warn about
+        r = rt.periodic(s, tol=tol)
     assert isinstance(r, AdaptiveNonlinearPeriodicResult) and isinstance(r, NonlinearPeriodicResult)
     true = periodic_error(r, reference(s))
     assert true <= tol, (true, r.error_estimate, r.trials)
@@ -76,15 +79,29 @@ def test_the_flap_lag_blade_meets_tol_through_the_quadrature_check(monkeypatch):
     s = rt.models.flap_lag(mu=0.35, inflow=0.05, theta0=0.25)
     ref = reference(s)
     tol = 1e-9
-    r = rt.periodic(s, tol=tol)
+    with pytest.warns(AccuracyWarning, match="missed features of g"):
+        r = rt.periodic(s, tol=tol)
     assert periodic_error(r, ref) <= tol, (periodic_error(r, ref), r.trials, r.quadrature_checks)
     assert r.quadrature_checks and r.cost == (sum(nt * ns * 2 for nt, ns, _ in r.trials)
                                               + sum(nt * ns * 2 for nt, ns, _, _ in r.quadrature_checks))
     assert r.nq > r.ns  # a check found NQ = NS too coarse: the later trials took twice the points
     # without the check, the estimate accepts a mesh that misses tol
     monkeypatch.setattr(adaptive_nonlinear, "_rule_resolves", lambda *args: True)
-    unchecked = rt.periodic(s, tol=tol)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        unchecked = rt.periodic(s, tol=tol)
     assert periodic_error(unchecked, ref) > tol
+
+
+def test_a_pulse_narrower_than_the_elements_is_warned_about():
+    """A limit (module docstring): the search raises the Gauss points, not the elements, and the
+    estimate of (3, 22) stays optimistic for a stiffness pulse 0.03 wide; the user is told."""
+    pulse = lambda psi: np.exp(-((np.mod(psi, 2 * np.pi) - 2.0) / 0.03) ** 2)  # noqa: E731
+    s = rt.NonlinearSystem(1.0, lambda q, qd, psi: 0.1 * qd + (2.0 + 20.0 * pulse(psi))[:, None] * q + 0.1 * q**3
+                           - np.cos(psi)[:, None])
+    with pytest.warns(AccuracyWarning, match="narrower than the elements"):
+        r = rt.periodic(s, tol=1e-4)
+    assert any(2 * c[3] > 1e-4 for c in r.quadrature_checks)
 
 
 def test_error_system_has_the_nonlinear_residual():
@@ -110,6 +127,11 @@ def test_bad_arguments_with_tol():
         rt.periodic(s, tol=1e-6, newton_tol=1e-7)
     with pytest.raises(InputError, match="`tol` must be >= 1e-11"):
         rt.periodic(s, tol=1e-13)
+    # checked before any trial (nq = 0 was taken as "the default", rcond_min = NaN silently)
+    for kwargs, match in (({"nq": 0}, "`nq` must be >= 1"), ({"rcond_min": float("nan")}, "rcond_min"),
+                          ({"rcond_min": 2.0}, "`rcond_min` must be <= 1"), ({"method": "lu"}, "`method`")):
+        with pytest.raises(InputError, match=match):
+            rt.periodic(s, tol=1e-6, **kwargs)
 
 
 def test_options_reach_the_solver_and_the_result_pickles():

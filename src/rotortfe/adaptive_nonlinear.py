@@ -41,13 +41,33 @@ blade-element loads are not smooth in psi (reverse flow), and NQ = NS points
 misintegrate them: at mu = 0.35, tol = 1e-9, the estimate alone accepted (2, 20)
 with a true error of 1.3e-9.  So a trial whose estimate meets tol is first put to
 the data test of the linear search (:func:`rotortfe.adaptive.data_error` of its
-error system: the low moments of C, K and F by the trial's rule and by 2 NQ + 8
-points, against DATA_TRIGGER tol / amplification); if that fails, the trial's mesh
-is solved again with 2 NQ points (from the trial: a Newton iteration or two), and
-the trial is accepted only if 2 x the change meets tol too.  Once a check has
-failed, the later trials integrate with twice the points (``nq`` of the result
-says which rule it has).  The check solves are counted in ``cost`` and listed in
-``quadrature_checks``.
+error system: the low moments of C, K and F by the trial's rule and by the finer
+rule of :func:`rotortfe.adaptive.fine_rule`, sized by the harmonics of the pilot's
+error system, against DATA_TRIGGER tol / amplification); if that fails, the trial's
+mesh is solved again with that finer rule (at least 2 NQ points; from the trial: a
+Newton iteration or two), and the trial is accepted only if 2 x the change meets tol
+too.  Once a check has failed, the later trials integrate with twice the points
+(``nq`` of the result says which rule it has), and the prediction of the next trial
+goes on from the discretization estimate.  The check solves are counted in ``cost``
+and listed in ``quadrature_checks``.
+
+Limits (measured, not proven)
+-----------------------------
+* Features of g along the solution narrower than the elements: the search raises the
+  Gauss points, not the number of elements, so the bubble estimate can stay in its
+  pre-asymptotic range.  A stiffness pulse exp(-((psi - 2) / 0.03)^2) (20 q of it, with
+  0.1 q^3) returned 3.7e-4 for tol 1e-4 at (3, 22) with 176 points (the LinearSystem
+  without the cubic term, whose search requires elements that resolve the data, 5e-6 at
+  (16, 18)); smoothed Coulomb friction 0.3 tanh(20 q') returned 2.5e-4, 1.1e-7 and 6.9e-10
+  for tol 1e-4, 1e-7 and 1e-10 (estimates 9 to 25x low).  Both fail a quadrature check on
+  the way, and every search with a failed check ends with an AccuracyWarning that says so
+  (5 of the 40 cases below too, all of the flap-lag blade, whose results met tol).  The linear search's remedy, elements
+  that resolve the data, would ask a data test of every candidate mesh against the error
+  system of the last trial; not done.
+* A linear g posed as a NonlinearSystem takes the LinearSystem's trials only where the
+  linear search's resolution guard and data check do not act: the guard here always looks
+  (the linearization is given by callables), so q'' + 0.1 q' + 1e6 q = cos psi at tol
+  1e-8 cost 4207 against 82.
 
 Trials and cost
 ---------------
@@ -65,11 +85,12 @@ Measured (``python benchmarks/error_control_nonlinear.py``, 10 problems x tol = 
 a 2-DOF system and the flap-lag blade at four (mu, nu_zeta); true errors against
 single shooting, DOP853 at rtol 1e-13): the true error met tol in all 40 cases
 (without the quadrature check, 5 flap-lag cases missed it, by up to 12x).  The
-cost is not within the 2x of the linear search: median 2.2 times the cheapest fixed
-(NT, NS) with NQ = NS that meets tol, 25 of 40 above 2x, worst 4.9x; the smooth
+cost is not within the 2x of the linear search: median 2.25 times the cheapest fixed
+(NT, NS) with NQ = NS that meets tol, 26 of 40 above 2x, worst 4.5x; the smooth
 problems median 2.0 (the linear search's misses, see :mod:`rotortfe.adaptive`), the
-flap-lag blade more, for the check solves and the finer rule they lead to.  A linear
-g posed as a NonlinearSystem takes the same trials as the LinearSystem (tested).
+flap-lag blade more, for the check solves and the finer rule they lead to.  On Eq. 49 and
+random linear systems posed as NonlinearSystems the search takes the LinearSystem's trials
+(tested; see Limits for where it does not).
 """
 
 import warnings
@@ -80,10 +101,10 @@ import numpy as np
 from . import _validate
 from ._memo import last_psi
 from .adaptive import (DATA_TRIGGER, PERIODIC_SEARCH, _check_tol, _data_extent, _periodic_amplification, _search,
-                       _trial_estimate, data_error)
+                       _trial_estimate, data_error, data_harmonics, fine_rule)
 from .errors import AccuracyWarning, ConvergenceError, InputTypeError, NoUniquePeriodicSolution
 from .nonlinear import NonlinearPeriodicResult, _Perturbation, periodic_nonlinear
-from .periodic import RCOND_MIN
+from .periodic import _METHODS, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem
 
 __all__ = ["AdaptiveNonlinearPeriodicResult", "error_system", "periodic_nonlinear_adaptive", "NONLINEAR_OPTIONS"]
@@ -218,6 +239,10 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
     system.check_periodic()
     tol, nt_max, nt_multiple = _check_tol(tol, nt_max, nt_multiple)
+    if nq is not None:  # (each trial checks nq >= NS - 1 against its own NS)
+        nq = _validate.count(nq, "nq", minimum=1)
+    _validate.choice(method, "method", _METHODS)
+    rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
     if newton_tol is None:
         newton_tol = min(1e-12, 0.01 * tol)
     newton_tol = _validate.real(newton_tol, "newton_tol", minimum=0.0, strict_min=True, maximum=1.0)
@@ -254,20 +279,27 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
     estimated = []
     floor_nt = []
 
+    harmonics = []  # of the pilot's error system (data_harmonics), sizing the rules of the data test and checks
+
     def estimate(r):
         linear = error_system(system, r)
         extent = _data_extent(linear)
         est, sigma = _trial_estimate(linear, r, extent, tol, floor_nt, pilot=not estimated)
-        if 0.0 < est <= tol and not _rule_resolves(linear, r, extent, tol):
-            est = max(est, _QUADRATURE_SAFETY * quadrature_change(r))
-        estimated.append(est)
+        if not harmonics:
+            harmonics.append(data_harmonics(linear))
+        accepted = est
+        if 0.0 < est <= tol and not _rule_resolves(linear, r, extent, tol, harmonics[0]):
+            accepted = max(est, _QUADRATURE_SAFETY * quadrature_change(r, fine_rule(r.nq, r.nt, harmonics[0])))
+        estimated.append(accepted)
         if est == 0.0:
             return est, None, 0.0
-        return est, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
+        # the prediction goes on from the discretization estimate: after a failed check the next trial
+        # (with the finer rule) need not be much finer, and the check's change would mispredict it
+        return accepted, (np.log(est), sigma, r.nt, r.ns, 1.0), np.log(tol)
 
-    def quadrature_change(r):
-        """The change of r on its mesh with twice its Gauss points: the quadrature error of g (module docstring)."""
-        fine = nonlinear_solve(r.nt, r.ns, 2 * r.nq, r)
+    def quadrature_change(r, points):
+        """The change of r on its mesh with a finer Gauss rule: the quadrature error of g (module docstring)."""
+        fine = nonlinear_solve(r.nt, r.ns, max(points, 2 * r.nq), r)
         qmax = float(np.max(np.abs(r.q_nodes)))
         vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
         change = max(float(np.max(np.abs(fine.q_nodes - r.q_nodes))) / qmax,
@@ -283,18 +315,28 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
                                    least_nt=lambda: (lambda ns: floor_nt[0]) if floor_nt else None)
     for w in notes[id(r)]:
         warnings.warn(w.message, w.category, stacklevel=3)
+    failed = [c for c in checks if _QUADRATURE_SAFETY * c[3] > tol]
+    if failed:
+        nt, ns, nq_failed, change = failed[-1]
+        warnings.warn(
+            f"periodic(NonlinearSystem, tol={tol:.1e}): the Gauss rule missed features of g along the solution "
+            f"(on (NT, NS) = ({nt}, {ns}) with {nq_failed} points a finer rule changed it by {change:.1e}); the "
+            f"result (NT, NS, NQ) = ({r.nt}, {r.ns}, {r.nq}) passed its own check, but where g has features narrower "
+            "than the elements (a pulse in psi, a steep dependence on the state) the estimate can be optimistic "
+            "(module docstring, Limits): compare with a finer fixed mesh.", AccuracyWarning, stacklevel=3)
     cost += sum(nt * ns * system.nd for nt, ns, _, _ in checks)
     values = {f.name: getattr(r, f.name) for f in fields(NonlinearPeriodicResult)}
     return AdaptiveNonlinearPeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials,
                                            quadrature_checks=tuple(checks))
 
 
-def _rule_resolves(linear, r, extent, tol):
+def _rule_resolves(linear, r, extent, tol, harmonics):
     """True when r's Gauss rule integrates the data of its error system (g, dg/dq, dg/dq' along r)
-    well enough that no check solve is needed: the low moments by that rule and by 2 NQ + 8 points
-    agree to DATA_TRIGGER tol / amplification, as the linear search asks of C, K and F."""
+    well enough that no check solve is needed: the low moments by that rule and by the finer rule of
+    :func:`rotortfe.adaptive.fine_rule` (sized by the data's ``harmonics``) agree to DATA_TRIGGER
+    tol / amplification, as the linear search asks of C, K and F."""
     amplification = _periodic_amplification(extent, r)
-    return data_error(linear, r.nt, r.ns, r.nq, True, harmonics=0) <= DATA_TRIGGER * tol / max(1.0, amplification)
+    return data_error(linear, r.nt, r.ns, r.nq, True, harmonics) <= DATA_TRIGGER * tol / max(1.0, amplification)
 
 
 def _linearized_at_rest(system):
