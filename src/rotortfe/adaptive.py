@@ -155,8 +155,9 @@ and both kinds 1 of the 70 cases above 2 would stay above
 prediction from the pilot, not the estimator.  A search that instead picks the
 candidate of least expected cost (cost x (1 + 1.15 P(miss)), P from a normal
 spread of the pilot's prediction error, 1.4 and 2.1 log units as measured on the
-tuning sets for periodic and floquet) was tried in the replay: on 35 problems
-made for the test (280 cases per kind, seeds 9701-9730 and five models) it gave
+tuning sets for periodic and floquet) was tried in the replay
+(``benchmarks/error_control_expected_cost.py``): on 35 problems made for the
+test (280 cases per kind, seeds 9701-9730 and five models) it gave
 2 and 11 cases above 2 against 3 and 12, medians 1.45 and 1.58 against 1.52 and
 1.56 -- too little for a second search rule, not adopted.  A second trial that misses (slowly converging
 problems, an unresolved pilot) costs a third one; one that overshoots by a few
@@ -981,6 +982,15 @@ def _near_resonance(est, tol, rcond, amplification, pilot):
     return max(est, amplified, floor)
 
 
+def _result_change(new, old, period):
+    """How far periodic result ``new`` is from ``old`` on the same mesh, in the units of tol: the larger of
+    max_nodes |dq| / max|q| and max_ends |dq'| / max(max|q'|, 2 pi / T max|q|) (of ``old``)."""
+    qmax = float(np.max(np.abs(old.q_nodes)))
+    vmax = max(float(np.max(np.abs(old.qdot_ends))), 2 * np.pi / period * qmax)
+    return max(float(np.max(np.abs(new.q_nodes - old.q_nodes))) / qmax,
+               float(np.max(np.abs(new.qdot_ends - old.qdot_ends))) / vmax)
+
+
 def _trial_estimate(system, r, extent, tol, floor_nt, pilot):
     """(estimate, sigma) of one trial r of the periodic search: :func:`_periodic_estimate` with the
     near-resonance term (:func:`_near_resonance`); ``floor_nt`` (a list) receives the least NT whose
@@ -1040,10 +1050,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
 
     def check(r):  # the same mesh with a rule that resolves the data better (_DataGuard)
         fine = periodic_linear(system, r.nt, r.ns, fine_rule(r.nq, r.nt, data.harmonics), method, rcond_min)
-        qmax = float(np.max(np.abs(r.q_nodes)))
-        vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
-        return max(float(np.max(np.abs(fine.q_nodes - r.q_nodes))) / qmax,
-                   float(np.max(np.abs(fine.qdot_ends - r.qdot_ends))) / vmax)
+        return _result_change(fine, r, system.period)
 
     data = _DataGuard(system, tol, nq, True, lambda r: _periodic_amplification(extent, r), check,
                       "periodic(tol=...)")

@@ -42,9 +42,9 @@ misintegrate them: at mu = 0.35, tol = 1e-9, the estimate alone accepted (2, 20)
 with a true error of 1.3e-9.  So a trial whose estimate meets tol is first put to
 the data test of the linear search (:func:`rotortfe.adaptive.data_error` of its
 error system: the low moments of C, K and F by the trial's rule and by the finer
-rule of :func:`rotortfe.adaptive.fine_rule`, sized by the harmonics of the pilot's
-error system, against DATA_TRIGGER tol / amplification); if that fails, the trial's
-mesh is solved again with that finer rule (at least 2 NQ points; from the trial: a
+rule of :func:`rotortfe.adaptive.fine_rule`, sized for data with kinks (the error
+system's always have them, at the element ends), against DATA_TRIGGER tol /
+amplification); if that fails, the trial's mesh is solved again with that finer rule (at least 2 NQ points; from the trial: a
 Newton iteration or two), and the trial is accepted only if 2 x the change meets tol
 too.  Once a check has failed, the later trials integrate with twice the points
 (``nq`` of the result says which rule it has), and the prediction of the next trial
@@ -99,9 +99,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from . import _validate
-from ._memo import last_psi
-from .adaptive import (DATA_TRIGGER, PERIODIC_SEARCH, _check_tol, _data_extent, _periodic_amplification, _search,
-                       _trial_estimate, data_error, data_harmonics, fine_rule)
+from .adaptive import (DATA_SAMPLES_MAX, DATA_TRIGGER, PERIODIC_SEARCH, _check_tol, _data_extent,
+                       _periodic_amplification, _search, _result_change, _trial_estimate, data_error, fine_rule)
 from .errors import AccuracyWarning, ConvergenceError, InputTypeError, NoUniquePeriodicSolution
 from .nonlinear import NonlinearPeriodicResult, _Perturbation, periodic_nonlinear
 from .periodic import _METHODS, RCOND_MIN
@@ -112,6 +111,13 @@ __all__ = ["AdaptiveNonlinearPeriodicResult", "error_system", "periodic_nonlinea
 #: A trial whose estimate meets tol is accepted only if this times the change of its solution with
 #: twice the Gauss points meets tol too (module docstring).
 _QUADRATURE_SAFETY = 2.0
+
+#: The harmonics that size the finer rules of the data test and the check: the cap of
+#: :func:`rotortfe.adaptive.data_harmonics`.  The error system's data are built from q_h, whose
+#: derivative jumps at the element ends, so sampled over the period their spectrum never falls
+#: off: data_harmonics returned this cap for the pilot of all 10 benchmark problems, and took
+#: 8 ms (Duffing) to 85 ms (flap-lag) of searches of 22 ms and 167 ms.
+_ERROR_SYSTEM_HARMONICS = DATA_SAMPLES_MAX // 2
 
 #: Keyword arguments of periodic(NonlinearSystem, tol=...) besides nq and method.
 NONLINEAR_OPTIONS = ("nt_max", "nt_multiple", "solver", "max_iterations", "newton_tol", "x0")
@@ -136,35 +142,6 @@ class AdaptiveNonlinearPeriodicResult(NonlinearPeriodicResult):
     quadrature_checks: tuple = ()
 
 
-class _ErrorEquation:
-    """C, K and F of :func:`error_system` as methods of psi (n,): one evaluation of g and its
-    Jacobian serves the three (they are sampled at the same points)."""
-
-    def __init__(self, system, solution):
-        self.system, self.solution = system, solution
-        self._at = last_psi(self._evaluate)
-
-    def __reduce__(self):
-        return (type(self), (self.system, self.solution))
-
-    def _evaluate(self, psi):
-        psi = np.asarray(psi, dtype=float).reshape(-1)
-        # inside the elements the polynomial derivative (end_tol=0): the one the weak form integrates
-        q, qdot = self.solution.q(psi), self.solution.qdot(psi, end_tol=0.0)
-        g, dg_dq, dg_dqdot = self.system.residual_and_jacobians(q, qdot, psi)
-        forcing = np.einsum("nij,nj->ni", dg_dqdot, qdot) + np.einsum("nij,nj->ni", dg_dq, q) - g
-        return dg_dqdot, dg_dq, forcing
-
-    def damping(self, psi):
-        return self._at(psi)[0]
-
-    def stiffness(self, psi):
-        return self._at(psi)[1]
-
-    def forcing(self, psi):
-        return self._at(psi)[2]
-
-
 def error_system(system, solution):
     """The linear system whose discrete solution on ``solution``'s mesh is ``solution`` (module docstring).
 
@@ -186,7 +163,7 @@ def error_system(system, solution):
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
     if not isinstance(solution, NonlinearPeriodicResult):
         raise InputTypeError(f"`solution` must be a NonlinearPeriodicResult, got {type(solution).__name__}.")
-    e = _ErrorEquation(system, solution)
+    e = _Perturbation(system, solution, residual=True)
     return LinearSystem(system.M, e.damping, e.stiffness, e.forcing, system.period)
 
 
@@ -279,17 +256,13 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
     estimated = []
     floor_nt = []
 
-    harmonics = []  # of the pilot's error system (data_harmonics), sizing the rules of the data test and checks
-
     def estimate(r):
         linear = error_system(system, r)
         extent = _data_extent(linear)
         est, sigma = _trial_estimate(linear, r, extent, tol, floor_nt, pilot=not estimated)
-        if not harmonics:
-            harmonics.append(data_harmonics(linear))
         accepted = est
-        if 0.0 < est <= tol and not _rule_resolves(linear, r, extent, tol, harmonics[0]):
-            accepted = max(est, _QUADRATURE_SAFETY * quadrature_change(r, fine_rule(r.nq, r.nt, harmonics[0])))
+        if 0.0 < est <= tol and not _rule_resolves(linear, r, extent, tol, _ERROR_SYSTEM_HARMONICS):
+            accepted = max(est, _QUADRATURE_SAFETY * quadrature_change(r, fine_rule(r.nq, r.nt, _ERROR_SYSTEM_HARMONICS)))
         estimated.append(accepted)
         if est == 0.0:
             return est, None, 0.0
@@ -300,10 +273,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
     def quadrature_change(r, points):
         """The change of r on its mesh with a finer Gauss rule: the quadrature error of g (module docstring)."""
         fine = nonlinear_solve(r.nt, r.ns, max(points, 2 * r.nq), r)
-        qmax = float(np.max(np.abs(r.q_nodes)))
-        vmax = max(float(np.max(np.abs(r.qdot_ends))), 2 * np.pi / system.period * qmax)
-        change = max(float(np.max(np.abs(fine.q_nodes - r.q_nodes))) / qmax,
-                     float(np.max(np.abs(fine.qdot_ends - r.qdot_ends))) / vmax)
+        change = _result_change(fine, r, system.period)
         checks.append((r.nt, r.ns, r.nq, change))
         if _QUADRATURE_SAFETY * change > tol:
             rule[0] *= 2  # the later trials integrate g with the finer rule

@@ -879,28 +879,37 @@ def linearize(system, solution):
 class _Perturbation:
     """C = dg/dq' and K = dg/dq on a periodic solution, as methods of psi (n,) -> (n, ND, ND).
 
-    A class rather than closures, so that a linearized system pickles (process pools, sweep)
+    With ``residual``, also the forcing C q' + K q - g(q, q', psi) of the error equation
+    (:func:`rotortfe.adaptive_nonlinear.error_system`), from one evaluation of g and its Jacobian.
+    A class rather than closures, so that the system it makes pickles (process pools, sweep)
     when its NonlinearSystem and solution do.
     """
 
-    def __init__(self, system, solution):
-        self.system, self.solution = system, solution
-        self._jacobians = last_psi(self._evaluate)  # C and K are evaluated at the same points: one Jacobian evaluation
+    def __init__(self, system, solution, residual=False):
+        self.system, self.solution, self.residual = system, solution, residual
+        self._at = last_psi(self._evaluate)  # C, K (and F) are evaluated at the same points: one evaluation
 
     def __reduce__(self):
-        return (type(self), (self.system, self.solution))  # (the one-entry cache is not sent)
+        return (type(self), (self.system, self.solution, self.residual))  # (the one-entry cache is not sent)
 
     def _evaluate(self, psi):
         psi = np.asarray(psi, dtype=float).reshape(-1)
         solution = self.solution
+        q = solution.q(psi)
         qdot = solution.qdot(psi, end_tol=0.0) if _takes_end_tol(solution) else solution.qdot(psi)
-        return self.system.jacobians(solution.q(psi), qdot, psi)
+        if not self.residual:
+            return (*self.system.jacobians(q, qdot, psi), None)
+        g, dg_dq, dg_dqdot = self.system.residual_and_jacobians(q, qdot, psi)
+        return dg_dq, dg_dqdot, np.einsum("nij,nj->ni", dg_dqdot, qdot) + np.einsum("nij,nj->ni", dg_dq, q) - g
 
     def damping(self, psi):
-        return self._jacobians(psi)[1]
+        return self._at(psi)[1]
 
     def stiffness(self, psi):
-        return self._jacobians(psi)[0]
+        return self._at(psi)[0]
+
+    def forcing(self, psi):
+        return self._at(psi)[2]
 
 
 def _takes_end_tol(solution):
