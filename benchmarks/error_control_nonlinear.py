@@ -4,7 +4,7 @@ For every problem and tol = 1e-4, 1e-7, 1e-9, 1e-11 this runs the adaptive solve
 (:mod:`rotortfe.adaptive_nonlinear`), measures its true error against single
 shooting with DOP853 (rtol 1e-13, started from a fine TFE solution and converged
 to 1e-12), and compares its cost (NS*ND*NT unknowns over all trials and quadrature
-checks) with the cheapest fixed (NT, NS), NT 1..32, NS 2..24, with the default
+checks) with the cheapest fixed (NT, NS), NT 1..64, NS 2..24, with the default
 rule NQ = NS, whose true error meets tol, and counts the searches that ended with an
 AccuracyWarning (a failed quadrature check on the way).  ``--unchecked`` also runs the search
 without the quadrature check, to show what the check is for.
@@ -20,6 +20,7 @@ import argparse
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -28,8 +29,10 @@ from rotortfe import adaptive_nonlinear
 from rotortfe.reference import periodic_error
 from rotortfe.reference_nonlinear import periodic_shooting
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import error_control  # noqa: E402  (its cheapest-fixed-mesh scan and grid)
+
 TOLS = (1e-4, 1e-7, 1e-9, 1e-11)
-GRID = sorted(((nt, ns) for nt in range(1, 33) for ns in range(2, 25)), key=lambda c: (c[0] * c[1], c[1]))
 
 
 def _two_dof(q, qd, psi):
@@ -60,21 +63,6 @@ def reference(system):
     return periodic_shooting(system, fine, rtol=1e-13, atol=1e-14, tol=1e-12)
 
 
-def cheapest(system, ref, tol, cache):
-    """Unknowns of the cheapest fixed (NT, NS) of GRID (NQ = NS) whose true error meets tol, or None."""
-    for nt, ns in GRID:
-        if (nt, ns) not in cache:
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", rt.errors.AccuracyWarning)
-                    cache[(nt, ns)] = periodic_error(rt.periodic(system, nt, ns), ref)
-            except rt.errors.RotorTFEError:
-                cache[(nt, ns)] = np.inf
-        if cache[(nt, ns)] <= tol:
-            return nt * ns * system.nd
-    return None
-
-
 def run(limit=None, tols=TOLS, unchecked=False):
     cases = []
     for label, system in problems()[:limit]:
@@ -88,7 +76,8 @@ def run(limit=None, tols=TOLS, unchecked=False):
             seconds = time.perf_counter() - t0
             warned = any(issubclass(w.category, rt.errors.AccuracyWarning) for w in caught)
             true = periodic_error(r, ref)
-            best = cheapest(system, ref, tol, cache)
+            best = error_control.cheapest(lambda nt, ns: periodic_error(rt.periodic(system, nt, ns), ref), cache, tol,
+                                          system.nd)
             case = {"problem": label, "tol": tol, "true_error": true, "estimate": r.error_estimate, "cost": r.cost,
                     "cheapest": best, "ratio": r.cost / best if best else np.inf, "mesh": (r.nt, r.ns, r.nq),
                     "checks": len(r.quadrature_checks), "warned": warned, "seconds": seconds}
