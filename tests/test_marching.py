@@ -496,7 +496,8 @@ def test_the_march_says_why_it_stopped_and_how_far_from_periodic_it_is():
     # the paper's rule stops Eq. 49 on (2, 2) at revolution 6, 1.1 % from the periodic state of the same
     # discrete equations; nothing in the result said so
     system = rt.models.flapping()
-    rough = rt.march(system, [0.0], [0.0], 2, 2, until_periodic=True)
+    with pytest.warns(rt.errors.AccuracyWarning, match="from the periodic state"):
+        rough = rt.march(system, [0.0], [0.0], 2, 2, until_periodic=True)
     assert rough.stopped_by == "change stopped decreasing" and 5e-3 < rough.periodic_gap < 5e-2
     star = rt.periodic(system, 2, 2)
     s_end = np.concatenate([rough.q_end, rough.qdot_end])
@@ -506,7 +507,8 @@ def test_the_march_says_why_it_stopped_and_how_far_from_periodic_it_is():
     assert settled.stopped_by == "change zero" and settled.periodic_gap < 1e-12
     assert settled.revolutions == 20  # (the README's example prints 20, 'change zero', ~1e-16)
     assert rt.march(system, [0.0], [0.0], 4, 8, revolutions=3).stopped_by == "revolutions"
-    capped = rt.march(system, [0.0], [0.0], 4, 8, until_periodic=True, max_revolutions=2)
+    with pytest.warns(rt.errors.AccuracyWarning, match=r"stopped \(max_revolutions\) after 2 revolutions"):
+        capped = rt.march(system, [0.0], [0.0], 4, 8, until_periodic=True, max_revolutions=2)
     assert capped.stopped_by == "max_revolutions" and capped.revolutions == 2
     # no unique periodic state (undamped, a multiplier at 1): no gap
     assert rt.march(rt.LinearSystem(1.0, 0.0, 1.0), [1.0], [0.0], 4, 8).periodic_gap is None
@@ -598,3 +600,32 @@ def test_one_dof_condensation_is_bit_identical_on_random_systems():
         general = marching._condense(B, f, s.M, rt.systems.inverse_mass(s.M), sums=sums)
         fast = marching._condense_one_dof(eb, h, m, C[:, :, 0, 0], K[:, :, 0, 0], f)
         assert all(np.array_equal(a, b) for a, b in zip(fast, general)), (m, T, nt, ns, eb.nq)
+
+
+def test_until_periodic_warns_when_the_rule_stops_away_from_the_periodic_state():
+    # the paper's rule stalls at NT = NS = 2 after 6 revolutions, 1.1e-2 from the periodic state; it
+    # returned that with stopped_by 'change stopped decreasing' and no word
+    s = rt.models.flapping()
+    with pytest.warns(rt.errors.AccuracyWarning, match=r"stopped \(change stopped decreasing\) after 6 "
+                      r"revolutions, but its end state is 1\.1e-02 \(relative\) from the periodic state"):
+        r = rt.march(s, [0.0], [0.0], 2, 2, until_periodic=True)
+    assert r.periodic_gap > rt.marching.UNTIL_PERIODIC_GAP
+
+
+def test_until_periodic_is_silent_where_the_march_settles():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = rt.march(rt.models.flapping(), [0.0], [0.0], 4, 8, until_periodic=True)
+        table = rt.studies.convergence.convergence_table("marching", nts=(2, 4), nss=(2, 8), repeats=1)
+    assert r.periodic_gap < 1e-14
+    assert len(table) == 4  # (2, 2) stalls, but the paper's procedure is what the table reproduces
+
+
+@pytest.mark.parametrize("c, match", [(-0.1, r"after 3 revolutions, but its end state is 2\.6e\+00"),
+                                      (0.0, "no unique periodic state")])
+def test_until_periodic_warns_for_unstable_and_resonant_systems(c, match):
+    s = rt.LinearSystem(1.0, c, 1.0, F=lambda p: np.cos((2.0 if c else 1.0) * p)[:, None])
+    with pytest.warns(rt.errors.AccuracyWarning, match=match):
+        rt.march(s, [0.0], [0.0], 8, 8, until_periodic=True)

@@ -52,7 +52,7 @@ from .element import (
     pattern_blocks,
     system_period,
 )
-from .errors import NumericalError, SingularMatrixError
+from .errors import AccuracyWarning, NumericalError, SingularMatrixError
 from .systems import LinearSystem, NonlinearSystem, _dof_scales, inverse_mass
 
 __all__ = [
@@ -741,6 +741,31 @@ class MarchResult(ReadOnlyArrays):
     periodic_gap: Any
 
 
+#: march(until_periodic=True) warns when its end state is farther than this (relative, MarchResult.periodic_gap)
+#: from the periodic state of the same discrete equations.  A march that settles ends 1e-17 ... 2e-13 from it
+#: (Eq. 49 on the paper's grid, and mu 0.5 ... 1.3); the paper's stopping rule stalled 1.1e-2 from it at
+#: NT = NS = 2, and an unstable system stops after three periods, arbitrarily far.
+UNTIL_PERIODIC_GAP = 1e-8
+
+
+def _warn_if_not_settled(gap, stopped_by, revolutions):
+    # the result looks like a periodic state (stopped_by says the change stopped decreasing) and
+    # was returned without a word when it was tens of per cent from it
+    if gap is not None and gap <= UNTIL_PERIODIC_GAP:
+        return
+    if gap is None:
+        where = ("there is no unique periodic state of these discrete equations that it could approach (a "
+                 "multiplier of the period map at or near 1, or an overflowing product; rotortfe.floquet shows "
+                 "the multipliers)")
+    else:
+        where = (f"its end state is {gap:.1e} (relative) from the periodic state of the same discrete equations, "
+                 "which rotortfe.periodic solves for directly")
+    warnings.warn(
+        f"march(until_periodic=True) stopped ({stopped_by}) after {revolutions} revolutions, but {where}.  "
+        "The rule stops where the change of q(T) stops decreasing: early for complex multipliers, after "
+        "three periods for an unstable system.", AccuracyWarning, stacklevel=3)
+
+
 def _state(q0, qdot0, nd):
     q0 = _validate.array(np.atleast_1d(q0), "q0", shape=(nd,))
     qdot0 = _validate.array(np.atleast_1d(qdot0), "qdot0", shape=(nd,))
@@ -783,6 +808,10 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
 
     Warns
     -----
+    AccuracyWarning
+        With ``until_periodic``, when the march stops farther than :data:`UNTIL_PERIODIC_GAP`
+        (1e-8, relative) from the periodic state of the same discrete equations, or when there is
+        none it could approach (``periodic_gap`` None).
     AccuracyWarning
         When the element maps grow (a multiplier of their product over one period outside the
         unit circle) on a mesh that does not resolve a strongly damped mode or the fastest
@@ -868,6 +897,9 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     e0 = h * np.arange(nt * rev)
     psi = np.concatenate([[0.0], (e0[:, None] + 0.5 * h * (tau[None, :] + 1.0)).reshape(-1)])
     allstates = np.array(states)
+    gap = periodic_gap(tr.T, tr.g, states[0], s, system.period)
+    if until_periodic:
+        _warn_if_not_settled(gap, stopped_by, rev)
     return MarchResult(
         q_end=s[:nd].copy(),
         qdot_end=s[nd:].copy(),
@@ -881,5 +913,5 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         ns=ns,
         nq=nq,
         stopped_by=stopped_by,
-        periodic_gap=periodic_gap(tr.T, tr.g, states[0], s, system.period),
+        periodic_gap=gap,
     )

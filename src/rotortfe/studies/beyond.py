@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import _validate
 from ..errors import InputError
-from ..marching import march
+from .convergence import paper_march
 from ..models.flapping import flapping
 from ..models.synthetic import blade_chain
 from ..periodic import periodic
@@ -64,7 +64,7 @@ def work_precision(system=None, repeat=3):
     scale = (float(np.max(np.abs(ref.q(grid)))), float(np.max(np.abs(ref.qdot(grid)))))
     out = {"marching": [], "imposed periodicity": [], "solve_ivp shooting": [], "Fourier collocation": []}
     for nt, ns in ((2, 4), (4, 5), (4, 6), (8, 6), (8, 8), (16, 8)):
-        r, t = timed(lambda nt=nt, ns=ns: march(system, 0.0, 0.0, nt, ns, until_periodic=True), repeat)
+        r, t = timed(lambda nt=nt, ns=ns: paper_march(system, nt, ns), repeat)
         out["marching"].append({"setting": f"NT={nt} NS={ns} ({r.revolutions} rev)",
                                 "error": state_error(r.q_end, r.qdot_end, ref, scale), "seconds": t})
     for nt, ns in ((1, 4), (2, 4), (2, 6), (2, 8), (4, 8), (4, 10), (4, 12), (4, 14)):

@@ -8,12 +8,13 @@ whose keys mirror ``tables.json`` of the paper's transcription:
 
 import json
 import time
+import warnings
 from importlib import resources
 
 import numpy as np
 
 from .. import _validate
-from ..errors import InputError, InputTypeError
+from ..errors import AccuracyWarning, InputError, InputTypeError
 from ..marching import march
 from ..models.flapping import flapping
 from ..periodic import periodic
@@ -25,6 +26,7 @@ __all__ = [
     "convergence_table",
     "exact_end_state",
     "h_versus_p",
+    "paper_march",
     "tables",
     "paper_tables",
 ]
@@ -59,10 +61,22 @@ def exact_end_state(system=None, reference="fourier"):
     return np.concatenate([np.atleast_1d(r.q0), np.atleast_1d(r.qdot0)])
 
 
+def paper_march(system, nt, ns, nq=None):
+    """The paper's Table 1 procedure: march from rest until beta(2 pi) stops changing (a MarchResult).
+
+    :func:`rotortfe.march` with ``until_periodic=True``, without its warning that the march stopped
+    away from the periodic state: reproducing where the paper's rule stops is the point here, and
+    the tables report the distance as error.  Other warnings pass.
+    """
+    nd = system.nd
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", r"march\(until_periodic=True\) stopped", AccuracyWarning)
+        return march(system, np.zeros(nd), np.zeros(nd), nt, ns, nq=nq, until_periodic=True)
+
+
 def _solve(mode, system, nt, ns, nq):
     if mode == "marching":
-        nd = system.nd
-        r = march(system, np.zeros(nd), np.zeros(nd), nt, ns, nq=nq, until_periodic=True)
+        r = paper_march(system, nt, ns, nq)
         return r.q_end, r.qdot_end
     r = periodic(system, nt, ns, nq=nq)
     return r.q0, r.qdot0
