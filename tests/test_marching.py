@@ -629,3 +629,13 @@ def test_until_periodic_warns_for_unstable_and_resonant_systems(c, match):
     s = rt.LinearSystem(1.0, c, 1.0, F=lambda p: np.cos((2.0 if c else 1.0) * p)[:, None])
     with pytest.warns(rt.errors.AccuracyWarning, match=match):
         rt.march(s, [0.0], [0.0], 8, 8, until_periodic=True)
+
+
+def test_a_march_whose_period_map_overflows_returns_its_finite_result():
+    # q = 1 is the static solution of q'' - 100 q' + q = 1; the product of the element maps over the
+    # period (growth ~ e^(100 psi)) overflows, and the growth check raised numpy's LinAlgError from eigvals
+    # instead of returning the march (whose state roundoff drives to ~3e297: finite, and warned about)
+    s = rt.LinearSystem(1.0, -100.0, 1.0, 1.0)
+    with pytest.warns(rt.errors.AccuracyWarning, match="fastest growing mode"):
+        r = rt.march(s, [1.0], [0.0], 64, 8)
+    assert np.isfinite(r.q_end).all() and r.q.shape == (64 * 7 + 1, 1)

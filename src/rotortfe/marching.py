@@ -269,7 +269,10 @@ def _warn_if_unresolved_stiff_growth(system, T, nt, ns):
     from .floquet import check_stiff_modes
 
     with np.errstate(all="ignore"):
-        rho = np.abs(np.linalg.eigvals(product(T))).max()
+        Phi = product(T)
+    # an overflowing product grows by definition (eigvals raised LinAlgError on it: q'' - 100 q' + q = 1
+    # marched from its static solution q = 1, which the march returns exactly)
+    rho = np.abs(np.linalg.eigvals(Phi)).max() if np.isfinite(Phi).all() else np.inf
     if not np.isfinite(rho) or rho > 1.0:
         check_stiff_modes(system, nt, stacklevel=4, ns=ns)  # (the caller of march)
 
