@@ -115,3 +115,27 @@ def test_the_claimed_memory_is_a_lower_bound_of_the_peak(monkeypatch, name, mode
 def test_the_claimed_memory_of_newton_is_a_lower_bound_of_the_peak(monkeypatch):
     claimed, peak = _claimed_and_peak(monkeypatch, lambda: rt.periodic(duffing(), 200, 8))
     assert claimed <= peak
+
+
+@pytest.mark.parametrize("name", sorted(SOLVES))
+def test_an_element_order_far_too_high_is_refused_naming_ns(name, monkeypatch):
+    # the element tensors (nq ns^2) and the Gauss rule's eigenvalue problem (nq^2) do not depend on NT:
+    # (1, 3000) asked numpy for 201 GiB, nq = 10^7 for 728 TiB, and nq = 40000 was killed by the kernel
+    monkeypatch.setattr(element, "physical_memory", lambda: 2**30)
+    with pytest.raises(InputError, match=r"ns = 3000 shape functions .*`ns` must be <= \d+ here"):
+        SOLVES[name](rt.models.flapping(), 1, 3000)
+
+
+def test_the_largest_ns_and_nq_named_pass_and_one_more_is_refused(monkeypatch):
+    memory = 2**30
+    monkeypatch.setattr(element, "physical_memory", lambda: memory)
+    for argument, nq_of in (("ns", lambda ns, x: None), ("nq", lambda ns, x: x)):
+        with pytest.raises(InputError) as info:
+            element.check_counts(1, 3000 if argument == "ns" else 8, 10**6 if argument == "nq" else None)
+        largest = int(info.value.args[0].split(f"`{argument}` must be <= ")[1].split()[0])
+        ns_of = (lambda x: x) if argument == "ns" else (lambda x: 8)
+        element.check_counts(1, ns_of(largest), nq_of(8, largest) if argument == "nq" else None)
+        with pytest.raises(InputError, match=rf"`{argument}` must be <= {largest} here"):
+            element.check_counts(1, ns_of(largest + 1), nq_of(8, largest + 1) if argument == "nq" else None)
+    with pytest.raises(InputError, match=r"`ns` must be <= "):  # ns alone too large: ns is named, not nq
+        element.check_counts(1, 3000, 3000)

@@ -50,6 +50,7 @@ def check_counts(nt, ns, nq):
     nt = _validate.count(nt, "nt", minimum=1)
     ns = _validate.count(ns, "ns", minimum=2)
     if nq is None:
+        _check_rule_memory(ns, ns, "ns")
         return nt, ns, ns
     nq = _validate.count(nq, "nq", minimum=-(2**62))  # the type here; the range, with its reason, below
     if nq < max(1, ns - 1):
@@ -57,7 +58,38 @@ def check_counts(nt, ns, nq):
             f"`nq` must be >= ns - 1 = {ns - 1} Gauss points, got {nq}: fewer under-integrate the "
             f"inertia term int v' M q' (polynomial degree 2 ns - 4 = {2 * ns - 4})."
         )
+    _check_rule_memory(ns, nq, "nq")
     return nt, ns, nq
+
+
+def _rule_bytes(ns, nq):
+    # the reference tensors w H_i dH_j and w H_i H_j (2 NQ NS^2 floats) and a temporary of half that,
+    # and the eigenvalue problems of the companion matrices that give the Gauss points and the nodes
+    # (NQ^2 and NS^2 each, with LAPACK's copies and workspace: nq = 40000 with 12.8 GB of matrix
+    # was killed by the kernel on a 23.5 GiB machine)
+    return 8 * (3 * nq * ns * ns + 4 * nq * nq + 4 * ns * ns)
+
+
+def _check_rule_memory(ns, nq, argument):
+    """Refuse (NS, NQ) whose element tensors (:func:`reference_tensors`) cannot fit in RAM, whatever NT.
+
+    (1, 3000) asked numpy for 201 GiB and died in its MemoryError; nq = 10^7 for 728 TiB.
+    """
+    memory = physical_memory()
+    if memory is None or _rule_bytes(ns, nq) <= memory:
+        return
+    if _rule_bytes(ns, max(1, ns - 1)) > memory:  # the fewest Gauss points allowed do not fit either
+        argument = "ns"
+    size = (lambda x: _rule_bytes(x, x)) if argument == "ns" else (lambda x: _rule_bytes(ns, x))
+    lo, hi = 1, max(ns, nq)  # the largest value that fits: size(lo) <= memory < size(hi)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if size(mid) <= memory else (lo, mid)
+    what = (f"ns = {ns} shape functions (and as many Gauss points)" if argument == "ns" else
+            f"nq = {nq} Gauss points of ns = {ns} shape functions")
+    require_memory(_rule_bytes(ns, nq), what, argument, largest=lo, memory=memory,
+                   hint="the Gauss rule and the element tensors grow as nq^2 and nq ns^2; more elements (nt) of "
+                   "lower order cost far less")
 
 
 def check_memory(nt, ns, nd, floats_per_element):
