@@ -311,6 +311,23 @@ def test_fourier_bad_arguments(kwargs, error, name):
         fourier_periodic(flapping(), **kwargs)
 
 
+@pytest.mark.parametrize("gamma", [16.01, 20.0, 1e6, 1e10, 1e300, 1.7e308])
+def test_exact_hover_exponents_keep_their_digits_for_large_lock_numbers(gamma):
+    # -a + sqrt(a^2 - 1) cancelled: gamma = 1e8 gave -8.009e-8 for -8.000e-8, 1e10 gave 0 ("marginally
+    # stable"), and 1e300 overflowed to inf + nan j
+    import warnings
+    from fractions import Fraction
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        eta = exact_hover_exponents(gamma)
+    a = Fraction(gamma) / 16
+    # the roots of x^2 + 2 a x + 1: their product is 1 and their sum -2 a (exact rationals)
+    assert np.all(eta.imag == 0) and eta.real[0] > eta.real[1]
+    assert abs(float(Fraction(eta.real[0]) * Fraction(eta.real[1]) - 1)) < 4e-16
+    assert abs(float((Fraction(eta.real[0]) + Fraction(eta.real[1])) / (-2 * a) - 1)) < 4e-16
+
+
 def test_exact_hover_exponents_rejects_bad_gamma():
     with pytest.raises(InputError, match="`gamma`"):
         exact_hover_exponents(-1.0)

@@ -171,7 +171,8 @@ def exponent_order(eta):
     Rounding to 12 decimals makes the two members of a conjugate pair tie despite roundoff.
     """
     eta = np.asarray(eta)
-    return np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
+    with np.errstate(over="ignore", invalid="ignore"):  # |eta| > 1e296 rounds to +-inf, still in order
+        return np.lexsort((np.round(eta.imag, 12), -np.round(eta.real, 12)))
 
 
 #: Below this mode-by-mode rcond the smallest singular value of I - Phi is taken as well

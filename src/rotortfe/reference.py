@@ -391,8 +391,14 @@ def exact_hover_exponents(gamma):
     """
     gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     a = gamma / 16.0
-    root = 1j * np.sqrt(complex(1.0 - a * a))
-    eta = np.array([-a + root, -a - root])
+    if a <= 1.0:
+        root = 1j * np.sqrt((1.0 - a) * (1.0 + a))
+        eta = np.array([-a + root, -a - root])
+    else:
+        # the product of the real roots is 1: the small one as 1 / the large one, since -a + sqrt(a^2 - 1)
+        # cancelled (gamma = 1e10 gave 0, "marginally stable", for -8e-10) and a^2 overflowed (gamma = 1e300)
+        large = a + a * np.sqrt((1.0 - 1.0 / a) * (1.0 + 1.0 / a))
+        eta = np.array([-1.0 / large, -large], dtype=complex)
     return eta[exponent_order(eta)]
 
 
