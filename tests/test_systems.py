@@ -386,3 +386,41 @@ def test_the_complex_step_check_sees_a_term_that_acts_beyond_the_unit_states():
     b = rt.floquet(rt.linearize(exact, sol), 32, 8)
     assert a.stable and b.stable
     np.testing.assert_allclose(np.sort_complex(a.multipliers), np.sort_complex(b.multipliers), rtol=0, atol=1e-6)
+
+
+def test_an_ill_conditioned_mass_matrix_warns_and_a_light_dof_does_not():
+    # cond 2e11 (after unit-diagonal scaling) was accepted silently, and q' came out 185 % off on (8, 10)
+    import warnings
+
+    e = 1e-9
+    with pytest.warns(rt.errors.AccuracyWarning, match=r"`M` is ill-conditioned: .* is 2e\+09"):
+        rt.LinearSystem([[1.0, 1.0 - e], [1.0 - e, 1.0]], 0.1 * np.eye(2), np.diag([1.0, 3.0]))
+    with pytest.warns(rt.errors.AccuracyWarning, match="`M` is ill-conditioned"):
+        rt.NonlinearSystem([[1.0, 1.0 - e], [1.0 - e, 1.0]], lambda q, v, p: q + 0.1 * v)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a light DOF is a change of units, not ill-conditioning
+        rt.LinearSystem(np.diag([1e-11, 1.0]), 0.1 * np.eye(2), np.diag([1.0, 3.0]))
+        rt.LinearSystem([[1.0, 0.5], [0.5, 1.0]], 0.1 * np.eye(2), np.diag([1.0, 3.0]))
+
+
+def test_an_empty_mass_matrix_is_refused():
+    with pytest.raises(rt.errors.InputError, match=r"ND >= 1, got shape \(0, 0\)"):
+        rt.LinearSystem(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)))
+
+
+def test_a_complex_jacobian_or_a_non_numeric_g_is_refused():
+    # a complex Jacobian lost its imaginary part with only numpy's ComplexWarning; an object array
+    # from g died in numpy's "ufunc 'isfinite' not supported"
+    duff = lambda q, v, p: q + 0.1 * v + 0.5 * q**3 - np.cos(p)[:, None]  # noqa: E731
+    jac = lambda q, v, p: ((1 + 1.5 * q**2)[:, :, None] + 5j, np.full((len(p), 1, 1), 0.1 + 3j))  # noqa: E731
+    with pytest.raises(rt.errors.InputError, match=r"`jacobian` disagrees .* = 1\.21817\+5j against 1\.21817"):
+        rt.NonlinearSystem(1.0, duff, jacobian=jac)  # (the constructor's check cast it to float)
+    s = rt.NonlinearSystem(1.0, duff, jacobian=jac, check_jacobian=False)
+    with pytest.raises(rt.errors.InputTypeError, match="`jacobian` returned complex values"):
+        rt.periodic(s, 4, 6)
+    real = lambda q, v, p: ((1 + 1.5 * q**2)[:, :, None] + 0j, np.full((len(p), 1, 1), 0.1 + 0j))  # noqa: E731
+    np.testing.assert_allclose(rt.periodic(rt.NonlinearSystem(1.0, duff, jacobian=real), 4, 6).q0,
+                               rt.periodic(rt.NonlinearSystem(1.0, duff), 4, 6).q0, rtol=1e-12)
+    for g in (lambda q, v, p: np.array(q + 0.1 * v + 1, dtype=object), lambda q, v, p: np.full(q.shape, "a")):
+        with pytest.raises(rt.errors.InputTypeError, match="must return an array of real numbers"):
+            rt.periodic(rt.NonlinearSystem(1.0, g), 4, 6)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _validate
-from .errors import InputError, InputTypeError
+from .errors import AccuracyWarning, InputError, InputTypeError
 
 __all__ = ["LinearSystem", "NonlinearSystem"]
 
@@ -26,15 +26,28 @@ def _mass(M):
     M = _validate.array(M, "M")
     if M.ndim == 0:
         M = M.reshape(1, 1)
-    if M.ndim != 2 or M.shape[0] != M.shape[1]:
-        raise InputError(f"`M` must be a square (ND, ND) array, got shape {M.shape}.")
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
+        # (an empty M raised numpy's "cond is not defined on empty arrays")
+        raise InputError(f"`M` must be a square (ND, ND) array with ND >= 1, got shape {M.shape}.")
     cond = _scaled_condition(M)
     if not np.isfinite(cond) or cond > 1e12:
         raise InputError(
             f"`M` must be invertible (the end velocity is M^-1 times the end momentum, Eq. 34); "
             f"its condition number (after scaling its diagonal to 1) is {cond:.3g} (> 1e12)."
         )
+    if cond > MASS_CONDITION_WARN:
+        warnings.warn(
+            f"`M` is ill-conditioned: its condition number after scaling its diagonal to 1 is {cond:.3g} "
+            f"(> {MASS_CONDITION_WARN:.0e}).  The end velocities are M^-1 times the end momentum (Eq. 34), and "
+            "its roundoff is amplified: with M = [[1, 1 - e], [1 - e, 1]] q' came out 1e-7, 1e-5 and 1 (relative) "
+            "off for cond 2e7, 2e9 and 2e11, on any mesh.  Eliminate the nearly rigid combination of DOFs, "
+            "or check the results against a reference (rotortfe.reference).", AccuracyWarning, stacklevel=4)
     return _locked(M)
+
+
+#: A mass matrix whose condition number (DOFs scaled to a unit diagonal) exceeds this gets an
+#: AccuracyWarning when a system is built (the velocities lose digits, :func:`_mass`); above 1e12 it is refused.
+MASS_CONDITION_WARN = 1e8
 
 
 def _scaled_condition(M):
@@ -429,7 +442,9 @@ def _probe(g, candidate, nd, period, rtol):
             warnings.simplefilter("ignore")  # e.g. the ComplexWarning of a cast to float: caught below
             g0 = np.asarray(g(q, qdot, psi), dtype=float)
             jq, jv = candidate(q, qdot, psi)
-            given = np.concatenate([np.asarray(jq, dtype=float), np.asarray(jv, dtype=float)], axis=2)
+            # (complex kept: cast to float, the imaginary part of a wrong complex Jacobian passed the check)
+            given = np.concatenate([np.asarray(jq), np.asarray(jv)], axis=2)
+            given = given if given.dtype.kind == "c" else given.astype(float)
             fd = np.concatenate(_fd_jacobians(g, q, qdot, psi, unit_floor=True), axis=2)
     except Exception:  # noqa: BLE001 - any failure: cannot be checked here
         return None
@@ -537,8 +552,18 @@ def _checked_jacobians(out, n, nd, name, psi):
     want = (n, nd, nd)
     try:
         jq, jv = out
+        jq, jv = np.asarray(jq), np.asarray(jv)
+        if jq.dtype.kind == "c" or jv.dtype.kind == "c":
+            # (dtype=float dropped the imaginary part with only numpy's ComplexWarning, and the
+            # constructor's check, which silences warnings, passed it)
+            if np.any(jq.imag != 0) or np.any(jv.imag != 0):
+                raise InputTypeError(f"`{name}` returned complex values for real q, q', psi: the Jacobian of a "
+                                     "real g must be real.")
+            jq, jv = jq.real, jv.real
         jq = np.asarray(jq, dtype=float)
         jv = np.asarray(jv, dtype=float)
+    except InputTypeError:
+        raise
     except (TypeError, ValueError):
         raise InputError(
             f"`{name}` must return a pair (dg_dq, dg_dqdot) of arrays of shape {want}, got {_describe(out)}."
@@ -667,6 +692,10 @@ class NonlinearSystem:
 
     def _checked(self, out, n, name, what):
         out = np.asarray(out)
+        if out.dtype.kind not in "fciub":
+            # (an object array died in numpy's "ufunc 'isfinite' not supported"; converted here, the
+            # Newton solve then failed with a misleading NoUniquePeriodicSolution)
+            raise InputTypeError(f"`{name}` must return an array of real numbers (float64), got dtype {out.dtype}.")
         if out.dtype.kind == "c":
             # (a forcing written A exp(1j w psi) without .real: periodic() died in a raw numpy casting
             # error, march() returned a complex q_end)
