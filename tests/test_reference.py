@@ -412,3 +412,17 @@ def test_periodic_ivp_refuses_a_growth_that_buries_the_other_modes():
     # a moderate growth (2.9e5) is still resolved
     r = periodic_ivp(LinearSystem(1.0, 0.05, -4.0, F=1.0))
     assert r.q0[0] == pytest.approx(-0.25, rel=1e-9)
+
+
+def test_periodic_error_refuses_results_of_different_systems_and_non_results():
+    import rotortfe as rt
+    from rotortfe.reference import fourier_periodic, periodic_error
+
+    # a 1-DOF result against a 2-DOF reference broadcast to an "error" of 1.11; an int raised AttributeError
+    r = rt.periodic(rt.models.flapping(), 4, 6)
+    with pytest.raises(rt.errors.InputError, match=r"same system: .* \(20, 1\) against the reference's \(20, 2\)"):
+        periodic_error(r, fourier_periodic(rt.models.blade_chain(2)))
+    with pytest.raises(rt.errors.InputError, match="same period"):
+        periodic_error(r, fourier_periodic(rt.LinearSystem(1.0, 0.1, 1.0, lambda p: np.cos(2 * p)[:, None], period=np.pi)))
+    with pytest.raises(rt.errors.InputTypeError, match="`result` must be a periodic result"):
+        periodic_error(3, 4)

@@ -348,7 +348,7 @@ def check_resonance(system, nt, ns, nq, rcond, stacklevel=3):
 def _no_unique_solution(rcond, rcond_min):
     raise NoUniquePeriodicSolution(
         f"no unique periodic solution: the reciprocal condition number of I - Phi_h is {rcond:.3e} "
-        f"(< rcond_min = {rcond_min:.1e}); a Floquet multiplier is (nearly) 1, so the homogeneous "
+        f"(< rcond_min = {rcond_min:.3g}); a Floquet multiplier is (nearly) 1, so the homogeneous "
         "system has (nearly) a periodic solution of its own: resonance, or a DOF with neither stiffness "
         "nor damping (its displacement is free: a double multiplier at 1).",
         rcond=rcond,

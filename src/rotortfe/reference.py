@@ -630,9 +630,23 @@ def periodic_error(result, reference):
     ----------
     result : PeriodicResult
     reference : FourierPeriodicResult or IVPPeriodicResult
-        Anything with ``q(psi)`` and ``qdot(psi)`` returning (n, ND).
+        Anything with ``q(psi)`` and ``qdot(psi)`` returning (n, ND), of the same ND and period.
     """
+    for name, obj, attrs in (("result", result, ("psi_nodes", "q_nodes", "psi_ends", "qdot_ends", "period")),
+                             ("reference", reference, ("q", "qdot"))):
+        missing = [a for a in attrs if not hasattr(obj, a)]
+        if missing:  # (an int raised AttributeError: 'int' object has no attribute 'q')
+            raise InputTypeError(f"`{name}` must be a periodic result with {', '.join(attrs)}; "
+                                 f"{type(obj).__name__} has no {', '.join(missing)}.")
     q = reference.q(result.psi_nodes)
+    if np.shape(q) != np.shape(result.q_nodes):
+        # (a 1-DOF result against a 2-DOF reference broadcast to an "error" of 1.11)
+        raise InputError(f"`result` and `reference` must be of the same system: q at the nodes has shape "
+                         f"{np.shape(result.q_nodes)} against the reference's {np.shape(q)}.")
+    ref_period = getattr(reference, "period", None)
+    if ref_period is not None and not np.isclose(ref_period, result.period, rtol=1e-12, atol=0.0):
+        raise InputError(f"`result` and `reference` must have the same period, got {result.period!r} "
+                         f"and {ref_period!r}.")
     qmax = np.max(np.abs(q))
     eq = np.max(np.abs(result.q_nodes - q)) / qmax if qmax > 0 else np.max(np.abs(result.q_nodes))
     v = reference.qdot(result.psi_ends)
