@@ -464,3 +464,22 @@ def test_moment_trim_inflow_solves_momentum_theory_wherever_the_inflow_lies(mu, 
 def test_a_trim_beyond_the_models_range_raises_a_rotortfe_error():
     with pytest.raises(rotortfe.errors.ConvergenceError, match="mu = 2.2"):
         rotortfe.models.trim(2.2, method="moment")
+
+
+def test_classify_modes_keeps_a_conjugate_pair_under_one_label():
+    # nu_zeta = 0.3, mu = 0.6 (moment trim): a real mode took one of the two slots of a dof, and the
+    # lag pair (-0.0475 -+ 0.387i) came out as "flap, 0.613/rev" and "lag, 0.387/rev"
+    from rotortfe.studies.flaplag import classify_modes
+
+    eta = [-0.05 + 0.4j, -0.05 - 0.4j, 0.03, -0.3]
+    disp = np.array([[0.6, 0.6, 0.9, 0.45], [0.4, 0.4, 0.1, 0.55]], dtype=complex)  # flap, lag shares
+    disp[:, 0] *= np.exp(0.3j)
+    disp[:, 1] = np.conj(disp[:, 0])
+    vec = np.vstack([disp, np.ones((2, 4))])
+    modes = classify_modes(eta, vec)
+    # the share-maximizing split put one pair member under each dof; joined, the pair goes where the
+    # four labelled shares sum the most (lag: 0.8 + 0.9 + 0.45, against flap: 1.2 + 0.1 + 0.55)
+    assert [m["dof"] for m in modes] == ["lag", "lag", "flap", "flap"]
+    modes = classify_modes([-1 + 1j, -1 - 1j, -0.1 + 2j, -0.1 - 2j], np.vstack([np.diag([1.0, 1.0, 1.0, 1.0])[:2] + 0.1,
+                                                                                 np.ones((2, 4))]))
+    assert modes[0]["dof"] == modes[1]["dof"] and modes[2]["dof"] == modes[3]["dof"]

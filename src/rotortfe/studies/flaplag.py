@@ -82,12 +82,51 @@ def _winding(lin, vector, eta, nt, ns, dof):
     return int(np.round((turn[-1] - turn[0]) / (2 * np.pi)))
 
 
+def _conjugate_pairs(eta):
+    """Index pairs (k, j) of complex-conjugate exponents (a complex multiplier pair), each once."""
+    pairs, used = [], set()
+    for k in range(eta.size):
+        if k in used or not np.isfinite(eta[k]) or abs(eta[k].imag) <= 1e-9 * max(1.0, abs(eta[k])):
+            continue
+        gaps = np.abs(eta - np.conj(eta[k]))
+        gaps[[k, *used]] = np.inf
+        j = int(np.argmin(gaps))
+        if gaps[j] <= 1e-7 * max(1.0, abs(eta[k])):
+            pairs.append((k, j))
+            used.update((k, j))
+    return pairs
+
+
+def _join_pairs(eta, share, dof):
+    """Give both members of every conjugate pair one label (in place), keeping two modes per dof.
+
+    A pair's eigenvectors are conjugate, so their shares are equal, and the two are one
+    oscillation: the assignment could still split them where a dof's two slots went to a real
+    mode and a pair member (nu_zeta = 0.3, mu = 0.6: one pair listed as "flap, 0.613/rev" and
+    "lag, 0.387/rev").  A split pair (a in dof d1 with x, b in d2 with y) is joined by moving
+    a and b into d1 or d2 and x, y into the other, whichever keeps the larger sum of shares.
+    """
+    for _ in range(2 * len(eta)):  # each pass joins a split pair; moves can split another, rarely
+        split = [(a, b) for a, b in _conjugate_pairs(eta) if dof[a] != dof[b]]
+        if not split:
+            return
+        a, b = split[0]
+        d1, d2 = dof[a], dof[b]
+        x = next(k for k in range(len(dof)) if dof[k] == d1 and k != a)
+        y = next(k for k in range(len(dof)) if dof[k] == d2 and k != b)
+        keep1 = share[a, d1] + share[b, d1] + share[x, d2] + share[y, d2]
+        keep2 = share[a, d2] + share[b, d2] + share[x, d1] + share[y, d1]
+        pair_dof, other = (d1, d2) if keep1 >= keep2 else (d2, d1)
+        dof[[a, b]], dof[[x, y]] = pair_dof, other
+
+
 def classify_modes(exponents, eigenvectors, nd=2, names=("flap", "lag")):
     """Label the Floquet modes, two per dof, by the shares of their displacement eigenvectors.
 
     Each dof gets exactly two of the 2 ND modes (a conjugate pair, or two real
     exponents): the labelling that maximizes the sum of the labelled shares
-    (``scipy.optimize.linear_sum_assignment`` with every dof as two slots).  Labelling
+    (``scipy.optimize.linear_sum_assignment`` with every dof as two slots), with the two
+    members of a conjugate pair kept under one label (:func:`_join_pairs`).  Labelling
     each mode by its own largest share alone put all four flap-lag modes under "flap"
     where coupling is strong (gamma = 15, nu_zeta = 1.5, mu = 0.5: the lag pair's flap
     share is 0.60), so ``lag`` came out NaN and ``flap`` jumped to the lag mode's value.
@@ -120,6 +159,7 @@ def classify_modes(exponents, eigenvectors, nd=2, names=("flap", "lag")):
     modes, slots = linear_sum_assignment(-np.repeat(share, 2, axis=1))  # slot 2 d, 2 d + 1: dof d
     dof = np.empty(2 * nd, dtype=int)
     dof[modes] = slots // 2
+    _join_pairs(eta, share, dof)
     return [{"real": float(eta[k].real), "imag": float(eta[k].imag), "dof": names[dof[k]], "dof_index": int(dof[k]),
              "share": float(share[k, dof[k]])} for k in range(2 * nd)]
 
