@@ -2,8 +2,8 @@
 
 An equation labelled ``eqNN`` (for instance ``:label: eq49``) is numbered NN, so that
 the displayed number and every ``{eq}`` citation read "(49)" as in the paper.  Equations
-the book adds (any other label) are numbered B1, B2, ... in order of appearance, so that
-they cannot be mistaken for the paper's.
+the book adds (any other label) are numbered B1, B2, ... across the book, in the order
+Sphinx reads the pages, so that they cannot be mistaken for the paper's.
 """
 
 import re
@@ -24,7 +24,16 @@ class PaperMathDomain(MathDomain):
             logger.warning("duplicate label of equation %s, other instance in %s", labelid, other,
                            location=location)
         match = PAPER_LABEL.match(labelid)
-        number = int(match.group(1)) if match else f"B{self.env.new_serialno('eqno') + 1}"
+        if match:
+            number = int(match.group(1))
+        else:
+            # the lowest B number not yet taken in the whole book: env.new_serialno counts per page,
+            # and two pages each had a (B1)
+            taken = {n for _, n in self.equations.values() if isinstance(n, str)}
+            k = 1
+            while f"B{k}" in taken:
+                k += 1
+            number = f"B{k}"
         self.equations[labelid] = (docname, number)
 
 
