@@ -296,3 +296,22 @@ def test_book_without_its_packages_says_which_extra(monkeypatch, capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert "needs the Python package 'papermill'" in err and "rotortfe[book]" in err
+
+
+def test_summarized_warnings_prints_one_line_per_category(capsys):
+    import warnings
+
+    from rotortfe.cli import summarized_warnings
+    from rotortfe.errors import AccuracyWarning
+
+    with summarized_warnings("the test") as caught:
+        for k in range(5):
+            warnings.warn(f"point {k} is coarse", AccuracyWarning)
+        warnings.warn("once", UserWarning)
+    out = capsys.readouterr().out.splitlines()
+    assert len(caught) == 6
+    assert out == ["5 AccuracyWarnings in the test; the first: point 0 is coarse",
+                   "1 UserWarning in the test; the first: once"]
+    with summarized_warnings():
+        pass
+    assert capsys.readouterr().out == ""  # nothing warned: nothing printed

@@ -18,13 +18,16 @@ parameter (wrong type, out of range, not finite) into a :class:`ParameterError` 
 """
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
+import textwrap
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,7 +47,31 @@ __all__ = [
     "format_tables",
     "main",
     "run_notebooks",
+    "summarized_warnings",
 ]
+
+@contextlib.contextmanager
+def summarized_warnings(what="the calls of this cell"):
+    """Collect the warnings of a notebook cell's many solves; print one summary per category at the end.
+
+    A coarse mesh warns at every point of a sweep: flapping_stability at ``nt=1, ns=2`` printed
+    335 AccuracyWarning blocks, 307 of them in one cell, and buried its results.  Inside this
+    context they are counted instead, and after it one line per warning category gives the
+    count and the first message (printed to stdout, so that the summary is part of the cell's
+    output).  Nothing is printed when nothing warned.
+
+    Yields the list of caught ``warnings.WarningMessage`` (filled when the block ends).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield caught
+    by_category = {}
+    for w in caught:
+        by_category.setdefault(w.category.__name__, []).append(w)
+    for name, group in by_category.items():
+        head = f"{len(group)} {name}{'s' if len(group) > 1 else ''} in {what}; the first: "
+        print(textwrap.fill(head + str(group[0].message), 100, subsequent_indent="    "))
+
 
 # The reproducibility chapter reads the other executed notebooks' metadata: it runs last.
 LAST_NOTEBOOKS = ("reproducibility",)
