@@ -128,7 +128,7 @@ def test_bad_arguments_with_tol():
     with pytest.raises(InputError, match="`tol` must be >= 1e-11"):
         rt.periodic(s, tol=1e-13)
     # checked before any trial (nq = 0 was taken as "the default", rcond_min = NaN silently)
-    for kwargs, match in (({"nq": 0}, "`nq` must be >= 1"), ({"rcond_min": float("nan")}, "rcond_min"),
+    for kwargs, match in (({"nq": 0}, "`nq` must be >= 23 with `tol`"), ({"rcond_min": float("nan")}, "rcond_min"),
                           ({"rcond_min": 2.0}, "`rcond_min` must be <= 1"), ({"method": "lu"}, "`method`")):
         with pytest.raises(InputError, match=match):
             rt.periodic(s, tol=1e-6, **kwargs)

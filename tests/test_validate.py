@@ -21,3 +21,25 @@ def test_count_messages_for_floats_and_other_types():
     with pytest.raises(InputError, match="`ns` must be >= 2"):
         _validate.count(1, "ns", minimum=2)
     assert _validate.count(np.int64(3), "nt") == 3
+
+
+def test_outside_review_inputs_get_package_errors_naming_the_argument():
+    # each of these raised a bare Python/numpy error, was silently ignored or taken as something else
+    import rotortfe as rt
+
+    b = rt.models.flapping()
+    eq49 = lambda m: rt.models.flapping(gamma=11.2, mu=m)  # noqa: E731
+    with pytest.raises(rt.errors.InputTypeError, match=r"`bracket\[0\]` must be a real number, got str"):
+        rt.stability_boundary(eq49, ("1", "2"), nt=8, ns=12)  # float() took the strings
+    with pytest.raises(rt.errors.InputTypeError, match="`max_revolutions` applies with until_periodic=True only"):
+        rt.march(b, [0.0], [0.0], 4, 6, max_revolutions=3)  # was ignored
+    for call in (lambda: rt.periodic(b, tol=1e-10, nq=3), lambda: rt.floquet(b, tol=1e-10, nq=22)):
+        with pytest.raises(rt.errors.InputError, match=r"`nq` must be >= 23 with `tol`, got"):
+            call()  # failed mid-search, naming an NS the caller never chose
+    assert rt.periodic(b, tol=1e-8, nq=30).nq == 30
+    with pytest.raises(rt.errors.InputError, match="coefficients of Eq. \\(49\\) overflow"):
+        rt.models.flapping(mu=1e200)  # Python's OverflowError
+    sol = rt.periodic(b, 4, 6)
+    with pytest.raises(rt.errors.InputError, match="`psi` = 1e\\+300 is too far from 0"):
+        sol.qdot([1e300])  # returned qdot(0) while q interpolated
+    np.testing.assert_allclose(sol.q([2 * np.pi * 1e6]), sol.q([0.0]), atol=1e-9)

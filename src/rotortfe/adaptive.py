@@ -542,6 +542,19 @@ def _check(system, tol, nt_max, nt_multiple):
     return _check_tol(tol, nt_max, nt_multiple)
 
 
+def _check_nq(nq):
+    """A fixed ``nq`` of a search: every candidate NS (up to NS_RANGE[1]) needs nq >= NS - 1."""
+    if nq is None:
+        return None
+    nq = _validate.count(nq, "nq", minimum=-(2**62))  # the type here; the range, with its reason, below
+    if nq < NS_RANGE[1] - 1:
+        # (nq = 3 failed mid-search with "`nq` must be >= ns - 1 = 6", an NS the caller never chose)
+        raise _validate.InputError(
+            f"`nq` must be >= {NS_RANGE[1] - 1} with `tol`, got {nq}: the search tries NS up to {NS_RANGE[1]}, "
+            "and NS shape functions need nq >= NS - 1 Gauss points.  Leave nq=None (NQ = NS for every trial).")
+    return nq
+
+
 def _check_tol(tol, nt_max, nt_multiple):
     tol = _validate.real(tol, "tol", minimum=1e-11, maximum=0.1)
     nt_multiple = _validate.count(nt_multiple, "nt_multiple", minimum=1)
@@ -1031,6 +1044,7 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
         A PeriodicResult with ``tol``, ``error_estimate``, ``cost``, ``trials``.
     """
     tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
+    nq = _check_nq(nq)
     _validate.choice(method, "method", _METHODS)
     rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
 
@@ -1079,6 +1093,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
         A FloquetResult with ``tol``, ``error_estimate``, ``cost``, ``trials``.
     """
     tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
+    nq = _check_nq(nq)
 
     corrections = {}
     notes = {}  # id(trial) -> the warnings of its decomposition

@@ -99,7 +99,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from . import _validate
-from .adaptive import (DATA_SAMPLES_MAX, DATA_TRIGGER, PERIODIC_SEARCH, _check_tol, _data_extent,
+from .adaptive import (DATA_SAMPLES_MAX, DATA_TRIGGER, PERIODIC_SEARCH, _check_nq, _check_tol, _data_extent,
                        _periodic_amplification, _search, _result_change, _trial_estimate, data_error, fine_rule)
 from .errors import AccuracyWarning, ConvergenceError, InputTypeError, NoUniquePeriodicSolution
 from .nonlinear import NonlinearPeriodicResult, _Perturbation, periodic_nonlinear
@@ -216,8 +216,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
         raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
     system.check_periodic()
     tol, nt_max, nt_multiple = _check_tol(tol, nt_max, nt_multiple)
-    if nq is not None:  # (each trial checks nq >= NS - 1 against its own NS)
-        nq = _validate.count(nq, "nq", minimum=1)
+    nq = _check_nq(nq)
     _validate.choice(method, "method", _METHODS)
     rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
     if newton_tol is None:

@@ -624,9 +624,11 @@ def stability_boundary(make_system, bracket, *, nt, ns, nq=None, xtol=1e-12, rto
     if not callable(make_system):
         raise _validate.InputTypeError("`make_system` must be a callable x -> LinearSystem.")
     try:
-        a, b = (float(v) for v in bracket)
+        a, b = bracket
     except (TypeError, ValueError):
-        raise _validate.InputTypeError("`bracket` must be a pair of numbers (a, b).") from None
+        raise _validate.InputTypeError(f"`bracket` must be a pair of numbers (a, b), got {bracket!r}.") from None
+    # (float() took the strings ('1', '2') that every other real argument refuses)
+    a, b = _validate.real(a, "bracket[0]"), _validate.real(b, "bracket[1]")
     if not (np.isfinite(a) and np.isfinite(b)) or a >= b:
         raise InputError(f"`bracket` must be finite with a < b, got ({a}, {b}).")
     nt, ns, nq = check_counts(nt, ns, nq)

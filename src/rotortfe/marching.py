@@ -848,6 +848,9 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     # (the cap is until_periodic's: revolutions=1000 alone was refused as "`max_revolutions` must be >= 1000")
     max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions if until_periodic else 1)
     if not until_periodic:
+        if max_revolutions != 500:  # (it was ignored without a word, as floquet(nt_max=) without tol is not)
+            raise _validate.InputTypeError("`max_revolutions` applies with until_periodic=True only; without it "
+                                           "the march runs exactly `revolutions` periods.")
         max_revolutions = max(max_revolutions, revolutions)
     if revolutions > 1 or until_periodic:
         # every revolution reuses the element matrices of psi in [0, T]: a forcing cos(1.3 psi) with

@@ -238,6 +238,14 @@ class PeriodicResult(ReadOnlyArrays):
         if psi.ndim != 1:
             raise _validate.InputError(f"`psi` must be 1-dimensional, got shape {psi.shape}.")
         h = self.period / self.nt
+        # reduced modulo the period, psi keeps ~eps |psi| / h of the element: past 1e-3 of it the
+        # element end is not known (qdot(1e300) returned qdot(0), while q interpolated)
+        far = np.abs(psi) > 1e-3 * h / np.finfo(float).eps
+        if far.any():
+            raise _validate.InputError(
+                f"`psi` = {float(psi[far][0]):.3g} is too far from 0 for this mesh: reduced modulo the period it "
+                f"keeps less than 1e-3 of an element; |psi| must be <= {1e-3 * h / np.finfo(float).eps:.3g} "
+                "(reduce it modulo the period first, in higher precision if needed).")
         x = np.mod(psi, self.period) / h
         e = np.minimum(np.floor(x).astype(int), self.nt - 1)
         tau = 2.0 * (x - e) - 1.0

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate
+from ..errors import InputError
 from ..systems import LinearSystem
 
 __all__ = ["flapping"]
@@ -98,6 +99,19 @@ def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_be
     lambda_i = _validate.real(lambda_i, "lambda_i")
     lambda_in = _validate.real(lambda_in, "lambda_in")
     nu_beta = _validate.real(nu_beta, "nu_beta", minimum=0.0, strict_min=True)
+    try:
+        eq49 = _coefficients(gamma, mu, theta, lambda_i, lambda_in, nu_beta)
+    except OverflowError:  # (mu = 1e200: Python's float power raised it bare)
+        eq49 = None
+    if eq49 is None or not np.all(np.isfinite([eq49.c0, eq49.c1, eq49.k1, eq49.k2, eq49.f0, eq49.f1, eq49.f2,
+                                               eq49.f3])):
+        raise InputError(f"the coefficients of Eq. (49) overflow for gamma = {gamma:g}, mu = {mu:g}, theta = {theta:g}, "
+                         f"lambda_i = {lambda_i:g}, lambda_in = {lambda_in:g}, nu_beta = {nu_beta:g}: give "
+                         "physically sized values (mu is the advance ratio, order 1).")
+    return LinearSystem(M=np.eye(1), C=eq49.damping, K=eq49.stiffness, F=eq49.forcing, period=2 * np.pi)
+
+
+def _coefficients(gamma, mu, theta, lambda_i, lambda_in, nu_beta):
     g8 = gamma / 8.0
     inflow = 1.46 * np.sqrt(nu_beta) * lambda_i
     # the equation's Fourier coefficients, multiplied out once: F = f0 + (f1 + f2 sin psi) sin psi
@@ -109,5 +123,4 @@ def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_be
     f1 = g8 * (8.0 / 3.0 * mu * theta + 2.0 * mu * lambda_in)
     f2 = g8 * 2.0 * mu**2 * theta
     f3 = float(g8 * inflow)
-    eq49 = _Eq49(c0, c1, k1, k2, f0, f1, f2, f3)
-    return LinearSystem(M=np.eye(1), C=eq49.damping, K=eq49.stiffness, F=eq49.forcing, period=2 * np.pi)
+    return _Eq49(c0, c1, k1, k2, f0, f1, f2, f3)
