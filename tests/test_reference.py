@@ -426,3 +426,23 @@ def test_periodic_error_refuses_results_of_different_systems_and_non_results():
         periodic_error(r, fourier_periodic(rt.LinearSystem(1.0, 0.1, 1.0, lambda p: np.cos(2 * p)[:, None], period=np.pi)))
     with pytest.raises(rt.errors.InputTypeError, match="`result` must be a periodic result"):
         periodic_error(3, 4)
+
+
+def test_the_ivp_references_refuse_rtol_below_dop853s_floor_and_evaluate_like_the_other_results():
+    # rtol = 1e-20 passed scipy's "rtol too small" UserWarning on; the IVP result raised raw numpy
+    # errors for [] ("need at least one array"), [1j] and ['a'] where the other results do not
+    import rotortfe as rt
+    from rotortfe.reference import periodic_ivp, transition_matrix_ivp
+    from rotortfe.reference_nonlinear import periodic_shooting
+
+    b = rt.models.flapping()
+    for call in (lambda: periodic_ivp(b, rtol=1e-20), lambda: transition_matrix_ivp(b, rtol=1e-15),
+                 lambda: periodic_shooting(rt.NonlinearSystem(1.0, lambda q, v, p: q + 0.1 * v), rtol=1e-16)):
+        with pytest.raises(InputError, match="`rtol` must be >= 2.2"):
+            call()
+    r = periodic_ivp(b)
+    assert r.q([]).shape == (0, 1) and r.qdot([]).shape == (0, 1)
+    assert rt.periodic(b, 4, 6).q([]).shape == (0, 1)
+    for bad, exc in (([1j], InputTypeError), (["a"], InputTypeError), ([np.nan], InputError)):
+        with pytest.raises(exc, match="`psi`"):
+            r.q(bad)

@@ -86,9 +86,14 @@ def _check_system(system):
 
 
 def _check_tolerances(rtol, atol):
-    rtol = _validate.real(rtol, "rtol", minimum=0.0, maximum=1.0, strict_min=True, strict_max=True)
+    # solve_ivp raises rtol below 100 eps to that, with a UserWarning (rtol = 1e-20 passed it on)
+    rtol = _validate.real(rtol, "rtol", minimum=RTOL_MIN, maximum=1.0, strict_max=True)
     atol = _validate.real(atol, "atol", minimum=0.0, strict_min=True)
     return rtol, atol
+
+
+#: The least rtol of the solve_ivp references: DOP853's own floor (100 eps).
+RTOL_MIN = 100 * np.finfo(float).eps
 
 
 def _state_rhs(system, forced):
@@ -142,7 +147,7 @@ def transition_matrix_ivp(system, rtol=1e-13, atol=1e-15):
     Parameters
     ----------
     system : LinearSystem
-    rtol : float in (0, 1)
+    rtol : float in [RTOL_MIN, 1) (RTOL_MIN = 100 eps = 2.2e-14, DOP853's floor)
         Relative tolerance of DOP853 (scipy raises it to 100*eps if smaller).
     atol : float, > 0
         Absolute tolerance.
@@ -217,11 +222,13 @@ class IVPPeriodicResult(ReadOnlyArrays):
     _period: float
 
     def _state(self, psi):
-        psi = np.atleast_1d(np.asarray(psi, dtype=float))
-        if not np.all(np.isfinite(psi)):
-            raise InputError("`psi` must be finite.")
+        # (as the other results: [] gave numpy's "need at least one array to concatenate", [1j] a raw
+        # TypeError, ['a'] a raw ValueError)
+        psi = _validate.array(np.atleast_1d(psi), "psi").ravel()
+        if psi.size == 0:
+            return np.empty((0, 2 * self.q0.size))
         # the solution is periodic: fold psi into [0, T]
-        x = self._sol(np.mod(psi.ravel(), self._period))
+        x = self._sol(np.mod(psi, self._period))
         return x.reshape(-1, psi.size).T
 
     def q(self, psi):
@@ -248,7 +255,7 @@ def periodic_ivp(system, rtol=1e-13, atol=1e-15):
     Parameters
     ----------
     system : LinearSystem
-    rtol : float in (0, 1)
+    rtol : float in [RTOL_MIN, 1) (RTOL_MIN = 100 eps = 2.2e-14, DOP853's floor)
         Relative tolerance of DOP853.
     atol : float, > 0
         Absolute tolerance.

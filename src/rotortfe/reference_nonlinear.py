@@ -178,7 +178,7 @@ def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, 
         # a solution (periodic() accepts a shooting result as x0; now the other way round too)
         guess = np.concatenate([np.ravel(guess.q(np.zeros(1))), np.ravel(guess.qdot(np.zeros(1)))])
     x0 = np.zeros(2 * nd) if guess is None else _validate.array(guess, "guess", shape=(2 * nd,)).copy()
-    rtol = _validate.real(rtol, "rtol", minimum=0.0, strict_min=True)
+    rtol = _validate.real(rtol, "rtol", minimum=100 * np.finfo(float).eps)  # (solve_ivp's floor, with a warning)
     # (tol = -1 ran 25 iterations into a ConvergenceError, 'a' was a raw TypeError, atol = -1 scipy's ValueError)
     atol = _validate.real(atol, "atol", minimum=0.0, strict_min=True)
     tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True)
