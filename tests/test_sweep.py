@@ -215,3 +215,25 @@ def test_a_shut_down_executor_is_named():
     pool.shutdown()
     with pytest.raises(InputError, match="`executor` cannot run anything"):
         rt.sweep(power, {"base": [1]}, executor=pool, progress=False)
+
+
+def test_record_params_are_read_only_and_still_a_dict():
+    # the record is frozen, but r.params["x"] = 99 changed it
+    import copy
+    import json
+    import pickle
+
+    rec = Record({"x": 3}, 9)
+    with pytest.raises(TypeError, match="read-only"):
+        rec.params["x"] = 99
+    with pytest.raises(TypeError, match="read-only"):
+        rec.params.update(x=1)
+    assert rec.params == {"x": 3} and isinstance(rec.params, dict) and json.dumps(rec.params) == '{"x": 3}'
+    for back in (pickle.loads(pickle.dumps(rec)), copy.deepcopy(rec)):
+        assert back.params == {"x": 3}
+        with pytest.raises(TypeError):
+            back.params["x"] = 1
+    swept = rt.sweep(power, {"base": [2]}, progress=False)[0]
+    with pytest.raises(TypeError, match="read-only"):
+        swept.params["base"] = 5
+    assert swept.params == {"base": 2} and swept.value == power(base=2)

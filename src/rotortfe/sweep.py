@@ -35,6 +35,19 @@ from .errors import InputError, InputTypeError
 __all__ = ["Record", "grid_points", "sweep"]
 
 
+class Params(dict):
+    """A read-only dict (a record's parameters): json, ``**`` and pandas take it as a dict."""
+
+    def _read_only(self, *args, **kwargs):
+        raise TypeError("a sweep record's params are read-only (copy them: dict(record.params))")
+
+    __setitem__ = __delitem__ = __ior__ = _read_only
+    clear = pop = popitem = setdefault = update = _read_only
+
+    def __reduce__(self):  # (unpickling a dict subclass goes through __setitem__)
+        return (type(self), (dict(self),))
+
+
 @dataclass(frozen=True, eq=False)
 class Record:
     """One evaluated grid point.
@@ -45,7 +58,7 @@ class Record:
     Attributes
     ----------
     params : dict
-        The keyword arguments of the call (a copy of the grid point).
+        The keyword arguments of the call (a read-only copy of the grid point, a dict subclass).
     value : Any
         ``func(**params)``, or None if it raised.
     error : str or None
@@ -59,6 +72,10 @@ class Record:
     value: Any
     error: str | None = None
     traceback: str | None = None
+
+    def __post_init__(self):
+        # a read-only copy: the record is frozen, but r.params["x"] = 99 changed it
+        object.__setattr__(self, "params", Params(self.params))
 
     @property
     def ok(self):
