@@ -51,6 +51,7 @@ BAD = [
     ("imposed_periodicity", "spy_nss", [2]),
     ("basis_functions", "ns_plot_max", 99),
     ("reproducibility", "budget_s", -1.0),
+    ("reproducibility", "book_dir", "notebooks/"),  # the sources, with no papermill record: was "all True"
     ("flap_lag_derivation", "nu_beta", 0.5),  # a negative flap spring
     # a scalar or an empty list where a list is expected
     ("flap_lag_stability", "nu_zeta_values", 0.7),
