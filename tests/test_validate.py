@@ -43,3 +43,23 @@ def test_outside_review_inputs_get_package_errors_naming_the_argument():
     with pytest.raises(rt.errors.InputError, match="`psi` = 1e\\+300 is too far from 0"):
         sol.qdot([1e300])  # returned qdot(0) while q interpolated
     np.testing.assert_allclose(sol.q([2 * np.pi * 1e6]), sol.q([0.0]), atol=1e-9)
+
+
+def test_empty_study_inputs_and_non_str_grid_keys_are_refused_alike():
+    # critical_mu_curve([]) and convergence_table(nts=()) returned empty results where their siblings
+    # refuse; a list-form sweep grid took the key 1, which then failed at every point
+    import rotortfe as rt
+    from rotortfe.studies.convergence import convergence_table
+    from rotortfe.studies.stability import critical_mu_curve
+    from rotortfe.sweep import grid_points
+
+    with pytest.raises(InputError, match="`gammas` must hold at least one"):
+        critical_mu_curve([])
+    with pytest.raises(InputError, match="`nts` must hold at least one"):
+        convergence_table("periodic", nts=())
+    rows = convergence_table("periodic", nts=(n for n in (2, 4)), nss=[4], repeats=1)  # a generator is fine
+    assert [r["NT"] for r in rows] == [2, 4]
+    with pytest.raises(InputTypeError, match=r"`grid` point 0: keys must be parameter names \(str\), got 1"):
+        grid_points([{1: 2}])
+    with pytest.raises(InputTypeError, match="keys must be parameter names"):
+        rt.sweep(abs, [{1: 2}], progress=False)

@@ -111,6 +111,10 @@ def grid_points(grid):
         raise InputTypeError(
             "`grid` must be a dict of name -> values or an iterable of dicts of parameters."
         ) from None
+    for k, point in enumerate(points):
+        for name in point:
+            if not isinstance(name, str):  # (as in the dict form; the call then failed at every such point)
+                raise InputTypeError(f"`grid` point {k}: keys must be parameter names (str), got {name!r}.")
     return points
 
 

@@ -116,9 +116,14 @@ def convergence_table(
         # the paper's errors are of beta(2 pi) and beta'(2 pi): the velocity column compared q'
         # of DOF 0 with q of DOF 1 for a 2-DOF system (108.9 % for 5.2 %)
         raise InputError(f"convergence_table is for a 1-DOF system (the paper's Eq. 49), got ND = {system.nd}.")
+    counted = {}
     for name, counts in (("nts", nts), ("nss", nss)):
         if isinstance(counts, (str, bytes)) or not hasattr(counts, "__iter__"):
             raise InputTypeError(f"`{name}` must be a sequence of integers, got {counts!r}.")
+        counted[name] = list(counts)
+        if not counted[name]:  # (an empty table was returned)
+            raise InputError(f"`{name}` must hold at least one count, got none.")
+    nts, nss = counted["nts"], counted["nss"]
     if exact is None:
         exact = exact_end_state(system, reference)
     exact = _validate.array(exact, "exact", shape=(2,))

@@ -111,4 +111,6 @@ def critical_mu_curve(gammas, mu_max=2.5, nt=8, ns=12):
     gamma whose sweep does not cross zero below ``mu_max`` is reported as None.
     """
     gammas = _validate.array(np.atleast_1d(gammas), "gammas", shape=(None,))
+    if gammas.size == 0:  # (returned empty lists, where flapping_exponents([]) and stability_map refuse)
+        raise InputError("`gammas` must hold at least one Lock number, got none.")
     return {"gamma": [float(g) for g in gammas], "mu_critical": [critical_mu(g, 0.0, mu_max, nt=nt, ns=ns) for g in gammas]}
