@@ -207,3 +207,15 @@ def test_the_periodic_solvers_advice_is_replaced_by_the_trims():
 
     failed = ConvergenceError(f"Newton did not converge: residual 1e-3.  {NEARBY_START_HINT}")
     assert _as_trim_advice(failed) == "Newton did not converge: residual 1e-3."
+
+
+def test_a_trim_failing_where_a_floquet_multiplier_crosses_one_says_so():
+    # nu_zeta = 0.3, moment trim: a real multiplier crosses 1 between mu = 0.59 and 0.593; the trim at
+    # 0.591 failed with advice about starts and folds only, though trims exist just beyond (0.593)
+    tr = None
+    for mu in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.55, 0.58, 0.59):
+        tr = trim(mu, 0.3, "moment", nt=16, ns=8, start=tr)
+    with pytest.raises(ConvergenceError, match=r"rcond\(I - Phi\) = 0\.02.*multiplier of the blade is near 1"):
+        trim(0.591, 0.3, "moment", nt=16, ns=8, start=tr)
+    beyond = trim(0.593, 0.3, "moment", nt=16, ns=8, start=tr)  # the same branch, past the crossing
+    assert abs(beyond.theta1c - tr.theta1c) < 0.03

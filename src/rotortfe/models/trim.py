@@ -397,6 +397,23 @@ def _hint(nu_zeta):
     return hint + "."
 
 
+#: rcond(I - Phi) of the trim's periodic solutions below which a failed trim names a multiplier near 1.
+NEAR_MULTIPLIER_ONE = 0.05
+
+
+def _near_one(rcond):
+    """The note of a failed trim whose periodic solutions had a Floquet multiplier near 1, else ''."""
+    if not rcond < NEAR_MULTIPLIER_ONE:
+        return ""
+    # nu_zeta = 0.3, moment trim: a real multiplier crosses 1 between mu = 0.59 (0.991, rcond 0.009) and
+    # 0.593 (1.063); trims at 0.591 and 0.592 failed (their solves that converged reached rcond 0.024),
+    # and the message blamed the start and the branch
+    return (f"  Its periodic solutions reached rcond(I - Phi) = {rcond:.2g}: a Floquet multiplier of the blade is "
+            "near 1 here, so the periodic response at fixed controls is nearly non-unique and Newton's steps are "
+            "ill-conditioned; the blade's stability changes nearby (a real exponent crosses zero).  A trim a little "
+            "farther on may converge from this start (a step past the crossing).")
+
+
 def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
          d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0, solidity=0.05, ct_sigma=0.1, f_over_a=0.01,
          hub_height=0.2, x_cg=0.0, y_cg=0.0, n_span=24, inertia="truncated", backend="auto", nt=8, ns=8,
@@ -489,7 +506,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     # linear-theory start (uniform inflow, hinged blade): thrust and zero first harmonics
     th0 = (2 * ct_sigma / c1 + lam_m / 2) * 3 / (1 + 1.5 * mu**2)
     th1s = -(8.0 / 3.0 * mu * th0 - 2 * mu * lam_m) / (1 + 1.5 * mu**2)
-    state = {"count": 0, "last": None, "key": None, "good": None, "failed": 0, "failure": None, "penalized": False}
+    state = {"count": 0, "last": None, "key": None, "good": None, "failed": 0, "failure": None, "penalized": False,
+             "least_rcond": np.inf}
 
     def loads_of(system, sol):
         # one-entry cache: harmonics and the crossing search of rotor_loads sample q on the same
@@ -509,6 +527,9 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
             sol = solve(system, key)
             state["last"], state["key"] = (system, sol, *loads_of(system, sol)), key
             state["count"] += 1
+            rcond = getattr(sol, "rcond", None)
+            if rcond is not None and not rcond >= state["least_rcond"]:
+                state["least_rcond"] = float(rcond)
         return state["last"][2:]
 
     if method == "moment":
@@ -639,7 +660,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         raise ConvergenceError(
             f"{method} trim did not converge at mu = {mu:g}: no periodic solution was found at the controls "
             f"where scipy's hybr stopped ({sol.message.strip()}; {state['failed']} trial controls failed so): "
-            f"{_as_trim_advice(state['failure'])}{_hint(nu_zeta)}",
+            f"{_as_trim_advice(state['failure'])}{_hint(nu_zeta)}{_near_one(state['least_rcond'])}",
             residual=getattr(state["failure"], "residual", None))
     norm = float(np.max(np.abs(res)))
     if not np.isfinite(norm) or norm > tol:
@@ -655,7 +676,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         raise ConvergenceError(
             f"{method} trim did not converge at mu = {mu:g}: max residual {norm:.3e} > tol = {tol:.1e} "
             f"after {state['count']} periodic solves (scipy's hybr stopped: {sol.message.strip()}){failed}"
-            f"{advice}",
+            f"{advice}{_near_one(state['least_rcond'])}",
             residual=norm,
         )
     system, psol, loads, h0, hc, hs = state["last"]
