@@ -271,7 +271,7 @@ def _warn_if_unresolved_stiff_growth(system, T, nt, ns):
     with np.errstate(all="ignore"):
         Phi = product(T)
     # an overflowing product grows by definition (eigvals raised LinAlgError on it: q'' - 100 q' + q = 1
-    # marched from its static solution q = 1, which the march returns exactly)
+    # marched from its static solution q = 1, where roundoff then grows like e^(100 psi) to ~3e297)
     rho = np.abs(np.linalg.eigvals(Phi)).max() if np.isfinite(Phi).all() else np.inf
     if not np.isfinite(rho) or rho > 1.0:
         check_stiff_modes(system, nt, stacklevel=4, ns=ns)  # (the caller of march)
