@@ -139,3 +139,21 @@ def test_the_largest_ns_and_nq_named_pass_and_one_more_is_refused(monkeypatch):
             element.check_counts(1, ns_of(largest + 1), nq_of(8, largest + 1) if argument == "nq" else None)
     with pytest.raises(InputError, match=r"`ns` must be <= "):  # ns alone too large: ns is named, not nq
         element.check_counts(1, 3000, 3000)
+
+
+def test_shape_functions_and_fourier_collocation_far_too_large_are_refused(monkeypatch):
+    # shape_functions([0.], 10**6) and fourier_periodic(n_harmonics=10**6) died in numpy's MemoryError
+    import importlib
+
+    basis = importlib.import_module("rotortfe.basis")
+    reference = importlib.import_module("rotortfe.reference")
+    monkeypatch.setattr(basis, "physical_memory", lambda: 2**30)
+    monkeypatch.setattr(reference, "physical_memory", lambda: 2**30)
+    with pytest.raises(InputError, match=r"ns = 100000 shape functions .*`ns` must be <= 5792 here"):
+        rt.shape_functions([0.0], 10**5)
+    with pytest.raises(InputError, match=r"`ns` must be <= 5792 here"):
+        rt.nodes(10**5)
+    with pytest.raises(InputError, match=r"n_harmonics = 100000 .*`n_harmonics` must be <= 2364 here"):
+        rt.reference.fourier_periodic(rt.models.flapping(), n_harmonics=10**5)
+    assert rt.shape_functions([0.0], 12)[0].shape == (1, 12)
+    rt.reference.fourier_periodic(rt.models.flapping(), n_harmonics=20)

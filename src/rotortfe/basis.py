@@ -16,13 +16,28 @@ import numpy as np
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
+from ._resources import physical_memory, require_memory
 
 __all__ = ["ElementBasis", "element_basis", "gauss_points", "legendre_matrix", "nodes", "shape_functions"]
+
+
+def _check_order(ns, points=0):
+    """Refuse an NS whose nodes (an NS^2 eigenvalue problem, with LAPACK's copies) and tables cannot fit in RAM.
+
+    (shape_functions([0.], 10**6) died in numpy's MemoryError; the solvers' check_counts guards their own NS.)
+    """
+    memory = physical_memory()
+    need = 8 * (4 * ns * ns + 4 * points * ns)
+    if memory is not None and need > memory:
+        largest = int((memory / 32) ** 0.5)
+        require_memory(need, f"ns = {ns} shape functions", "ns", largest=largest, memory=memory,
+                       hint="the nodes are the roots of a degree NS - 2 polynomial, found as an eigenvalue problem")
 
 
 def nodes(ns):
     """The NS element nodes in [-1, 1]: -1, roots of P_(NS-2) (ascending), +1.  Shape (NS,)."""
     ns = _validate.count(ns, "ns", minimum=2)
+    _check_order(ns)
     return _nodes_cached(ns).copy()
 
 
@@ -77,6 +92,7 @@ def shape_functions(tau, ns):
         raise _validate.InputError(
             f"`tau` must lie in the reference element [-1, 1], got values from {float(tau.min())!r} to {float(tau.max())!r}."
         )
+    _check_order(ns, tau.size)
     return _shape_functions(tau, ns)
 
 

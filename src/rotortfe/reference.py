@@ -24,6 +24,7 @@ import scipy.optimize
 from scipy.integrate import solve_ivp
 
 from . import _validate
+from ._resources import physical_memory, require_memory
 from ._results import ReadOnlyArrays
 from .errors import (
     ConvergenceError,
@@ -536,6 +537,20 @@ def _relative_change(new, old, period):
     return worst
 
 
+def _check_collocation_memory(n_harmonics, nd):
+    """Refuse an H whose dense complex collocation matrix ((2H + 1) ND)^2, with its LU copy, cannot fit in RAM.
+
+    (n_harmonics = 10^6 ran into numpy's MemoryError, or, allocated lazily, toward the kernel's OOM killer.)
+    """
+    memory = physical_memory()
+    n = (2 * n_harmonics + 1) * nd
+    if memory is not None and 48 * n * n > memory:
+        largest = max(0, int(((memory / 48) ** 0.5 / nd - 1) / 2))
+        require_memory(48 * n * n, f"n_harmonics = {n_harmonics} ({n} complex unknowns, a dense matrix)",
+                       "n_harmonics", largest=largest, memory=memory,
+                       hint="the collocation is dense; a few tens of harmonics reach roundoff for smooth data")
+
+
 def fourier_periodic(system, n_harmonics=None, tol=1e-14):
     """Periodic solution of M q'' + C(psi) q' + K(psi) q = F(psi) by Fourier collocation.
 
@@ -595,6 +610,7 @@ def fourier_periodic(system, n_harmonics=None, tol=1e-14):
     tol = _validate.real(tol, "tol", minimum=0.0, maximum=1.0, strict_min=True, strict_max=True)
     if n_harmonics is not None:
         n_harmonics = _validate.count(n_harmonics, "n_harmonics", minimum=1)
+        _check_collocation_memory(n_harmonics, system.nd)
         spec, rcond = _fourier_solve(system, n_harmonics)
         estimate = None
     else:
