@@ -62,3 +62,18 @@ def require_memory(nbytes, what, argument, largest, memory=None, hint=FEWER_ELEM
         f"{what} need at least {_gib(nbytes)} of memory at once, more than this machine's {_gib(memory)}: "
         f"`{argument}` must be <= {largest} here ({hint})."
     )
+
+
+def require_size(size, value, what, argument, memory, hint):
+    """:func:`require_memory` for an argument whose bytes ``size(value)`` grow with it; names its largest value.
+
+    The largest value that fits is found by bisection on ``size`` (increasing), so that each
+    caller states its memory model once.  ``memory`` None (unknown): no test.
+    """
+    if memory is None or size(value) <= memory:
+        return
+    lo, hi = 0, value  # size(lo) <= memory < size(hi), taking size(0) as fitting
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if size(mid) <= memory else (lo, mid)
+    require_memory(size(value), what, argument, largest=lo, memory=memory, hint=hint)

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.polynomial import legendre as npleg
 
 from . import _validate
-from ._resources import physical_memory, require_memory
+from ._resources import physical_memory, require_size
 
 __all__ = ["ElementBasis", "element_basis", "gauss_points", "legendre_matrix", "nodes", "shape_functions"]
 
@@ -26,12 +26,8 @@ def _check_order(ns, points=0):
 
     (shape_functions([0.], 10**6) died in numpy's MemoryError; the solvers' check_counts guards their own NS.)
     """
-    memory = physical_memory()
-    need = 8 * (4 * ns * ns + 4 * points * ns)
-    if memory is not None and need > memory:
-        largest = int((memory / 32) ** 0.5)
-        require_memory(need, f"ns = {ns} shape functions", "ns", largest=largest, memory=memory,
-                       hint="the nodes are the roots of a degree NS - 2 polynomial, found as an eigenvalue problem")
+    require_size(lambda x: 8 * (4 * x * x + 4 * points * x), ns, f"ns = {ns} shape functions", "ns",
+                 physical_memory(), "the nodes are the roots of a degree NS - 2 polynomial, found as an eigenvalue problem")
 
 
 def nodes(ns):

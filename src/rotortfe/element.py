@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import _validate
-from ._resources import physical_memory, require_memory
+from ._resources import physical_memory, require_memory, require_size
 from ._results import ReadOnlyArrays
 from .basis import element_basis
 from .systems import LinearSystem
@@ -76,20 +76,18 @@ def _check_rule_memory(ns, nq, argument):
     (1, 3000) asked numpy for 201 GiB and died in its MemoryError; nq = 10^7 for 728 TiB.
     """
     memory = physical_memory()
-    if memory is None or _rule_bytes(ns, nq) <= memory:
-        return
-    if _rule_bytes(ns, max(1, ns - 1)) > memory:  # the fewest Gauss points allowed do not fit either
+    if memory is not None and _rule_bytes(ns, max(1, ns - 1)) > memory:  # the fewest Gauss points do not fit either
         argument = "ns"
-    size = (lambda x: _rule_bytes(x, x)) if argument == "ns" else (lambda x: _rule_bytes(ns, x))
-    lo, hi = 1, max(ns, nq)  # the largest value that fits: size(lo) <= memory < size(hi)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if size(mid) <= memory else (lo, mid)
-    what = (f"ns = {ns} shape functions (and as many Gauss points)" if argument == "ns" else
-            f"nq = {nq} Gauss points of ns = {ns} shape functions")
-    require_memory(_rule_bytes(ns, nq), what, argument, largest=lo, memory=memory,
-                   hint="the Gauss rule and the element tensors grow as nq^2 and nq ns^2; more elements (nt) of "
-                   "lower order cost far less")
+    if argument == "ns":
+        require_size(lambda x: _rule_bytes(x, x), ns, f"ns = {ns} shape functions (and as many Gauss points)",
+                     "ns", memory, _RULE_HINT)
+    else:
+        require_size(lambda x: _rule_bytes(ns, x), nq, f"nq = {nq} Gauss points of ns = {ns} shape functions",
+                     "nq", memory, _RULE_HINT)
+
+
+_RULE_HINT = ("the Gauss rule and the element tensors grow as nq^2 and nq ns^2; more elements (nt) of lower order "
+              "cost far less")
 
 
 def check_memory(nt, ns, nd, floats_per_element):

@@ -24,7 +24,7 @@ import scipy.optimize
 from scipy.integrate import solve_ivp
 
 from . import _validate
-from ._resources import physical_memory, require_memory
+from ._resources import physical_memory, require_size
 from ._results import ReadOnlyArrays
 from .errors import (
     ConvergenceError,
@@ -542,13 +542,10 @@ def _check_collocation_memory(n_harmonics, nd):
 
     (n_harmonics = 10^6 ran into numpy's MemoryError, or, allocated lazily, toward the kernel's OOM killer.)
     """
-    memory = physical_memory()
     n = (2 * n_harmonics + 1) * nd
-    if memory is not None and 48 * n * n > memory:
-        largest = max(0, int(((memory / 48) ** 0.5 / nd - 1) / 2))
-        require_memory(48 * n * n, f"n_harmonics = {n_harmonics} ({n} complex unknowns, a dense matrix)",
-                       "n_harmonics", largest=largest, memory=memory,
-                       hint="the collocation is dense; a few tens of harmonics reach roundoff for smooth data")
+    require_size(lambda h: 48 * ((2 * h + 1) * nd) ** 2, n_harmonics,
+                 f"n_harmonics = {n_harmonics} ({n} complex unknowns, a dense matrix)", "n_harmonics",
+                 physical_memory(), "the collocation is dense; a few tens of harmonics reach roundoff for smooth data")
 
 
 def fourier_periodic(system, n_harmonics=None, tol=1e-14):

@@ -1,6 +1,6 @@
 """Rigid flapping blade in forward flight, the paper's test problem (Eq. 49)."""
 
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 
 import numpy as np
 
@@ -103,8 +103,7 @@ def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_be
         eq49 = _coefficients(gamma, mu, theta, lambda_i, lambda_in, nu_beta)
     except OverflowError:  # (mu = 1e200: Python's float power raised it bare)
         eq49 = None
-    if eq49 is None or not np.all(np.isfinite([eq49.c0, eq49.c1, eq49.k1, eq49.k2, eq49.f0, eq49.f1, eq49.f2,
-                                               eq49.f3])):
+    if eq49 is None or not np.all(np.isfinite(astuple(eq49))):
         raise InputError(f"the coefficients of Eq. (49) overflow for gamma = {gamma:g}, mu = {mu:g}, theta = {theta:g}, "
                          f"lambda_i = {lambda_i:g}, lambda_in = {lambda_in:g}, nu_beta = {nu_beta:g}: give "
                          "physically sized values (mu is the advance ratio, order 1).")
