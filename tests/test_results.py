@@ -123,3 +123,31 @@ def test_shooting_result_refuses_a_non_finite_psi():
     sol = periodic_shooting(rt.NonlinearSystem([[1.0]], g))
     with pytest.raises(rt.errors.InputError, match="`psi`"):
         sol.q(np.nan)
+
+
+def solutions():
+    """Every kind of periodic solution object with q(psi) and qdot(psi)."""
+    from rotortfe.reference_nonlinear import periodic_fourier, periodic_shooting
+
+    flap = rt.models.flapping()
+    duffing = rt.NonlinearSystem([[1.0]], lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None])
+    yield "periodic", rt.periodic(flap, 4, 8)
+    yield "nonlinear periodic", rt.periodic(duffing, 8, 10)
+    yield "periodic_ivp", rt.reference.periodic_ivp(flap)
+    yield "fourier_periodic", rt.reference.fourier_periodic(flap)
+    yield "periodic_shooting", periodic_shooting(duffing)
+    yield "periodic_fourier", periodic_fourier(duffing)
+
+
+@pytest.mark.parametrize(("name", "sol"), list(solutions()))
+def test_every_solution_takes_psi_alike(name, sol):
+    for f in (sol.q, sol.qdot):
+        assert f(0.3).shape == (1, 1) and f([0.1, 0.2, 0.3]).shape == (3, 1), name
+        assert f([]).shape == (0, 1), name  # (periodic_shooting: numpy's "need at least one array to concatenate")
+        np.testing.assert_allclose(f([0.3 + 2 * np.pi]), f([0.3]), atol=1e-9)
+        with pytest.raises(rt.errors.InputError, match="`psi` must be a number or 1-dimensional"):
+            f(np.zeros((2, 3)))  # (flattened by three of them, refused by the others)
+        with pytest.raises(rt.errors.InputError, match="`psi` must be finite"):
+            f([0.1, np.nan])  # (periodic_fourier returned NaN)
+        with pytest.raises(rt.errors.InputTypeError, match="`psi`"):
+            f(["a"])

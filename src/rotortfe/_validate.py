@@ -78,6 +78,20 @@ def array(value, name, shape=None, dtype=float, allow_complex=False):
     return out
 
 
+def azimuths(psi, name="psi"):
+    """Return ``psi`` (a number or array_like of shape (n,), rad) as a finite 1-D float array.
+
+    Every solution object's ``q(psi)`` / ``qdot(psi)`` takes its azimuths through here, so they all
+    answer alike: shape (n, ND) out, an empty psi gives (0, ND), and a 2-D psi is refused rather
+    than flattened by some results and refused by others.
+    """
+    out = array(np.atleast_1d(psi), name)
+    if out.ndim != 1:
+        raise InputError(f"`{name}` must be a number or 1-dimensional, shape (n,); got shape {out.shape} "
+                         "(pass psi.ravel() and reshape the result).")
+    return out
+
+
 def choice(value, name, allowed):
     """Check that ``value`` is one of ``allowed`` (a tuple of strings)."""
     if value not in allowed:

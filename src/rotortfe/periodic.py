@@ -234,9 +234,7 @@ class PeriodicResult(ReadOnlyArrays):
         return self.q0.shape[0]
 
     def _locate(self, psi):
-        psi = _validate.array(np.atleast_1d(psi), "psi")
-        if psi.ndim != 1:
-            raise _validate.InputError(f"`psi` must be 1-dimensional, got shape {psi.shape}.")
+        psi = _validate.azimuths(psi)
         h = self.period / self.nt
         # reduced modulo the period, psi keeps ~eps |psi| / h of the element: past 1e-3 of it the
         # element end is not known (qdot(1e300) returned qdot(0), while q interpolated)

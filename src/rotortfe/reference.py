@@ -225,7 +225,7 @@ class IVPPeriodicResult(ReadOnlyArrays):
     def _state(self, psi):
         # (as the other results: [] gave numpy's "need at least one array to concatenate", [1j] a raw
         # TypeError, ['a'] a raw ValueError)
-        psi = _validate.array(np.atleast_1d(psi), "psi").ravel()
+        psi = _validate.azimuths(psi)
         if psi.size == 0:
             return np.empty((0, 2 * self.q0.size))
         # the solution is periodic: fold psi into [0, T]
@@ -503,12 +503,12 @@ class FourierPeriodicResult(ReadOnlyArrays):
 
     def q(self, psi):
         """q(psi), shape (n, ND), for psi of shape (n,) (any real psi)."""
-        psi = _validate.array(np.atleast_1d(psi), "psi").ravel()
+        psi = _validate.azimuths(psi)
         return _evaluate(self.coefficients, self.period, psi, derivative=False)
 
     def qdot(self, psi):
         """q'(psi), shape (n, ND), the exact derivative of the trigonometric solution."""
-        psi = _validate.array(np.atleast_1d(psi), "psi").ravel()
+        psi = _validate.azimuths(psi)
         return _evaluate(self.coefficients, self.period, psi, derivative=True)
 
 

@@ -135,7 +135,9 @@ class ShootingResult(ReadOnlyArrays):
 
     def state(self, psi):
         """x(psi) = (q, q') on the orbit, shape (n, 2 ND); psi is taken modulo the period."""
-        psi = _validate.array(np.atleast_1d(psi), "psi")  # (finite: psi = nan returned NaN)
+        psi = _validate.azimuths(psi)  # (finite: psi = nan returned NaN)
+        if psi.size == 0:  # (numpy's "need at least one array to concatenate" from the dense output)
+            return np.empty((0, 2 * self.nd))
         period = self._sol.t[-1]
         return self._sol.sol(np.mod(psi, period))[: 2 * self.nd].T
 
@@ -257,7 +259,7 @@ class FourierResult(ReadOnlyArrays):
         c = np.fft.fft(values, axis=0) / n
         k = np.fft.fftfreq(n, 1.0 / n)
         w = 2.0 * np.pi / self.period
-        psi = np.atleast_1d(np.asarray(psi, dtype=float))
+        psi = _validate.azimuths(psi)  # (psi = nan returned NaN, 'a' numpy's ValueError)
         e = np.exp(1j * w * np.outer(psi, k))
         return np.real(e @ c)
 
