@@ -1,5 +1,6 @@
 """Marching mode (Eqs. 22-34) and element transfer maps."""
 
+import importlib
 import warnings
 
 import numpy as np
@@ -639,3 +640,21 @@ def test_a_march_whose_period_map_overflows_returns_its_finite_result():
     with pytest.warns(rt.errors.AccuracyWarning, match="fastest growing mode"):
         r = rt.march(s, [1.0], [0.0], 64, 8)
     assert np.isfinite(r.q_end).all() and r.q.shape == (64 * 7 + 1, 1)
+
+
+def test_march_progress_bar_is_shown_on_request_for_long_marches_and_refuses_a_non_flag(capsys, monkeypatch):
+    marching = importlib.import_module("rotortfe.marching")
+    duffing = rt.NonlinearSystem([[1.0]], lambda q, v, p: 0.2 * v + q + 0.5 * q**3 - 0.3 * np.cos(p)[:, None])
+    for system, unit in ((rt.models.flapping(), "revolution"), (duffing, "element")):
+        rt.march(system, [0.0], [0.0], 4, 6, revolutions=3)  # short: silent by default
+        assert "march" not in capsys.readouterr().err
+        rt.march(system, [0.0], [0.0], 4, 6, revolutions=3, progress=True)
+        err = capsys.readouterr().err
+        assert "march" in err and f"{3 if unit == 'revolution' else 12}/{3 if unit == 'revolution' else 12}" in err, err
+        monkeypatch.setitem(marching.PROGRESS_ELEMENTS, "linear" if unit == "revolution" else "nonlinear", 10)
+        rt.march(system, [0.0], [0.0], 4, 6, revolutions=3)  # long (12 > 10 elements): shown
+        assert "march" in capsys.readouterr().err
+        rt.march(system, [0.0], [0.0], 4, 6, revolutions=3, progress=False)
+        assert "march" not in capsys.readouterr().err
+        with pytest.raises(rt.errors.InputTypeError, match="`progress` must be True or False"):
+            rt.march(system, [0.0], [0.0], 4, 6, progress="yes")

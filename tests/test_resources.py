@@ -157,3 +157,33 @@ def test_shape_functions_and_fourier_collocation_far_too_large_are_refused(monke
         rt.reference.fourier_periodic(rt.models.flapping(), n_harmonics=10**5)
     assert rt.shape_functions([0.0], 12)[0].shape == (1, 12)
     rt.reference.fourier_periodic(rt.models.flapping(), n_harmonics=20)
+
+
+@pytest.mark.skipif(_resources.physical_memory() is None, reason="the machine's memory is unknown")
+@pytest.mark.parametrize("model", ["linear", "nonlinear"])
+def test_a_march_of_far_too_many_revolutions_is_refused_naming_revolutions(model):
+    # (the history of every revolution is kept: revolutions=10**12 marched for hours toward a MemoryError)
+    system = rt.models.flapping() if model == "linear" else duffing()
+    with pytest.raises(InputError, match=r"history of 1000000000000 revolutions .*`revolutions` must be <= \d+ here"):
+        rt.march(system, [0.0], [0.0], 4, 8, revolutions=HUGE)
+
+
+def test_the_largest_revolutions_named_pass_and_one_more_is_refused(monkeypatch):
+    monkeypatch.setattr(element, "physical_memory", lambda: 2**22)
+    with pytest.raises(InputError) as info:
+        rt.march(rt.models.flapping(), [0.0], [0.0], 4, 8, revolutions=10**6)
+    largest = int(info.value.args[0].split("`revolutions` must be <= ")[1].split()[0])
+    assert 500 < largest < 10**4
+    rt.march(rt.models.flapping(), [0.0], [0.0], 4, 8, revolutions=largest)
+    with pytest.raises(InputError, match=rf"`revolutions` must be <= {largest} here"):
+        rt.march(rt.models.flapping(), [0.0], [0.0], 4, 8, revolutions=largest + 1)
+
+
+@pytest.mark.parametrize("model, nt, ns, revolutions", [("flapping", 4, 8, 3000), ("chain", 3, 6, 400),
+                                                        ("duffing", 4, 6, 30)])
+def test_the_claimed_history_of_a_march_is_a_lower_bound_of_the_peak(monkeypatch, model, nt, ns, revolutions):
+    system = {"flapping": rt.models.flapping, "chain": lambda: blade_chain(4), "duffing": duffing}[model]()
+    zeros = np.zeros(system.nd)
+    claimed, peak = _claimed_and_peak(monkeypatch, lambda: rt.march(system, zeros, zeros, nt, ns, revolutions=revolutions))
+    assert claimed <= peak, f"{model}: claimed {claimed} bytes, peak {peak}"
+    assert claimed > 0.3 * peak  # (and not so low that it refuses nothing)

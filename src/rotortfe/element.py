@@ -28,6 +28,7 @@ from .systems import LinearSystem
 __all__ = [
     "ElementMatrices",
     "check_counts",
+    "check_march_memory",
     "check_memory",
     "coefficients_at",
     "coupling_pattern",
@@ -106,6 +107,27 @@ def check_memory(nt, ns, nd, floats_per_element):
     dof = "DOF" if nd == 1 else "DOFs"
     require_memory(nt * per_element, f"nt = {nt} elements (ns = {ns}, {nd} {dof})", "nt",
                    largest=memory // per_element, memory=memory)
+
+
+def check_march_memory(nt, ns, nd, revolutions, floats_per_element):
+    """Refuse a march whose stored history cannot fit in RAM, before marching (InputError).
+
+    A march keeps the nodal values of every element of every revolution, so its memory grows
+    with ``nt * revolutions``; ``floats_per_element`` is a lower bound of the float64 values it
+    holds per marched element.  Without this test ``march(..., revolutions=10**12)`` marched
+    for hours toward a MemoryError, and is now refused at once (Eq. 49 on (4, 8): at most
+    1.25e7 revolutions on 23.5 GiB, which would take about 10 minutes).
+    """
+    memory = physical_memory()
+    if memory is None:
+        return
+    per_revolution = 8 * floats_per_element * nt
+    dof = "DOF" if nd == 1 else "DOFs"
+    require_memory(revolutions * per_revolution,
+                   f"the history of {revolutions} revolutions of nt = {nt} elements (ns = {ns}, {nd} {dof})",
+                   "revolutions", largest=max(memory // per_revolution, 0), memory=memory,
+                   hint="march fewer revolutions at a time, each from the last one's q_end and qdot_end; "
+                        "for the periodic state use rotortfe.periodic")
 
 
 def element_grid(period, nt, tau):

@@ -25,6 +25,7 @@ dispatch overhead only (same bits).
 
 import collections
 import os
+import sys
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dgesv as _gesv
+from tqdm.auto import tqdm
 
 from . import _lapack, _validate
 from ._blas import limit_blas
@@ -44,6 +46,7 @@ from .element import (
     ElementMatrices,
     _gemm_weights,
     check_counts,
+    check_march_memory,
     check_memory,
     coefficients_at,
     coupling_pattern,
@@ -744,6 +747,21 @@ class MarchResult(ReadOnlyArrays):
     periodic_gap: Any
 
 
+#: progress=None shows a march's progress bar above this many marched elements (NT x revolutions)
+#: -- measured here: 12 us an element of a linear march (Eq. 49 on (4, 8)), ~3 ms of a nonlinear one
+#: (a Duffing oscillator on (8, 8), Newton)
+PROGRESS_ELEMENTS = {"linear": 400_000, "nonlinear": 2_000}
+
+
+def progress_bar(progress, total, nt, kind, unit):
+    """The tqdm bar of a march of ``total`` units (revolutions or elements) of ``nt`` elements; see march()."""
+    if progress is not None:
+        progress = _validate.flag(progress, "progress")
+    elements = total * nt if unit == "revolution" else total
+    show = elements > PROGRESS_ELEMENTS[kind] if progress is None else progress
+    return tqdm(total=total, unit=unit, desc="march", disable=not show, file=sys.stderr)
+
+
 #: march(until_periodic=True) warns when its end state is farther than this (relative, MarchResult.periodic_gap)
 #: from the periodic state of the same discrete equations.  A march that settles ends 1e-17 ... 2e-13 from it
 #: (Eq. 49 on the paper's grid, and mu 0.5 ... 1.3); the paper's stopping rule stalled 1.1e-2 from it at
@@ -775,7 +793,8 @@ def _state(q0, qdot0, nd):
     return np.concatenate([q0, qdot0])
 
 
-def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=False, max_revolutions=500, **kwargs):
+def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=False, max_revolutions=500, progress=None,
+          **kwargs):
     """Integrate M q'' + C q' + K q = F from a given state by marching (Eqs. 22-34).
 
     Parameters
@@ -789,6 +808,10 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         Gauss points per element (default NS).
     revolutions : int
         Number of periods to march (>= 1).
+    progress : bool or None
+        Show a tqdm progress bar (over revolutions; over elements for a NonlinearSystem).  None
+        (default): shown for long marches only, those of more than :data:`PROGRESS_ELEMENTS`
+        marched elements (linear: ~5 s here; nonlinear: ~6 s at ~3 ms an element).
     **kwargs
         For a NonlinearSystem: ``solver`` ('newton' or 'lm'), ``tol``,
         ``max_iterations`` (:func:`rotortfe.nonlinear.march_nonlinear`).
@@ -833,7 +856,7 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
             raise _validate.InputTypeError(
                 f"unexpected keyword argument(s) {unknown} for marching a NonlinearSystem; allowed: "
                 "['max_iterations', 'solver', 'tol'] (the start is q0, qdot0).")
-        return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, **kwargs)
+        return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, progress=progress, **kwargs)
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     if not isinstance(system, LinearSystem):
@@ -845,6 +868,8 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     check_memory(nt, ns, nd, 4 * nd * nd + 2 * nd + (ns - 1) * nd * (2 * nd + 1))  # T, g, Y of every element
     revolutions = _validate.count(revolutions, "revolutions", minimum=1)
     until_periodic = _validate.flag(until_periodic, "until_periodic")  # ('no' ran 20 revolutions)
+    if progress is not None:
+        _validate.flag(progress, "progress")
     # (the cap is until_periodic's: revolutions=1000 alone was refused as "`max_revolutions` must be >= 1000")
     max_revolutions = _validate.count(max_revolutions, "max_revolutions", minimum=revolutions if until_periodic else 1)
     if not until_periodic:
@@ -852,6 +877,11 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
             raise _validate.InputTypeError("`max_revolutions` applies with until_periodic=True only; without it "
                                            "the march runs exactly `revolutions` periods.")
         max_revolutions = max(max_revolutions, revolutions)
+    # the history (states, the tiled Y, the nodal values) of the revolutions certain to run; an
+    # until_periodic march that would need more than that fails later, as few do (~20 revolutions)
+    # (6 ND: the list of states, 15 floats its arrays' object headers, then the stacked copies; measured
+    # 3.4 kB per revolution of Eq. 49 on (4, 8) against this bound's 2.0 kB)
+    check_march_memory(nt, ns, nd, revolutions, 6 * nd + 15 + (ns - 1) * nd * (2 * nd + 3) + (ns - 1))
     if revolutions > 1 or until_periodic:
         # every revolution reuses the element matrices of psi in [0, T]: a forcing cos(1.3 psi) with
         # period 2 pi marched 3 revolutions to 1.23 where the solution is -0.144, without a word
@@ -868,31 +898,33 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     ends = []
     previous_change = np.inf
     rev = 0
-    while True:
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as NumericalError
-            for e in range(nt):  # sequential by nature: each element starts where the last ended
-                s = tr.T[e] @ s + tr.g[e]
-                states.append(s)
-        rev += 1
-        ends.append(s.copy())
-        if not np.all(np.isfinite(s)):
-            raise NumericalError(
-                f"the marched state overflowed in revolution {rev} (unstable system? max Re eta of "
-                "rotortfe.floquet tells; march fewer revolutions to follow the growth)."
-            )
-        if rev < revolutions:
-            continue
-        if not until_periodic:
-            stopped_by = "revolutions"
-            break
-        change = np.inf if rev == 1 else np.max(np.abs(ends[-1][:nd] - ends[-2][:nd]))
-        if rev > 1 and (change >= previous_change or change == 0.0):
-            stopped_by = "change zero" if change == 0.0 else "change stopped decreasing"
-            break
-        if rev >= max_revolutions:
-            stopped_by = "max_revolutions"
-            break
-        previous_change = change
+    with progress_bar(progress, max_revolutions if until_periodic else revolutions, nt, "linear", "revolution") as bar:
+        while True:
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as NumericalError
+                for e in range(nt):  # sequential by nature: each element starts where the last ended
+                    s = tr.T[e] @ s + tr.g[e]
+                    states.append(s)
+            rev += 1
+            bar.update()
+            ends.append(s.copy())
+            if not np.all(np.isfinite(s)):
+                raise NumericalError(
+                    f"the marched state overflowed in revolution {rev} (unstable system? max Re eta of "
+                    "rotortfe.floquet tells; march fewer revolutions to follow the growth)."
+                )
+            if rev < revolutions:
+                continue
+            if not until_periodic:
+                stopped_by = "revolutions"
+                break
+            change = np.inf if rev == 1 else np.max(np.abs(ends[-1][:nd] - ends[-2][:nd]))
+            if rev > 1 and (change >= previous_change or change == 0.0):
+                stopped_by = "change zero" if change == 0.0 else "change stopped decreasing"
+                break
+            if rev >= max_revolutions:
+                stopped_by = "max_revolutions"
+                break
+            previous_change = change
     _warn_if_unresolved_stiff_growth(system, tr.T, nt, ns)
     starts = np.array(states[:-1])  # (NT*R, 2ND)
     Yr = np.tile(tr.Y, (rev, 1, 1))

@@ -25,9 +25,9 @@ from scipy.optimize import least_squares
 from . import _validate
 from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
-from .element import ElementMatrices, check_counts, check_memory, element_blocks, element_grid
+from .element import ElementMatrices, check_counts, check_march_memory, check_memory, element_blocks, element_grid
 from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
-from .marching import MarchResult
+from .marching import MarchResult, progress_bar
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem, _locked, _state_scales, inverse_mass
 
@@ -753,13 +753,15 @@ def _guess_values(out, n, nd, name, what="`x0`"):
     return out
 
 
-def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver="newton", tol=1e-12, max_iterations=50):
+def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver="newton", tol=1e-12, max_iterations=50,
+                    progress=None):
     """March M q'' + g(q, q', psi) = 0 from (q0, qdot0) (Eqs. 32-34, nonlinear).
 
     In every element the equations of the test functions vanishing at its end
     are solved for the nodal values (Newton with the element Jacobian, or the
     paper's Levenberg-Marquardt), starting from the Taylor extrapolation of the
-    start state; the end momentum then follows explicitly (Eq. 33).
+    start state; the end momentum then follows explicitly (Eq. 33).  ``progress``: a progress bar
+    over the elements, as for :func:`rotortfe.march`.
 
     Returns
     -------
@@ -770,9 +772,14 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
     # (as periodic_nonlinear: tol = 'a' was a raw TypeError, tol = -1 a false ConvergenceError)
     tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True, maximum=1.0)
     max_iterations = _validate.count(max_iterations, "max_iterations", minimum=1)
+    if progress is not None:
+        _validate.flag(progress, "progress")
     if revolutions > 1:  # g is evaluated at psi % T (march of a LinearSystem: the same reason)
         system.check_periodic()
     nd = system.nd
+    # nodal values held twice (a list of row views of 112 bytes = 14 floats each, then an array), psi,
+    # the end velocities (list and array) and the residual histories (an array each)
+    check_march_memory(nt, ns, nd, revolutions, (ns - 1) * (2 * nd + 15) + 2 * nd + 29)
     q = _validate.array(np.atleast_1d(q0), "q0", shape=(nd,))
     v = _validate.array(np.atleast_1d(qdot0), "qdot0", shape=(nd,))
     d1 = _Discrete(system, 1, ns, nq)  # one element; shifted in psi below
@@ -781,53 +788,55 @@ def march_nonlinear(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, solver
     m = (ns - 1) * nd
     minv = inverse_mass(system.M)
     all_nodes, ends_v, iters, hist = [q.copy()], [v.copy()], [], []
-    for k in range(nt * revolutions):  # sequential: each element starts where the last ended
-        d1.psi = (k * h + 0.5 * h * (d1.eb.tau + 1.0))[None] % T + 0 * d1.psi
-        d1.h = h
-        d1.w = d1.eb.weights * 0.5 * h
-        d1.dG = d1.eb.dH / (0.5 * h)
-        Pstart = system.M @ v
+    with progress_bar(progress, nt * revolutions, nt, "nonlinear", "element") as bar:
+        for k in range(nt * revolutions):  # sequential: each element starts where the last ended
+            d1.psi = (k * h + 0.5 * h * (d1.eb.tau + 1.0))[None] % T + 0 * d1.psi
+            d1.h = h
+            d1.w = d1.eb.weights * 0.5 * h
+            d1.dG = d1.eb.dH / (0.5 * h)
+            Pstart = system.M @ v
 
-        def res(y):
-            nodes = np.concatenate([np.broadcast_to(q, y.shape[:-2] + (1, nd)), y], axis=-2)
-            r = d1.element_residual(nodes[..., None, :, :])[..., 0, :, :]
-            r[..., 0, :] += Pstart
-            return r
-
-        y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
-        h_el = []
-        if k == 0:  # (the elements share h and M: one scale serves them all)
-            unit = _unit_scale(lambda z: res(z)[:-1], y, res(y)[:-1], _state_scales(np.vstack([q[None], y])))
-        if solver == "newton":
-            def evaluate(y):
-                r = res(y)
-
-                def step():
-                    J = d1.blocks(np.concatenate([q[None], y])[None])[0][:m, nd:]
-                    return np.linalg.solve(J, -r[:-1].reshape(-1)).reshape(ns - 1, nd)
-
-                return float(np.abs(r[:-1]).max()), step, None, float(np.linalg.norm(r[:-1]))
-
-            y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}", "Use shorter elements (larger nt).",
-                                 unit=unit, terms=lambda y: _terms_scale(lambda z: res(z)[..., :-1, :], y))
-        else:
-            def fun(z):
-                r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
-                if np.ndim(z) == 1:
-                    h_el.append(float(np.abs(r).max()))
-                    return r[0]
+            def res(y):
+                nodes = np.concatenate([np.broadcast_to(q, y.shape[:-2] + (1, nd)), y], axis=-2)
+                r = d1.element_residual(nodes[..., None, :, :])[..., 0, :, :]
+                r[..., 0, :] += Pstart
                 return r
 
-            sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z), nd), method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
-            y = sol.x.reshape(ns - 1, nd)
-            if h_el[-1] > 1e3 * tol * max(unit, h_el[0]):
-                raise ConvergenceError(f"Levenberg-Marquardt did not converge in element {k}: residual {h_el[-1]:.3e}.", residual=h_el[-1])
-        Pend = res(y)[-1]  # R_end = r_end - P_end = 0  (Eq. 33)
-        q, v = y[-1].copy(), minv @ Pend
-        all_nodes.extend(y)
-        ends_v.append(v.copy())
-        iters.append(len(h_el) - 1)
-        hist.append(np.array(h_el))
+            y = q + np.outer(0.5 * h * (tau[1:] + 1.0), v)  # (NS-1, ND)
+            h_el = []
+            if k == 0:  # (the elements share h and M: one scale serves them all)
+                unit = _unit_scale(lambda z: res(z)[:-1], y, res(y)[:-1], _state_scales(np.vstack([q[None], y])))
+            if solver == "newton":
+                def evaluate(y):
+                    r = res(y)
+
+                    def step():
+                        J = d1.blocks(np.concatenate([q[None], y])[None])[0][:m, nd:]
+                        return np.linalg.solve(J, -r[:-1].reshape(-1)).reshape(ns - 1, nd)
+
+                    return float(np.abs(r[:-1]).max()), step, None, float(np.linalg.norm(r[:-1]))
+
+                y, h_el, _ = _newton(evaluate, y, tol, max_iterations, f" in element {k}", "Use shorter elements (larger nt).",
+                                     unit=unit, terms=lambda y: _terms_scale(lambda z: res(z)[..., :-1, :], y))
+            else:
+                def fun(z):
+                    r = res(np.asarray(z).reshape(-1, ns - 1, nd))[..., :-1, :].reshape(-1, m)
+                    if np.ndim(z) == 1:
+                        h_el.append(float(np.abs(r).max()))
+                        return r[0]
+                    return r
+
+                sol = least_squares(fun, y.reshape(-1), jac=lambda z: _fd_jacobian(fun, np.asarray(z), nd), method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+                y = sol.x.reshape(ns - 1, nd)
+                if h_el[-1] > 1e3 * tol * max(unit, h_el[0]):
+                    raise ConvergenceError(f"Levenberg-Marquardt did not converge in element {k}: residual {h_el[-1]:.3e}.", residual=h_el[-1])
+            Pend = res(y)[-1]  # R_end = r_end - P_end = 0  (Eq. 33)
+            q, v = y[-1].copy(), minv @ Pend
+            all_nodes.extend(y)
+            ends_v.append(v.copy())
+            iters.append(len(h_el) - 1)
+            hist.append(np.array(h_el))
+            bar.update()
     e0 = h * np.arange(nt * revolutions)
     psi = np.concatenate([[0.0], (e0[:, None] + 0.5 * h * (tau[None, 1:] + 1.0)).reshape(-1)])
     ends_v = np.array(ends_v)
