@@ -33,6 +33,20 @@ def die_at_three(base):
     return 10 * base
 
 
+class _LocalWarning(UserWarning):
+    pass
+
+
+def warn_at_odd(base):
+    """Module-level test study that warns (twice, in two categories) at odd bases."""
+    import warnings
+
+    if base % 2:
+        warnings.warn(f"odd base {base}", rt.errors.AccuracyWarning)
+        warnings.warn(f"still odd {base}", RuntimeWarning)
+    return base
+
+
 def test_grid_points_product_and_list():
     pts = grid_points({"a": [1, 2], "b": [10, 20, 30]})
     assert pts[:2] == [{"a": 1, "b": 10}, {"a": 1, "b": 20}] and len(pts) == 6
@@ -237,3 +251,37 @@ def test_record_params_are_read_only_and_still_a_dict():
     with pytest.raises(TypeError, match="read-only"):
         swept.params["base"] = 5
     assert swept.params == {"base": 2} and swept.value == power(base=2)
+
+
+@pytest.mark.parametrize("executor", ["own processes", "dask"])
+def test_worker_warnings_come_back_with_the_records_and_once_per_category(executor, request):
+    # (a process pool printed them to the workers' stderr: lost in a notebook, uncounted by
+    # summarized_warnings; dask sent them to its logs)
+    given = None if executor == "own processes" else request.getfixturevalue("dask_client")
+    with pytest.warns(Warning) as accuracy:
+        records = rt.sweep(warn_at_odd, {"base": [1, 2, 3, 4, 5]}, executor=given, progress=False)
+    assert [r.warnings for r in records[:2]] == [
+        ((rt.errors.AccuracyWarning, "odd base 1"), (RuntimeWarning, "still odd 1")), ()]
+    assert records[4].warnings[0] == (rt.errors.AccuracyWarning, "odd base 5")
+    ours = [w for w in accuracy.list if "sweep points warned" in str(w.message)]
+    by_category = {w.category: str(w.message) for w in ours}
+    assert len(ours) == 2 and set(by_category) == {rt.errors.AccuracyWarning, RuntimeWarning}
+    assert by_category[rt.errors.AccuracyWarning].startswith("3 of 5 sweep points warned (3 AccuracyWarnings")
+    assert "the first, at {'base': 1}: odd base 1" in by_category[rt.errors.AccuracyWarning]
+    assert all(w.filename == __file__ for w in ours)  # (pointing at the caller's sweep call)
+
+
+def test_a_thread_pool_leaves_warnings_to_the_caller():
+    with pytest.warns(Warning) as caught:
+        with cf.ThreadPoolExecutor(1) as pool:
+            records = rt.sweep(warn_at_odd, {"base": [1, 2]}, executor=pool, progress=False)
+    assert [str(w.message) for w in caught] == ["odd base 1", "still odd 1"]  # (as raised: no summary)
+    assert records[0].warnings == ()
+
+
+def test_an_unpicklable_warning_category_comes_back_as_user_warning():
+    from rotortfe.sweep import _picklable_category
+
+    local = type("Local", (UserWarning,), {})  # (not importable by name: cannot be pickled by reference)
+    assert _picklable_category(local) is UserWarning
+    assert _picklable_category(_LocalWarning) is _LocalWarning

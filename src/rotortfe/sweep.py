@@ -8,6 +8,12 @@ extra ``rotortfe[distributed]``).  Every point comes back as a
 and loses none of the others, and so is one whose worker process dies when the
 pool is the default one.
 
+Warnings raised in a worker process do not reach the caller's console or notebook by
+themselves (a process pool prints them to the worker's stderr, dask to its logs), so
+they come back with the records: each :class:`Record` holds its point's
+``warnings``, and :func:`sweep` ends with one warning per category that says how many
+points warned, and the first message.
+
 BLAS is pinned to one thread in every worker (``threadpoolctl``): two
 processes each running a 2-thread BLAS on 2 cores would only fight over them,
 and the small dense solves of the solvers gain nothing from threads anyway.
@@ -22,6 +28,7 @@ import itertools
 import os
 import pickle
 import traceback as _traceback
+import warnings as _warnings
 from collections.abc import Mapping
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -66,12 +73,17 @@ class Record:
     traceback : str or None
         The formatted traceback of that exception (from the worker); None if the
         worker process died.
+    warnings : tuple of (type, str)
+        (category, message) of every warning the call raised in a worker process, under
+        the worker's filters (a location warns once per point).  Empty for a
+        ThreadPoolExecutor: its calls warn in the caller's process, as usual.
     """
 
     params: dict
     value: Any
     error: str | None = None
     traceback: str | None = None
+    warnings: tuple = ()
 
     def __post_init__(self):
         # a read-only copy: the record is frozen, but r.params["x"] = 99 changed it
@@ -131,15 +143,37 @@ def _pin_blas():
         _PINNED = True
 
 
+def _picklable_category(category):
+    """``category``, or UserWarning if it cannot travel back to the caller (e.g. a class local to a function)."""
+    try:
+        pickle.dumps(category)
+    except Exception:  # noqa: BLE001 - pickling can fail in many ways
+        return UserWarning
+    return category
+
+
 def _call(func, params, pickled=True):
-    """Worker side: evaluate one point; exceptions become (None, error, traceback).
+    """Worker side: evaluate one point; exceptions become (None, error, traceback, warnings).
 
     Any exception but KeyboardInterrupt: a point that calls sys.exit (argparse does) raised
     SystemExit through the sweep and every result was lost.  With ``pickled`` (the result
     travels back to another process) the value is pickled here first: a dask worker that
-    cannot serialize a result leaves its future pending for ever.
+    cannot serialize a result leaves its future pending for ever; and the warnings are
+    recorded, to travel back with it (threads share the caller's warnings instead:
+    ``catch_warnings`` is not thread-safe).
     """
     _pin_blas()
+    if not pickled:
+        return (*_evaluate(func, params, pickled), ())
+    with _warnings.catch_warnings(record=True) as caught:
+        # (the filters stay the worker's; entering the context resets the once-per-location
+        # registry, so a warning is recorded for every point that raises it)
+        outcome = _evaluate(func, params, pickled)
+    return (*outcome, tuple((_picklable_category(w.category), str(w.message)) for w in caught))
+
+
+def _evaluate(func, params, pickled):
+    """(value, error, traceback) of one call (see :func:`_call`)."""
     try:
         value = func(**params)
     except KeyboardInterrupt:
@@ -194,11 +228,11 @@ _DIED = "BrokenProcessPool: the worker process died (os._exit, a crash, out of m
 
 
 def _outcome(fut):
-    """(value, error, traceback) of a finished future whose call did not break the pool."""
+    """(value, error, traceback, warnings) of a finished future whose call did not break the pool."""
     try:
         return fut.result()
     except Exception as exc:  # noqa: BLE001 - e.g. the result did not unpickle
-        return None, f"{type(exc).__name__}: {exc}", _traceback.format_exc()
+        return None, f"{type(exc).__name__}: {exc}", _traceback.format_exc(), ()
 
 
 def _run_given(pool, func, points, record):
@@ -211,7 +245,7 @@ def _run_given(pool, func, points, record):
     for fut in cf.as_completed(futures):
         if isinstance(fut.exception(), BrokenProcessPool):
             record(futures[fut], None, f"{_DIED} while this point or another one was running or queued; "
-                   "the executor is broken and runs nothing more.", None)
+                   "the executor is broken and runs nothing more.", None, ())
         else:
             record(futures[fut], *_outcome(fut))
 
@@ -256,7 +290,7 @@ def _run_owned(func, points, record):
                 if not isinstance(fut.exception(), BrokenProcessPool):
                     record(i, *_outcome(fut))
                 elif alone:
-                    record(i, None, f"{_DIED} while evaluating this point, run alone.", None)
+                    record(i, None, f"{_DIED} while evaluating this point, run alone.", None, ())
                 else:
                     suspects.append(i)
             in_flight = {}
@@ -291,6 +325,13 @@ def sweep(func, grid, executor=None, progress=True):
     list of Record
         In grid order.  Failing points have ``value=None`` and ``error`` set.
 
+    Warns
+    -----
+    Warning
+        For every category of warning that points raised in worker processes, one warning
+        of that category at the end: how many points warned, and the first message with
+        its point (each record's ``warnings`` has them all).
+
     Raises
     ------
     InputTypeError
@@ -312,12 +353,29 @@ def sweep(func, grid, executor=None, progress=True):
     records = [None] * len(points)
     with tqdm(total=len(points), disable=not progress, desc=getattr(func, "__name__", "sweep")) as bar:
 
-        def record(i, value, error, tb):
-            records[i] = Record(points[i], value, error, tb)
+        def record(i, value, error, tb, caught):
+            records[i] = Record(points[i], value, error, tb, caught)
             bar.update(1)
 
         if pool is None:
             _run_owned(func, points, record)
         else:
             _run_given(pool, func, points, record)
+    _rewarn(records)
     return records
+
+
+def _rewarn(records):
+    """One warning per category of the workers' warnings (a process pool's went to its stderr, lost in a notebook)."""
+    by_category = {}
+    for r in records:
+        for category, message in r.warnings:
+            by_category.setdefault(category, []).append((r, message))
+    for category, group in by_category.items():
+        points = len({id(r) for r, _ in group})
+        first, message = group[0]
+        n = len(group)
+        _warnings.warn(
+            f"{points} of {len(records)} sweep points warned ({n} {category.__name__}{'s' if n > 1 else ''}; each "
+            f"record's `warnings` holds its own); the first, at {dict(first.params)}: {message}",
+            category, stacklevel=3)
