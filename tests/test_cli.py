@@ -235,6 +235,9 @@ def test_small_command_line_conveniences(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         cli.main(["book", "--no-execute", "--no-build"])
     assert info.value.code == 2 and "leave nothing to do" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:  # (the name was ignored: the whole book was built, exit 0)
+        cli.main(["book", "--no-execute", "nosuch"])
+    assert info.value.code == 2 and "drop the names or --no-execute" in capsys.readouterr().err
     root = _repo(tmp_path, {"good": ["x = 1"]})
     runs = cli.run_notebooks(root, names=["notebooks/good.ipynb"], progress=False, timeout=120)
     assert [r.name for r in runs] == ["good"] and runs[0].ok

@@ -380,6 +380,9 @@ def _cmd_book(args):
     root = find_root(args.root)
     if args.no_execute and args.no_build:
         raise InputError("--no-execute and --no-build together leave nothing to do.")
+    if args.no_execute and args.notebooks:  # (the names were ignored: the whole book was built, exit 0)
+        raise InputError(f"notebook names ({', '.join(args.notebooks)}) select what to execute; with --no-execute "
+                         "nothing is executed and the whole book is built: drop the names or --no-execute.")
     if not args.no_execute:  # (a missing one failed every notebook or the build with a bare ModuleNotFoundError)
         _require("papermill", "rotortfe book")
     if not args.no_build:
