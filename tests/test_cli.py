@@ -1,6 +1,7 @@
 """rotortfe.cli: the notebook parameter checks, the notebook runner's report, the tables."""
 
 import json
+import subprocess
 from pathlib import Path
 
 import nbformat
@@ -318,3 +319,31 @@ def test_summarized_warnings_prints_one_line_per_category(capsys):
     with summarized_warnings():
         pass
     assert capsys.readouterr().out == ""  # nothing warned: nothing printed
+
+
+def test_each_executed_notebook_records_the_commit_it_ran_at(tmp_path):
+    import nbformat
+
+    from rotortfe.cli import record_source_version, source_version
+
+    # (the reproducibility chapter listed one commit for chapters executed at several)
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    (tmp_path / "notebooks").mkdir()
+    (tmp_path / "src").mkdir()
+    source = tmp_path / "notebooks" / "a.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(), source)
+    (tmp_path / "src" / "m.py").write_text("x = 1\n")
+    assert source_version(tmp_path, source) == ("unknown", None)  # not a repository
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "c")
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tmp_path, capture_output=True, text=True).stdout.strip()
+    assert source_version(tmp_path, source) == (head, False)
+    (tmp_path / "src" / "m.py").write_text("x = 2\n")
+    assert source_version(tmp_path, source) == (head, True)
+    executed = tmp_path / "a.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(), executed)
+    record_source_version(executed, tmp_path, source)
+    assert nbformat.read(executed, as_version=4).metadata["rotortfe"] == {"git_commit": head, "changed_since_commit": True}

@@ -271,6 +271,7 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
             coalesce_streams(out)
             os.replace(out, final)
             relative_papermill_paths(final, root, output_path=final)
+            record_source_version(final, root, src)
             error = None
         except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
             error = _describe_failure(exc)
@@ -283,6 +284,35 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
             tqdm.write(f"FAILED {src.name}: {error}", file=sys.stderr)
     bar.close()
     return runs
+
+
+def source_version(root, source):
+    """(short git commit of ``root``'s HEAD, whether ``source`` or src/ differ from it); ("unknown", None) without git."""
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=str(root), capture_output=True, text=True, check=True).stdout.strip()
+
+    try:
+        commit = git("rev-parse", "--short", "HEAD")
+        changed = bool(git("status", "--porcelain", "--", str(Path(source).resolve().relative_to(Path(root).resolve())), "src"))
+    except (OSError, ValueError, subprocess.CalledProcessError):
+        return "unknown", None
+    return commit, changed
+
+
+def record_source_version(path, root, source):
+    """Store in the executed notebook at ``path`` the commit its ``source`` and the package ran from.
+
+    The reproducibility chapter listed one commit for the whole book, the one it ran at itself,
+    while the chapters had been executed at several others.  ``metadata.rotortfe`` holds
+    ``git_commit`` and ``changed_since_commit`` (the source notebook or src/ had uncommitted
+    changes then; None without git).
+    """
+    import nbformat
+
+    commit, changed = source_version(root, source)
+    nb = nbformat.read(str(path), as_version=4)
+    nb.metadata["rotortfe"] = {"git_commit": commit, "changed_since_commit": changed}
+    nbformat.write(nb, str(path))
 
 
 def relative_papermill_paths(path, root, output_path=None):
