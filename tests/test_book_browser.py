@@ -106,9 +106,10 @@ class _RecordingHandler(http.server.SimpleHTTPRequestHandler):
         self.server.requests.append((unquote(urlparse(self.path).path), int(code)))
 
     def do_GET(self):
-        if self.path.startswith("/__fit/"):
-            width, page = self.path[len("/__fit/"):].split("/", 1)
-            body = (FIT_PROBE % {"page": page, "width": int(width)}).encode()
+        if self.path.startswith(("/__fit/", "/__phone/")):
+            kind, width, page = self.path[2:].split("/", 2)
+            probe = FIT_PROBE if kind == "fit" else PHONE_PROBE
+            body = (probe % {"page": page, "width": int(width)}).encode()
             self.send_response(200)
             self.send_header("Content-Type", "text/html; charset=utf-8")
             self.send_header("Content-Length", str(len(body)))
@@ -153,6 +154,12 @@ CONSOLE_ERROR = re.compile(r'CONSOLE[^\]]*\] "([^"]*\b(?:Uncaught|Failed|[Ee]rro
 EXTERNAL = re.compile(r'<(?:script|link|img|iframe)\b[^>]*\b(?:src|href)="((?:https?:)?//[^"]*)"', re.I)
 STATIC_MATH = re.compile(r'<(?:div|span) class="math[ "]')
 IMG = re.compile(r'<img\b[^>]*\bsrc="([^"]+)"', re.I)
+IMG_TAG = re.compile(r'<img\b[^>]*>', re.I)
+
+
+def _attribute(tag, name):
+    found = re.search(rf'\b{name}="([^"]*)"', tag)
+    return None if found is None else found.group(1)
 
 
 @pytest.mark.parametrize("page", _pages())
@@ -189,6 +196,20 @@ def test_page_loads_offline_with_math_and_figures(page, server, tmp_path):
 
             pixels = matplotlib.image.imread(file)
             assert min(pixels.shape[:2]) > 10 and float(np.std(pixels)) > 0.0, f"{page}: figure {src} is blank"
+    for tag in IMG_TAG.findall(static):
+        src, alt = _attribute(tag, "src"), _attribute(tag, "alt")
+        # (myst-nb's default alt is the image's own path: a screen reader read out a hash)
+        assert alt and len(alt) >= 40 and "_images/" not in alt and not alt.endswith(".png"), (
+            f"{page}: figure {src} has no description (alt={alt!r}): set the cell's metadata mystnb.image.alt")
+        if "_images/" in src and src.endswith(".png"):
+            import matplotlib.image
+
+            # retina: twice the pixels of the size shown, sharp on a high-resolution screen and under
+            # a phone's zoom (they were shown 1:1, at 90 dpi)
+            shown = _attribute(tag, "width")
+            pixels = matplotlib.image.imread(HTML / unquote(urlparse(urljoin(url, src)).path).lstrip("/")).shape[1]
+            assert shown and pixels >= 1.9 * float(shown.rstrip("px")), (
+                f"{page}: figure {src} is {pixels} px wide shown at width={shown}: not a retina image")
 
 
 def _toc_pages():
@@ -225,6 +246,26 @@ def test_the_html_options_of_config_reach_the_pages():
     assert chapters and chapters[0] == "intro.html", chapters[:3]  # the intro heads the chapter list
 
 
+#: A page that shows ``/<page>`` in an iframe ``<width>`` CSS pixels wide (a phone's layout: the
+#: media queries see the iframe's width) and writes into its <pre id="probe"> the width the page
+#: lays out at and the elements that stick out (``GET /__phone/<width>/<page>``).
+PHONE_PROBE = """<!DOCTYPE html><html><body>
+<iframe id="page" src="/%(page)s" style="width:%(width)dpx;height:844px;border:0"></iframe>
+<pre id="probe">pending</pre><script>
+document.getElementById("page").onload = function () { setTimeout(function () {
+  var doc = document.getElementById("page").contentDocument, lines = [];
+  lines.push("width " + doc.documentElement.scrollWidth);
+  doc.querySelectorAll("article *").forEach(function (e) {
+    var r = e.getBoundingClientRect();
+    if (r.right > %(width)d + 1 && r.width > 0 && !e.parentElement.closest(".pst-scrollable-table-container, pre, .cell_output, mjx-container, .highlight, .tag_wide-output, .MathJax_Display, div.math-wrapper, .math"))
+      lines.push(e.tagName + "." + e.className + ": " + (e.textContent || "").slice(0, 60).replace(/\\s+/g, " "));
+  });
+  document.getElementById("probe").textContent = lines.slice(0, 12).join("\\n");
+}, 2500); };
+</script></body></html>"""
+PHONE_WIDTH = 390
+
+
 #: Characters of the cells' monospace font that a cell output shows without scrolling, at the
 #: window width of a common laptop; the printed lines of the notebooks are kept to this
 #: (tests/test_book_layout.py), and book/_static/rotortfe.css makes the room.
@@ -245,3 +286,17 @@ def test_printed_tables_fit_the_text_column(page, server, tmp_path):
     columns = int(lines[0].split()[1])
     assert columns >= TEXT_COLUMNS, f"{page}: a cell output shows {columns} characters at {LAPTOP_WIDTH} px"
     assert len(lines) == 1, f"{page}: outputs clipped at {LAPTOP_WIDTH} px: {lines[1:]}"
+
+
+@pytest.mark.parametrize("page", sorted(_toc_pages()))
+def test_pages_fit_a_phone_without_panning_sideways(page, server, tmp_path):
+    # unbreakable inline code (rotortfe.studies.stability_map.flapping_max_real) laid three
+    # chapters out at 414-431 px on a 390 px phone, and the hidden assistive MathML of a wide
+    # equation the API page at 660 px: the page could be panned into blank space
+    url = f"http://127.0.0.1:{server.server_port}/__phone/{PHONE_WIDTH}/{page}"
+    dom, log = _browse(url, tmp_path, "--dump-dom", f"--window-size={PHONE_WIDTH + 40},1000")
+    probe = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
+    assert probe and probe.group(1).startswith("width "), f"{page}: no measurement; log:\n{log[-2000:]}"
+    lines = probe.group(1).split("\n")
+    width = int(lines[0].split()[1])
+    assert width <= PHONE_WIDTH, f"{page}: lays out {width} px wide on a {PHONE_WIDTH} px phone; sticking out: {lines[1:]}"

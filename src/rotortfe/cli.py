@@ -35,6 +35,7 @@ from . import _validate
 from .errors import InputError
 
 __all__ = [
+    "FIGURE_STYLE",
     "NotebookRun",
     "ParameterError",
     "build_book",
@@ -49,6 +50,23 @@ __all__ = [
     "run_notebooks",
     "summarized_warnings",
 ]
+
+#: The book's matplotlib settings (``plt.rcParams.update({**FIGURE_STYLE, "figure.figsize": ...})``,
+#: with ``%config InlineBackend.figure_formats = ['retina']``).  At 90 dpi a figure 7 in wide is
+#: 630 CSS px, the text column of a laptop; retina PNGs hold twice the pixels, sharp on a
+#: high-resolution screen and under a phone's zoom.  On a phone (a 358 px column) a figure is
+#: shown at 0.4-0.6 of its size, so the text is set large for a figure: legends at 7 pt there
+#: came out 3.5 CSS px high.
+FIGURE_STYLE = {
+    "figure.dpi": 90,
+    "font.size": 11,
+    "axes.titlesize": 11,
+    "axes.labelsize": 11,
+    "legend.fontsize": 9.5,
+    "xtick.labelsize": 10,
+    "ytick.labelsize": 10,
+}
+
 
 @contextlib.contextmanager
 def summarized_warnings(what="the calls of this cell"):
