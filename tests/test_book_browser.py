@@ -107,7 +107,7 @@ class _RecordingHandler(http.server.SimpleHTTPRequestHandler):
 
     def do_GET(self):
         if self.path.startswith(("/__fit/", "/__phone/")):
-            kind, width, page = self.path[2:].split("/", 2)
+            kind, width, page = self.path[len("/__"):].split("/", 2)
             probe = FIT_PROBE if kind == "fit" else PHONE_PROBE
             body = (probe % {"page": page, "width": int(width)}).encode()
             self.send_response(200)
@@ -198,18 +198,20 @@ def test_page_loads_offline_with_math_and_figures(page, server, tmp_path):
             assert min(pixels.shape[:2]) > 10 and float(np.std(pixels)) > 0.0, f"{page}: figure {src} is blank"
     for tag in IMG_TAG.findall(static):
         src, alt = _attribute(tag, "src"), _attribute(tag, "alt")
+        if "_images/" not in src:
+            continue  # (the theme's icons, e.g. the module index's "-" toggle)
         # (myst-nb's default alt is the image's own path: a screen reader read out a hash)
         assert alt and len(alt) >= 40 and "_images/" not in alt and not alt.endswith(".png"), (
             f"{page}: figure {src} has no description (alt={alt!r}): set the cell's metadata mystnb.image.alt")
-        if "_images/" in src and src.endswith(".png"):
+        if src.endswith(".png"):
             import matplotlib.image
 
             # retina: twice the pixels of the size shown, sharp on a high-resolution screen and under
             # a phone's zoom (they were shown 1:1, at 90 dpi)
-            shown = _attribute(tag, "width")
+            shown = re.search(r"width:\s*([\d.]+)px", _attribute(tag, "style") or "")  # (myst-nb's, from the output)
             pixels = matplotlib.image.imread(HTML / unquote(urlparse(urljoin(url, src)).path).lstrip("/")).shape[1]
-            assert shown and pixels >= 1.9 * float(shown.rstrip("px")), (
-                f"{page}: figure {src} is {pixels} px wide shown at width={shown}: not a retina image")
+            assert shown and pixels >= 1.9 * float(shown.group(1)), (
+                f"{page}: figure {src} is {pixels} px wide shown at {shown and shown.group(0)}: not a retina image")
 
 
 def _toc_pages():
@@ -273,16 +275,21 @@ TEXT_COLUMNS = 100
 LAPTOP_WIDTH = 1366
 
 
+def _probe(server, tmp_path, kind, width, page, first):
+    """The lines a probe page (FIT_PROBE or PHONE_PROBE: ``kind`` 'fit' or 'phone') wrote about ``page``."""
+    url = f"http://127.0.0.1:{server.server_port}/__{kind}/{width}/{page}"
+    dom, log = _browse(url, tmp_path, "--dump-dom", f"--window-size={width + 60},1000")
+    probe = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
+    assert probe and probe.group(1).startswith(f"{first} "), f"{page}: no measurement; log:\n{log[-2000:]}"
+    return probe.group(1).split("\n")
+
+
 @pytest.mark.parametrize("page", ["book/flap_lag_response.html", "book/flap_lag_stability.html",
                                   "book/convergence.html"])
 def test_printed_tables_fit_the_text_column(page, server, tmp_path):
     # the theme's 14 px monospace in its text column showed 89 characters at 1366 px: the
     # trim table of the flap-lag response (113 columns) hid its harmonics behind a scroll bar
-    url = f"http://127.0.0.1:{server.server_port}/__fit/{LAPTOP_WIDTH}/{page}"
-    dom, log = _browse(url, tmp_path, "--dump-dom", f"--window-size={LAPTOP_WIDTH + 60},1000")
-    probe = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
-    assert probe and probe.group(1).startswith("columns "), f"{page}: no measurement; log:\n{log[-2000:]}"
-    lines = probe.group(1).split("\n")
+    lines = _probe(server, tmp_path, "fit", LAPTOP_WIDTH, page, "columns")
     columns = int(lines[0].split()[1])
     assert columns >= TEXT_COLUMNS, f"{page}: a cell output shows {columns} characters at {LAPTOP_WIDTH} px"
     assert len(lines) == 1, f"{page}: outputs clipped at {LAPTOP_WIDTH} px: {lines[1:]}"
@@ -293,10 +300,6 @@ def test_pages_fit_a_phone_without_panning_sideways(page, server, tmp_path):
     # unbreakable inline code (rotortfe.studies.stability_map.flapping_max_real) laid three
     # chapters out at 414-431 px on a 390 px phone, and the hidden assistive MathML of a wide
     # equation the API page at 660 px: the page could be panned into blank space
-    url = f"http://127.0.0.1:{server.server_port}/__phone/{PHONE_WIDTH}/{page}"
-    dom, log = _browse(url, tmp_path, "--dump-dom", f"--window-size={PHONE_WIDTH + 40},1000")
-    probe = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
-    assert probe and probe.group(1).startswith("width "), f"{page}: no measurement; log:\n{log[-2000:]}"
-    lines = probe.group(1).split("\n")
+    lines = _probe(server, tmp_path, "phone", PHONE_WIDTH, page, "width")
     width = int(lines[0].split()[1])
     assert width <= PHONE_WIDTH, f"{page}: lays out {width} px wide on a {PHONE_WIDTH} px phone; sticking out: {lines[1:]}"
