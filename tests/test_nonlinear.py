@@ -489,3 +489,38 @@ def test_reference_nonlinear_is_an_attribute_of_a_fresh_import():
     code = "import rotortfe as rt; print(rt.reference_nonlinear.periodic_shooting.__name__)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == "periodic_shooting", out.stderr
+
+
+def test_a_trial_state_with_a_singular_linearization_is_a_halved_step_not_the_end():
+    # (a forced van der Pol oscillator on (16, 10) raised NoUniquePeriodicSolution, rcond 8e-15, from
+    # a trial state of the line search: the fallbacks (settled march, continuation) never ran)
+    vdp = rt.NonlinearSystem(np.eye(1), lambda q, v, p: -0.2 * (1 - q**2) * v + q - np.cos(p)[:, None])
+    fine = rt.periodic(vdp, 8, 12)
+    for mesh in ((16, 10), (16, 12)):
+        sol = rt.periodic(vdp, *mesh)
+        assert abs(sol.q0[0] - fine.q0[0]) < 1e-8, (mesh, sol.q0, sol.start)
+
+
+def test_g_undefined_at_a_trial_or_probe_state_does_not_end_the_solve():
+    from rotortfe.errors import OutsideModelDomain
+
+    # a barrier spring, singular at |q| = 1: the residual scale's probe R(x + 1) raised at q = 1,
+    # though the orbit stays below |q| = 0.11
+    with np.errstate(divide="ignore", invalid="ignore"):
+        barrier = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.3 * v + 2 * q / (1 - q**2) - 0.1 * np.cos(p)[:, None])
+        sol = rt.periodic(barrier, 16, 10)
+        assert abs(sol.q0[0] - rt.periodic(barrier, 32, 10).q0[0]) < 1e-9 and np.abs(sol.q_nodes).max() < 0.2
+
+    # undefined beyond |q| = 1.5, where the linearized guess (|q| ~ 5, near resonance) lies: the march
+    # from rest settles inside the domain
+    def g(q, v, p):
+        return np.where(np.abs(q) < 1.5, 0.1 * v + q + q**3 - 0.5 * np.cos(p)[:, None], np.nan)
+
+    domain = rt.NonlinearSystem(np.eye(1), g)
+    sol = rt.periodic(domain, 16, 10)
+    assert sol.start == "settled march" and np.abs(sol.q_nodes).max() < 1.5
+    settled = rt.march(domain, [0.0], [0.0], 16, 10, revolutions=40)
+    assert abs(settled.q_end[0] - sol.q0[0]) < 1e-6
+    with pytest.raises(OutsideModelDomain, match=r"at psi = 0\.0, q = \[2\.0\], q' = \[0\.0\]"):
+        domain.residual(np.array([[2.0]]), np.array([[0.0]]), np.array([0.0]))  # (the message named no state)
+

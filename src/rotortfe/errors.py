@@ -13,6 +13,7 @@ __all__ = [
     "InputTypeError",
     "NoUniquePeriodicSolution",
     "NumericalError",
+    "OutsideModelDomain",
     "RotorTFEError",
     "SingularMatrixError",
 ]
@@ -24,6 +25,15 @@ class RotorTFEError(Exception):
 
 class InputError(RotorTFEError, ValueError):
     """An argument has a wrong value (out of range, wrong shape, not finite)."""
+
+
+class OutsideModelDomain(InputError):
+    """A model function (``g`` of a NonlinearSystem, or its Jacobian) returned NaN or inf at a state.
+
+    The message names the first such psi, q and q'.  Newton's line search takes a trial state
+    there as a failed step (halved), not as the end of the solve: a spring 2q / (1 - q^2),
+    singular at |q| = 1, raised at a trial state while the orbit stays below |q| = 0.11.
+    """
 
 
 class InputTypeError(RotorTFEError, TypeError):

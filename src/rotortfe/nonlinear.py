@@ -26,7 +26,8 @@ from . import _validate
 from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, check_march_memory, check_memory, element_blocks, element_grid
-from .errors import ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError
+from .errors import (ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError,
+                     OutsideModelDomain)
 from .marching import MarchResult, progress_bar
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem, _locked, _state_scales, inverse_mass
@@ -232,13 +233,24 @@ def _unit_scale(residual, x, r_x, sigma):
     equations are scaled by 1e-13 was 130 % off.  Never above 1, so systems of ordinary scale
     are tested as before, and a far-off start (states of 1e16) cannot loosen the test.
     """
-    sizes = [float(np.abs(np.ravel(residual(x + s)) - np.ravel(r_x)).max()) for s in (1.0, sigma)]
+    sizes = []
+    for s in (1.0, sigma):
+        try:
+            sizes.append(float(np.abs(np.ravel(residual(x + s)) - np.ravel(r_x)).max()))
+        except OutsideModelDomain:
+            # (a probe, not a state of the solve: a spring 2q / (1 - q^2) raised at q = 1 whatever the orbit)
+            continue
     return min([1.0, *(z for z in sizes if np.isfinite(z) and z > 0.0)])
 
 
 def _terms_scale(residual, x):
-    """max|R(2x) - R(x)|: the size of the terms of R at x (inertia included), for Newton's roundoff test."""
-    return float(np.abs(residual(2.0 * x) - residual(x)).max())
+    """max|R(2x) - R(x)|: the size of the terms of R at x (inertia included), for Newton's roundoff test.
+
+    0 where 2x is outside the model's domain (no roundoff allowance: the test stays strict)."""
+    try:
+        return float(np.abs(residual(2.0 * x) - residual(x)).max())
+    except OutsideModelDomain:
+        return 0.0
 
 
 def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, unit=1.0, terms=None):
@@ -303,7 +315,15 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
         dx = step()
         t = 1.0
         for _ in range(MAX_HALVINGS + 1):
-            trial = evaluate(x + t * dx)
+            try:
+                trial = evaluate(x + t * dx)
+            except (OutsideModelDomain, NoUniquePeriodicSolution):
+                # a trial state where g is not defined, or where the linearization is singular (its own
+                # step undefined), cannot be the next iterate: halved, as a step that does not lower the
+                # residual.  (Both ended the solve: a forced van der Pol oscillator on (16, 10) raised
+                # NoUniquePeriodicSolution, rcond 8e-15, from a trial state, where (8, 12) converges.)
+                t *= 0.5
+                continue
             # (both False for a non-finite residual: the step is halved)
             if trial[0] <= (1.0 - ARMIJO * t) * res or trial[3] <= (1.0 - ARMIJO * t) * res2:
                 break
@@ -479,15 +499,21 @@ def periodic_nonlinear(
         solve = levenberg_marquardt
     try:
         out = solve(x, "" if start != "settled march" else " (from the march settled from rest)")
-    except ConvergenceError as failed:
+    except (ConvergenceError, OutsideModelDomain) as failed:
         if linear is None:  # (x0, or the settled march from rest: no other start)
             raise
+        march_from, origin = x, "from the linearized guess"
+        if isinstance(failed, OutsideModelDomain):
+            # the linearized guess itself lies outside g's domain (|q| ~ 5 near a linear resonance for a
+            # g defined at |q| < 1.5): march from rest instead, which may settle inside it
+            failed = ConvergenceError(f"Newton could not start from the linearized guess: {failed}", residual=None)
+            march_from, origin = zero, "from rest"
         try:
             # from the linearized guess: let the marching mode settle onto an attracting orbit first (LM as
             # Newton: a forced Duffing oscillator stalled at residual 0.03-0.12 from the linearized guess on
             # (2, 8), (4, 10) and (8, 12))
             start = "settled march"
-            out = solve(_settled_guess(system, nt, ns, nq, x, failed), " (from the settled march)")
+            out = solve(_settled_guess(system, nt, ns, nq, march_from, failed, origin), " (from the settled march)")
         except ConvergenceError as second:
             if solver != "newton":
                 # (LM, the paper's solver, with its finite-difference Jacobian: a failing continuation

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _validate
-from .errors import AccuracyWarning, InputError, InputTypeError
+from .errors import AccuracyWarning, InputError, InputTypeError, OutsideModelDomain
 
 __all__ = ["LinearSystem", "NonlinearSystem"]
 
@@ -575,7 +575,7 @@ def _checked_jacobians(out, n, nd, name, psi):
         )
     k = _first_nonfinite(jq, jv)
     if k is not None:
-        raise InputError(f"`{name}` returned non-finite values (NaN or inf), first at psi = {float(psi[k])!r}.")
+        raise OutsideModelDomain(f"`{name}` returned non-finite values (NaN or inf), first at psi = {float(psi[k])!r}.")
     return jq, jv
 
 
@@ -688,9 +688,10 @@ class NonlinearSystem:
 
     def residual(self, q, qdot, psi):
         """g(q, qdot, psi), shape (n, ND), checked for shape and finiteness."""
-        return self._checked(self.g(q, qdot, np.asarray(psi, dtype=float).reshape(-1)), np.size(psi), "g", "")
+        psi = np.asarray(psi, dtype=float).reshape(-1)
+        return self._checked(self.g(q, qdot, psi), np.size(psi), "g", "", (q, qdot, psi))
 
-    def _checked(self, out, n, name, what):
+    def _checked(self, out, n, name, what, at=None):
         out = np.asarray(out)
         if out.dtype.kind not in "fciub":
             # (an object array died in numpy's "ufunc 'isfinite' not supported"; converted here, the
@@ -710,7 +711,12 @@ class NonlinearSystem:
         if out.shape != (n, self.nd):
             raise InputError(f"`{name}` must return {what}shape ({n}, {self.nd}), got {out.shape}.")
         if not np.all(np.isfinite(out)):
-            raise InputError(f"`{name}` returned non-finite values (NaN or inf).")
+            where = ""
+            if at is not None:  # (the Jacobian's message named the state; g's named nothing)
+                k = int(np.flatnonzero(~np.all(np.isfinite(out), axis=1))[0])
+                q, qdot, psi = (np.asarray(a, dtype=float) for a in at)
+                where = f" at psi = {float(psi[k])!r}, q = {q[k].tolist()}, q' = {qdot[k].tolist()}"
+            raise OutsideModelDomain(f"`{name}` returned non-finite values (NaN or inf){where}.")
         return out
 
     def residual_and_jacobians(self, q, qdot, psi):
@@ -733,7 +739,7 @@ class NonlinearSystem:
                 f"`g_and_jacobian` must return a triple (g, dg_dq, dg_dqdot) of shapes ({n}, {nd}), "
                 f"({n}, {nd}, {nd}), ({n}, {nd}, {nd}), got {_describe(out)}."
             ) from None
-        return (self._checked(g, n, "g_and_jacobian", "g of "),
+        return (self._checked(g, n, "g_and_jacobian", "g of ", (q, qdot, psi)),
                 *_checked_jacobians((jq, jv), n, nd, "g_and_jacobian", psi))
 
     def jacobians(self, q, qdot, psi):
@@ -751,7 +757,7 @@ class NonlinearSystem:
         if k is not None:
             # g not differentiable there (sqrt(q) at q <= 0, ...): a NaN Jacobian made Newton's
             # linear solve report a resonance (rcond 0)
-            raise InputError(
+            raise OutsideModelDomain(
                 f"the {self.jacobian_method} Jacobian of `g` is not finite at psi = {float(psi[k])!r}, "
                 f"q = {q[k].tolist()}, q' = {qdot[k].tolist()}: g is not differentiable there (or not defined "
                 "nearby).  Give g a form that is smooth at the states Newton visits, or an analytic `jacobian`."
