@@ -524,3 +524,15 @@ def test_g_undefined_at_a_trial_or_probe_state_does_not_end_the_solve():
     with pytest.raises(OutsideModelDomain, match=r"at psi = 0\.0, q = \[2\.0\], q' = \[0\.0\]"):
         domain.residual(np.array([[2.0]]), np.array([[0.0]]), np.array([0.0]))  # (the message named no state)
 
+
+def test_x0_of_another_period_or_a_march_is_refused_with_the_reason():
+    # (x0 of the oscillator forced at 1/rev for one forced at 1.2/rev ran Newton to its iteration limit)
+    w = 1.2
+    fast = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(w * p)[:, None],
+                              period=2 * np.pi / w)
+    slow = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(p)[:, None])
+    with pytest.raises(InputError, match=r"`x0` has period 6\.28319; `system` has 5\.23599"):
+        rt.periodic(fast, 8, 10, x0=rt.periodic(slow, 8, 10))
+    with pytest.raises(InputTypeError, match="a march has no q"):
+        rt.periodic(slow, 8, 10, x0=rt.march(slow, [0.0], [0.0], 8, 10))
+    rt.periodic(fast, 8, 10, x0=rt.periodic(fast, 4, 10))  # the same period: taken

@@ -752,13 +752,28 @@ def _continued(d, linear, solve, failed):
     ) from None
 
 
+def _check_period(solution, system, name):
+    """Refuse a solution (with a ``period``) of another period than the system's (InputError naming ``name``)."""
+    period = getattr(solution, "period", None)
+    if period is not None and np.ndim(period) == 0 and np.isrealobj(period):  # (numpy scalars too)
+        if not math.isclose(float(period), system.period, rel_tol=1e-6):
+            raise InputError(f"`{name}` has period {float(period):g}; `system` has {system.period:g}.")
+
+
 def _guess_from(sol, d):
     """Unknowns x (NT, NS, ND) of mesh ``d`` interpolated from ``x0`` = sol, checked, with q(psi), qdot(psi)."""
     if not (callable(getattr(sol, "q", None)) and callable(getattr(sol, "qdot", None))):
+        hint = ""
+        if isinstance(sol, MarchResult):  # (a march is the natural start to try: say how to use one)
+            hint = (" (a march has no q(psi); without x0, periodic() itself falls back on a march that has "
+                    "settled onto the orbit)")
         raise InputTypeError(
             f"`x0` must be None or a periodic solution with callables q(psi) and qdot(psi) returning shape "
-            f"(n, {d.nd}) (e.g. a previous result of rotortfe.periodic), got {type(sol).__name__}."
+            f"(n, {d.nd}) (e.g. a previous result of rotortfe.periodic), got {type(sol).__name__}{hint}."
         )
+    # (x0 of the same oscillator forced at 1/rev, for one forced at 1.2/rev, ran Newton to its
+    # iteration limit: "did not converge in 50 iterations", where no x0 converges)
+    _check_period(sol, d.system, "x0")
     tau = _nodes(d.ns)[1:]
     psi = (d.h * np.arange(d.nt)[:, None] + 0.5 * d.h * (tau[None, :] + 1.0)).reshape(-1)
     ends = d.h * np.arange(1, d.nt + 1)
@@ -902,10 +917,7 @@ def linearize(system, solution):
     probe = np.array([0.0, 0.5 * system.period])
     for name in ("q", "qdot"):
         _guess_values(getattr(solution, name)(probe), probe.size, system.nd, name, what="`solution`")
-    period = getattr(solution, "period", None)
-    if period is not None and np.ndim(period) == 0 and np.isrealobj(period):  # (numpy scalars too)
-        if not math.isclose(float(period), system.period, rel_tol=1e-6):
-            raise InputError(f"`solution` has period {float(period):g}; `system` has {system.period:g}.")
+    _check_period(solution, system, "solution")
 
     perturbation = _Perturbation(system, solution)
     return LinearSystem(system.M, perturbation.damping, perturbation.stiffness, None, system.period)
