@@ -71,6 +71,16 @@ def test_flaplag_stability_continues_the_trim_where_a_cold_start_fails():
     assert len(swept) == 2 and abs(swept[1] - point["max_real"]) < 1e-8
 
 
+def test_a_start_given_to_the_continued_trim_is_used_not_passed_twice():
+    # (response(0.4, 1.0, start=hover) raised "trim() got multiple values for keyword argument
+    # 'start'" once the cold start had failed: the start went on to the continuation's trims too)
+    from rotortfe.studies import flaplag
+
+    hover = rt.models.trim(0.0, 1.0)
+    given = flaplag.response(0.4, 1.0, start=hover)
+    assert abs(given["controls"]["theta0"] - flaplag.trim_continued(0.4, 1.0).theta0) < 1e-8
+
+
 def test_the_flap_exponents_lock_part_and_lock_again_as_the_flapping_chapter_says():
     # book/flapping_stability (gamma = 11.2): locked at 1/2 per rev from mu ~ 0.36 to 0.87, a complex pair
     # with both real parts at -gamma/16 between 0.87 and 0.99, locked at 0 from 0.99 on
@@ -97,3 +107,10 @@ def test_the_soft_rotor_of_the_flap_lag_stability_prose():
     assert abs(at[0.58]["flap"] - (-0.040)) < 0.0005 and abs(at[0.58]["lag"] - (-0.037)) < 0.0005
     with pytest.raises(rt.errors.ConvergenceError, match="mu = 0.6"):
         rt.models.trim(0.6, 0.3, "moment")
+
+
+def test_soft_vs_stiff_refuses_what_is_not_a_sweep():
+    from rotortfe.studies import flaplag
+
+    with pytest.raises(rt.errors.InputTypeError, match="`sweep` must be the result of stability_sweep"):
+        flaplag.soft_vs_stiff({"moment": 3})  # (a raw TypeError)

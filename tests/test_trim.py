@@ -219,3 +219,25 @@ def test_a_trim_failing_where_a_floquet_multiplier_crosses_one_says_so():
         trim(0.591, 0.3, "moment", nt=16, ns=8, start=tr)
     beyond = trim(0.593, 0.3, "moment", nt=16, ns=8, start=tr)  # the same branch, past the crossing
     assert abs(beyond.theta1c - tr.theta1c) < 0.03
+
+
+def test_harmonics_and_rotor_loads_refuse_what_they_cannot_use():
+    from rotortfe.models.trim import harmonics, rotor_loads
+
+    q = lambda p: np.column_stack([0.05 + 0.02 * np.cos(p) - 0.03 * np.sin(p)])  # noqa: E731
+    q0, q1c, q1s = harmonics(q, n=3)
+    np.testing.assert_allclose([q0[0], q1c[0], q1s[0]], [0.05, 0.02, -0.03], atol=1e-15)
+    for bad in (0, 2, 2.5):  # (n = 0: NaN; n = 2: q1c doubled; 2.5 taken)
+        with pytest.raises((InputError, InputTypeError), match="`n`"):
+            harmonics(q, n=bad)
+    with pytest.raises(InputError, match="`period`"):
+        harmonics(q, period=-1.0)
+    with pytest.raises(InputError, match=r"`q_func\(psi\)` must have shape \(16, n\)"):
+        harmonics(lambda p: 0.05 + 0.02 * np.cos(p), n=16)  # (a 1-D output broadcast into garbage)
+    import rotortfe as rt
+
+    tr = rt.models.trim(0.2, 1.4, "moment")
+    loads = rotor_loads(tr.system.g.__self__, tr.solution.q, tr.solution.qdot)
+    assert rotor_loads(tr.system, tr.solution.q, tr.solution.qdot) == loads  # (the system: AttributeError)
+    with pytest.raises(InputTypeError, match="`model` must be a FlapLag"):
+        rotor_loads(rt.models.flapping(), tr.solution.q, tr.solution.qdot)

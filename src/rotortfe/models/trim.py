@@ -70,18 +70,24 @@ def harmonics(q_func, period=2 * np.pi, n=_N_AVG):
     Parameters
     ----------
     q_func : callable psi (n,) -> (n, ND)
-    period : float
-    n : int
-        Uniform sample points.
+    period : float, > 0
+    n : int, >= 3
+        Uniform sample points.  Harmonics of q above n - 2 alias onto the first (n = 2 doubled
+        q1c; n = 0 gave NaN).
 
     Returns
     -------
     (q0, q1c, q1s) : tuple of ndarray, each (ND,)
         q = q0 + q1c cos(psi) + q1s sin(psi) + ... (psi scaled so that one period is 2 pi).
     """
+    period = _validate.real(period, "period", minimum=0.0, strict_min=True)
+    n = _validate.count(n, "n", minimum=3)
+    if not callable(q_func):
+        raise InputTypeError(f"`q_func` must be a callable psi (n,) -> (n, ND), got {type(q_func).__name__}.")
     psi = np.arange(n) * period / n
     w = 2 * np.pi * psi / period
-    q = np.asarray(q_func(psi))
+    # (a 1-D q_func output broadcast against the (n, 1) weights into (n, n) garbage)
+    q = _validate.array(q_func(psi), "q_func(psi)", shape=(n, None))
     return q.mean(axis=0), 2 * (q * np.cos(w)[:, None]).mean(axis=0), 2 * (q * np.sin(w)[:, None]).mean(axis=0)
 
 
@@ -90,8 +96,8 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG, breaks=None):
 
     Parameters
     ----------
-    model : FlapLag
-        ``system.g.__self__`` of a flap-lag system.
+    model : FlapLag or NonlinearSystem
+        ``system.g.__self__`` of a flap-lag system, or that system.
     q_func, qdot_func : callable psi (n,) -> (n, 2)
         The periodic solution.
     n : int
@@ -109,6 +115,13 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG, breaks=None):
         advancing side) and ``CMx``, ``CMy`` (hub roll and pitch moments), all divided by
         sigma; C_T/sigma = (1/2) < int_0^1 (F_n cos beta - F_z sin beta sin zeta) dr >.
     """
+    from ..systems import NonlinearSystem
+
+    if isinstance(model, NonlinearSystem):  # (a Trim's system: its g is a method of the FlapLag model)
+        model = getattr(model.g, "__self__", model)
+    if not hasattr(model, "blade") or not callable(getattr(model, "pitch", None)):
+        raise InputTypeError(f"`model` must be a FlapLag model (``system.g.__self__`` of a flap-lag system, or the "
+                             f"system itself), got {type(model).__name__}.")
     blade = model.blade
     if breaks is None:
         breaks = getattr(getattr(q_func, "__self__", None), "psi_ends", None)

@@ -176,16 +176,28 @@ def trim_continued(mu, nu_zeta, trim_method="propulsive", **trim_kw):
     propulsive trim; the stiff rotor converges cold up to 0.55).  Then the trim is
     stepped from mu = 0 to ``mu``, each from the previous one (``start=``), in steps of
     at most 0.1, halved where a step fails, down to 0.01.  Where even that fails there is
-    likely no trim on this branch (nu_zeta = 0.3, moment trim: the collective rises to
-    0.74 rad at mu = 0.59, and mu = 0.6 fails): the ConvergenceError names the last
-    advance ratio trimmed.
+    likely no trim on this branch: the ConvergenceError names the last advance ratio
+    trimmed and its collective.  (The model has linear lift and no stall, so a trim that
+    converges is not necessarily a flyable one: nu_zeta = 0.3, moment trim, takes
+    theta0 = 0.78 rad at mu = 0.6.)
+
+    ``start=`` (a Trim, in ``trim_kw``) starts the first attempt; where that fails, the
+    continuation starts from it too when it is a trim of the same method and nu_zeta at a
+    lower advance ratio, else from hover.
     """
+    # (start= went on to the continuation's trims as well: "got multiple values for keyword 'start'")
+    start = trim_kw.pop("start", None)
     try:
-        return _trim(mu, nu_zeta, trim_method, **trim_kw)
+        return _trim(mu, nu_zeta, trim_method, start=start, **trim_kw)
     except ConvergenceError as cold:
         first_error = cold
     largest, smallest = CONTINUATION_STEPS
-    tr, at, step = _trim(0.0, nu_zeta, trim_method, **trim_kw), 0.0, largest
+    rotor = getattr(getattr(getattr(start, "system", None), "g", None), "__self__", None)  # its FlapLag model
+    if (start is not None and start.method == trim_method and start.mu < mu
+            and getattr(rotor, "nu_zeta", None) == float(nu_zeta)):
+        tr, at, step = start, start.mu, largest
+    else:
+        tr, at, step = _trim(0.0, nu_zeta, trim_method, **trim_kw), 0.0, largest
     while at < mu:
         target = min(float(mu), at + step)
         try:
@@ -356,9 +368,13 @@ def soft_vs_stiff(sweep, soft=0.7, stiff=1.4):
           rotor is the more stable one);
         - ``min_margin``: its minimum, and ``soft_more_stable``: whether it is positive.
     """
+    if not isinstance(sweep, dict) or not any(isinstance(sweep.get(m), dict) for m in _TRIMS):
+        # ({'moment': 3} raised a raw TypeError)
+        raise InputTypeError(f"`sweep` must be the result of stability_sweep: a dict of trim method ({', '.join(_TRIMS)}) "
+                             f"-> dict of str(nu_zeta) -> per-mu lists, got {sweep!r:.80}.")
     out = {}
     for method in _TRIMS:
-        if method not in sweep:
+        if not isinstance(sweep.get(method), dict):
             continue
         for nz in (soft, stiff):
             if str(float(nz)) not in sweep[method]:
