@@ -99,3 +99,16 @@ def test_shooting_checks_its_tolerances_and_takes_a_solution_as_guess():
     fe = rt.periodic(s, 8, 10)
     ref = rn.periodic_shooting(s, guess=fe)  # (periodic() took a shooting result as x0, not the reverse)
     assert abs(ref.x0[0] - fe.q0[0]) < 1e-8
+
+
+def test_shooting_converges_from_rest_where_the_capped_step_diverged():
+    # (the step was only capped at 10: a forced Duffing oscillator diverged to |x(T) - x(0)| = 82 in
+    # 25 iterations from the default guess; the backtracking now acts on that defect)
+    import rotortfe as rt
+    from rotortfe.reference_nonlinear import periodic_shooting
+
+    duffing = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(p)[:, None])
+    shot = periodic_shooting(duffing)
+    tfe = rt.periodic(duffing, 16, 12)
+    np.testing.assert_allclose(shot.x0, np.r_[tfe.q0, tfe.qdot0], atol=1e-9)
+    assert list(shot.residual_history) == sorted(shot.residual_history, reverse=True)  # the defect only falls

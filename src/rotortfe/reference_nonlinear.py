@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 
 from . import _validate
 from ._results import ReadOnlyArrays
-from .errors import ConvergenceError, InputTypeError
+from .errors import ConvergenceError, InputTypeError, OutsideModelDomain
 from .floquet import floquet_decomposition
 from .systems import NonlinearSystem, inverse_mass
 
@@ -150,6 +150,10 @@ class ShootingResult(ReadOnlyArrays):
         return self.state(psi)[:, self.nd:]
 
 
+#: Halvings of the shooting Newton step before it gives up (a step of 2^-12 of Newton's)
+SHOOTING_HALVINGS = 12
+
+
 def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, max_iter=25):
     """Periodic solution of M q'' + g(q, q', psi) = 0 by shooting (solve_ivp DOP853 + Newton).
 
@@ -186,8 +190,8 @@ def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, 
     tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True)
     max_iter = _validate.count(max_iter, "max_iter")
     history = []
+    x_end, phi, _ = _flow(system, x0, rtol, atol, variational=True)
     for it in range(max_iter + 1):
-        x_end, phi, _ = _flow(system, x0, rtol, atol, variational=True)
         res = x_end - x0
         norm = float(np.max(np.abs(res)))
         history.append(norm)
@@ -199,13 +203,27 @@ def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, 
                 residual=norm,
             )
         step = np.linalg.solve(phi - np.eye(2 * nd), -res)
-        # crude backtracking: never accept a step that makes the periodicity defect much worse
-        for _ in range(8):
-            trial = x0 + step
-            if np.all(np.isfinite(trial)) and np.max(np.abs(step)) < 10.0:
+        # backtracking on the periodicity defect itself: the step was only capped at 10, and a forced
+        # Duffing oscillator (q'' + 0.1 q' + q + 0.5 q^3 = 0.4 cos psi) diverged from rest to a defect
+        # of 82 in 25 iterations
+        t = 1.0
+        for _ in range(SHOOTING_HALVINGS + 1):
+            trial = x0 + t * step
+            try:
+                with np.errstate(all="ignore"):  # (a trial orbit that blows up fails solve_ivp: halved)
+                    trial_end, trial_phi, _ = _flow(system, trial, rtol, atol, variational=True)
+                trial_norm = float(np.max(np.abs(trial_end - trial)))
+            except (ConvergenceError, OutsideModelDomain):
+                trial_norm = np.inf
+            if trial_norm <= (1.0 - 1e-4 * t) * norm:
                 break
-            step = step / 2.0
-        x0 = trial
+            t *= 0.5
+        else:
+            raise ConvergenceError(
+                f"shooting Newton: no step along the Newton direction lowers |x(T) - x(0)| = {norm:.3e} (after "
+                f"{it} iterations, halved to {2 * t:.1e}); start nearer the orbit (guess=, e.g. the result of "
+                "rotortfe.periodic).", residual=norm)
+        x0, x_end, phi = trial, trial_end, trial_phi
     # transition matrix and dense orbit at the converged state
     _, phi, sol = _flow(system, x0, rtol, atol, variational=True, dense=True)
     lam, eta, vec = floquet_exponents(phi, system.period)
