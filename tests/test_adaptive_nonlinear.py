@@ -149,3 +149,22 @@ def test_a_system_without_a_periodic_solution_raises():
     s = rt.NonlinearSystem(1.0, lambda q, qd, psi: q - np.cos(psi)[:, None])
     with pytest.raises(rt.errors.RotorTFEError):
         rt.periodic(s, tol=1e-6)
+
+
+def test_a_pilot_with_no_reachable_solution_is_refined_not_the_end():
+    # a strongly forced van der Pol oscillator: the pilot (1, 7) has no solution Newton reaches (its
+    # march diverges), while (2, 8) and every finer mesh converge; periodic(tol=) raised the pilot's error
+    vdp = rt.NonlinearSystem(np.eye(1), lambda q, v, p: -(1 - q**2) * v + q - 2 * np.cos(p)[:, None])
+    reference = rt.periodic(vdp, 64, 16)
+    for tol in (1e-4, 1e-6):
+        sol = rt.periodic(vdp, tol=tol)
+        assert sol.trials[0][:2] == (1, 7) and np.isinf(sol.trials[0][2])
+        assert rt.reference.periodic_error(sol, reference) <= tol
+        assert sol.cost >= 7 + sum(nt * ns for nt, ns, _ in sol.trials[1:])  # (the failed trial counts)
+
+
+def test_a_search_that_finds_no_solution_names_the_meshes_it_tried():
+    undamped = rt.NonlinearSystem(np.eye(1), lambda q, v, p: q - np.cos(p)[:, None])  # resonant: none exists
+    with pytest.raises(rt.errors.ConvergenceError, match=r"no solution found on the trial meshes \(NT, NS\) = "
+                                                          r"\(1, 7\), \(2, 7\), \(4, 7\); the last one's error"):
+        rt.periodic(undamped, tol=1e-6)

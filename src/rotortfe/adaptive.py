@@ -905,10 +905,30 @@ def _combined(*leasts):
     return least
 
 
+class TrialFailed(Exception):
+    """Raised by a search's ``solve`` when a trial mesh has no solution its solver reaches (``error``).
+
+    The nonlinear search's pilot, one element, can be too coarse for Newton while every finer
+    mesh converges (a strongly forced van der Pol oscillator: (1, 7) fails, (2, 8) converges);
+    :func:`_search` then refines instead of giving up.
+    """
+
+    def __init__(self, error):
+        super().__init__(str(error))
+        self.error = error
+
+
+#: Failed trials in a row (TrialFailed) after which the search gives up, raising the last error
+MAX_FAILED_TRIALS = 3
+
+
 def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_multiple=1, data=None, least_nt=None):
     """The trial loop shared by periodic and floquet (``cycles``: see :func:`_pilot`).
 
-    Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).
+    Every NT tried is a multiple of ``nt_multiple`` (the pilot: nt_multiple elements).  A trial
+    whose solve raises :class:`TrialFailed` is recorded with estimate inf (its unknowns counted in
+    the cost) and followed by one of twice its NT; after MAX_FAILED_TRIALS in a row the last
+    error is raised, naming the meshes tried.
     """
     margin = params.get("resolve")
     # Only periodic coefficients pass energy to harmonics the forcing does not have: with constant
@@ -923,8 +943,23 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
     trials_models = []
     cost = 0
     reason = f"stopped after {_MAX_TRIALS} trials without meeting tol = {tol:.1e}"
+    failed = 0
     for _ in range(_MAX_TRIALS):
-        result = solve(nt, ns)
+        try:
+            result = solve(nt, ns)
+        except TrialFailed as exc:
+            cost += nt * ns * system.nd  # (a trial solve like any other)
+            tried[(nt, ns)] = np.inf
+            trials.append((nt, ns, float("inf")))
+            failed += 1
+            if failed >= MAX_FAILED_TRIALS or 2 * nt > nt_max:
+                error = exc.error
+                raise type(error)(f"{what}: no solution found on the trial meshes (NT, NS) = "
+                                  f"{', '.join(str(t[:2]) for t in trials if math.isinf(t[2]))}; the last one's "
+                                  f"error: {error}", **_error_fields(error)) from error
+            nt *= 2  # (a mesh too coarse for the solver: refine it)
+            continue
+        failed = 0
         cost += nt * ns * system.nd
         est, model, log_target = estimate(result)  # log_target: for a prediction at tol
         tried[(nt, ns)] = est
@@ -961,6 +996,11 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
             break
         nt, ns = nxt
     raise ConvergenceError(f"{what}: {reason}; trials (NT, NS, estimate): {trials}.", residual=trials[-1][2])
+
+
+def _error_fields(error):
+    """The diagnostic attributes of a rotortfe error, to raise one of the same type with a new message."""
+    return {k: getattr(error, k) for k in ("residual", "rcond", "threshold") if hasattr(error, k)}
 
 
 def _near_resonance(est, tol, rcond, amplification, pilot):

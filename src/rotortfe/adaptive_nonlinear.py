@@ -99,8 +99,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from . import _validate
-from .adaptive import (DATA_SAMPLES_MAX, DATA_TRIGGER, PERIODIC_SEARCH, _check_nq, _check_tol, _data_extent,
-                       _periodic_amplification, _search, _result_change, _trial_estimate, data_error, fine_rule)
+from .adaptive import (DATA_SAMPLES_MAX, DATA_TRIGGER, PERIODIC_SEARCH, TrialFailed, _check_nq, _check_tol, _data_extent,
+                       _error_fields, _periodic_amplification, _search, _result_change, _trial_estimate, data_error,
+                       fine_rule)
 from .errors import AccuracyWarning, ConvergenceError, InputTypeError, NoUniquePeriodicSolution
 from .nonlinear import NonlinearPeriodicResult, _Perturbation, periodic_nonlinear
 from .periodic import _METHODS, RCOND_MIN
@@ -129,7 +130,8 @@ class AdaptiveNonlinearPeriodicResult(NonlinearPeriodicResult):
 
     Extra attributes as :class:`rotortfe.adaptive.AdaptivePeriodicResult`: ``tol``,
     ``error_estimate`` (of max_nodes |q_h - q| / max|q|, and of q' at the element ends),
-    ``cost`` (NS ND NT unknowns over all trials and checks), ``trials`` ((NT, NS, estimate) each),
+    ``cost`` (NS ND NT unknowns over all trials and checks), ``trials`` ((NT, NS, estimate) each;
+    estimate inf for a trial whose nonlinear solve failed, followed by one of twice its NT),
     and ``quadrature_checks``: (NT, NS, NQ, change) of every check of the Gauss rule (module
     docstring).  The solver's record (``iterations``, ``residual_history``, ``start``) is the
     returned trial's.
@@ -207,8 +209,10 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
     Raises
     ------
     ConvergenceError
-        When no trial's estimate meets tol (the message lists the trials), or a trial's
-        nonlinear solve does not converge from the previous trial nor from the default start.
+        When no trial's estimate meets tol (the message lists the trials), or the nonlinear
+        solves of MAX_FAILED_TRIALS (3) trials in a row do not converge, from the previous
+        trial nor from the default start: a failed trial is followed by one of twice its NT (the
+        pilot, one element, can be too coarse for Newton), and the message names the meshes.
     NoUniquePeriodicSolution
         As :func:`rotortfe.nonlinear.periodic_nonlinear`.
     """
@@ -240,15 +244,26 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
             warnings.simplefilter("always", AccuracyWarning)
             try:
                 r = periodic_nonlinear(system, nt, ns, nq=nq_trial, x0=start, **options)
-            except (ConvergenceError, NoUniquePeriodicSolution):
+            except (ConvergenceError, NoUniquePeriodicSolution) as from_start:
                 if start is None:
                     raise
-                r = periodic_nonlinear(system, nt, ns, nq=nq_trial, **options)  # the default starts, as a fixed mesh would
+                try:
+                    r = periodic_nonlinear(system, nt, ns, nq=nq_trial, **options)  # the default starts, as a fixed mesh would
+                except (ConvergenceError, NoUniquePeriodicSolution) as default:
+                    # (the start's failure was lost: a user's x0 seemed never tried)
+                    where = "x0" if start is x0 else "the previous trial"
+                    raise type(default)(f"{default}  (From {where} as the start: {from_start})",
+                                        **_error_fields(default)) from default
         notes[id(r)] = caught
         return r
 
     def solve(nt, ns):
-        r = nonlinear_solve(nt, ns, points(ns), last[-1] if last else x0)
+        try:
+            r = nonlinear_solve(nt, ns, points(ns), last[-1] if last else x0)
+        except (ConvergenceError, NoUniquePeriodicSolution) as exc:
+            # (the pilot (1, 7) of a strongly forced van der Pol oscillator has no solution Newton
+            # reaches, where (2, 8) and every finer mesh converge: the search refines)
+            raise TrialFailed(exc) from exc
         last[:] = [r]
         return r
 
