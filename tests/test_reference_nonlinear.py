@@ -112,3 +112,18 @@ def test_shooting_converges_from_rest_where_the_capped_step_diverged():
     tfe = rt.periodic(duffing, 16, 12)
     np.testing.assert_allclose(shot.x0, np.r_[tfe.q0, tfe.qdot0], atol=1e-9)
     assert list(shot.residual_history) == sorted(shot.residual_history, reverse=True)  # the defect only falls
+
+
+def test_fourier_collocation_takes_a_solution_as_its_guess():
+    # (a PeriodicResult was refused as "dtype object"; periodic_shooting and periodic(x0=) take one)
+    import rotortfe as rt
+    from rotortfe.reference_nonlinear import periodic_fourier
+
+    duffing = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(p)[:, None])
+    tfe = rt.periodic(duffing, 16, 12)
+    fourier = periodic_fourier(duffing, guess=tfe)
+    assert abs(fourier.q(0.0)[0, 0] - tfe.q0[0]) < 1e-9
+    w = 1.2
+    fast = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.1 * v + q - 0.4 * np.cos(w * p)[:, None], period=2 * np.pi / w)
+    with pytest.raises(rt.errors.InputError, match="`guess` has period"):
+        periodic_fourier(fast, guess=tfe)

@@ -26,6 +26,7 @@ from . import _validate
 from ._results import ReadOnlyArrays
 from .errors import ConvergenceError, InputTypeError, OutsideModelDomain
 from .floquet import floquet_decomposition
+from .nonlinear import _check_period
 from .systems import NonlinearSystem, inverse_mass
 
 __all__ = [
@@ -182,6 +183,7 @@ def periodic_shooting(system, guess=None, *, rtol=1e-12, atol=1e-13, tol=1e-10, 
     nd = system.nd
     if guess is not None and callable(getattr(guess, "q", None)) and callable(getattr(guess, "qdot", None)):
         # a solution (periodic() accepts a shooting result as x0; now the other way round too)
+        _check_period(guess, system, "guess")
         guess = np.concatenate([np.ravel(guess.q(np.zeros(1))), np.ravel(guess.qdot(np.zeros(1)))])
     x0 = np.zeros(2 * nd) if guess is None else _validate.array(guess, "guess", shape=(2 * nd,)).copy()
     rtol = _validate.real(rtol, "rtol", minimum=100 * np.finfo(float).eps)  # (solve_ivp's floor, with a warning)
@@ -304,8 +306,9 @@ def periodic_fourier(system, n_points=63, guess=None, *, tol=1e-11, max_iter=30)
     n_points : int, >= 3
         Collocation points over the period; an even count is raised to the next odd one
         (an odd count avoids the Nyquist mode, whose derivative is ambiguous).
-    guess : callable psi -> (n, ND), or array (N, ND), optional
-        Starting q (default zeros).
+    guess : callable psi -> (n, ND), array (N, ND), or a solution, optional
+        Starting q (default zeros); a solution object (with ``q(psi)``, e.g. a result of
+        :func:`rotortfe.periodic` or :func:`periodic_shooting`) gives its q, as they take one.
     tol : float
         Stop when the max-norm of the Newton step is <= tol.
     max_iter : int
@@ -328,10 +331,14 @@ def periodic_fourier(system, n_points=63, guess=None, *, tol=1e-11, max_iter=30)
     psi = np.arange(n) * period / n
     d1 = _diff_matrix(n, period)
     d2 = d1 @ d1
+    if guess is not None and callable(getattr(guess, "q", None)):
+        # (a PeriodicResult was refused as "dtype object", while periodic_shooting and periodic(x0=) take one)
+        _check_period(guess, system, "guess")
+        guess = guess.q
     if guess is None:
         q = np.zeros((n, nd))
     elif callable(guess):
-        q = np.asarray(guess(psi), dtype=float).reshape(n, nd)
+        q = _validate.array(guess(psi), "guess(psi)", shape=(n, nd)).copy()
     else:
         q = _validate.array(guess, "guess", shape=(n, nd)).copy()
     M = system.M
