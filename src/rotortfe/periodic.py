@@ -395,7 +395,12 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     tol : float, optional
         Error control instead of fixed (nt, ns): choose them from an a
         posteriori error estimate (:mod:`rotortfe.adaptive`; for a NonlinearSystem
-        :mod:`rotortfe.adaptive_nonlinear`).
+        :mod:`rotortfe.adaptive_nonlinear`).  It bounds the error at the nodes (q) and at
+        the element ends (q', Eq. 41), relative.  Between the nodes ``q(psi)`` stayed within
+        2x of that, but ``qdot(psi)`` inside an element (the derivative of the shape
+        functions) is less accurate: 10-40x the node error, above tol in 2 of 9 cases
+        measured (Eq. 49, mu = 1, gamma = 11.2: 1.8e-4 for tol 1e-4, 1.1e-5 for 1e-6).
+        For velocities between the ends, ask for a smaller tol.
     **kwargs
         For a NonlinearSystem: ``solver``, ``max_iterations``, ``x0`` of
         :func:`rotortfe.nonlinear.periodic_nonlinear`, and ``newton_tol``, its
