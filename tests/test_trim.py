@@ -87,7 +87,11 @@ def test_nonconvergence_raises_with_the_residual_and_mu():
         ({"ct_sigma": -0.1}, "ct_sigma"),
         ({"gamma": 0.0}, "gamma"),
         ({"nu_zeta": -1.0}, "nu_zeta"),
+        ({"nu_zeta": 0.0}, "nu_zeta"),  # (no lag stiffness: zeta0 = 18.5 rad came back at mu = 0.2)
         ({"f_over_a": np.nan}, "f_over_a"),
+        ({"tol": 1.0}, "tol"),  # (accepted the start: 0 iterations, C_T/sigma 0.061 for 0.1)
+        ({"method": "moment", "hub_height": 0.3}, "hub_height"),  # (ignored without a word)
+        ({"method": "moment", "x_cg": 0.01}, "x_cg"),
     ],
 )
 def test_bad_input_raises_naming_the_argument(kwargs, name):

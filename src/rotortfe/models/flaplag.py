@@ -204,8 +204,9 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
     nu_beta : float, >= 1
         Rotating flap frequency per rev (paper: 1.15; 1 for an articulated blade without
         hinge offset; below 1 the flap spring would be negative).
-    nu_zeta : float, >= 0
-        Rotating lag frequency per rev (paper: 0.7 soft, 1.4 stiff in-plane).
+    nu_zeta : float, > 0
+        Rotating lag frequency per rev (paper: 0.7 soft, 1.4 stiff in-plane).  0 (no lag
+        stiffness) is refused: the mean lag angle would be free, the periodic solution not unique.
     gamma : float, > 0
         Lock number (paper: 5.0).
     a : float, > 0
@@ -247,7 +248,9 @@ def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta
     # a rotating blade's flap frequency is at least 1/rev (nu_beta^2 = 1 + offset and spring terms):
     # below 1 the flap spring is negative (nu_beta = 0.5 gave a coning of 0.285 rad without complaint)
     nu_beta = _validate.real(nu_beta, "nu_beta", minimum=1.0)
-    nu_zeta = _validate.real(nu_zeta, "nu_zeta", minimum=0.0)
+    # (nu_zeta = 0: no lag stiffness, the mean lag angle is free; periodic() returned zeta0 = 18.5 rad at
+    # mu = 0.2 and the hover trim failed after 15 s with a generic message)
+    nu_zeta = _validate.real(nu_zeta, "nu_zeta", minimum=0.0, strict_min=True)
     gamma = _validate.real(gamma, "gamma", minimum=0.0, strict_min=True)
     a = _validate.real(a, "a", minimum=0.0, strict_min=True)
     zeta_beta = _validate.real(zeta_beta, "zeta_beta", minimum=0.0)

@@ -427,6 +427,11 @@ def _near_one(rcond):
             "farther on may converge from this start (a step past the crossing).")
 
 
+#: Largest ``tol`` of :func:`trim`: the trim equations are of the size of C_T/sigma (0.1), so a tol
+#: near it accepts the start
+TRIM_TOL_MAX = 1e-3
+
+
 def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7, c0=0.0, c1=5.7, d0=0.01,
          d1=0.0, d2=0.0, zeta_beta=0.0, zeta_zeta=0.0, solidity=0.05, ct_sigma=0.1, f_over_a=0.01,
          hub_height=0.2, x_cg=0.0, y_cg=0.0, n_span=24, inertia="truncated", backend="auto", nt=8, ns=8,
@@ -437,7 +442,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     ----------
     mu : float, >= 0
         Advance ratio in the hub plane.
-    nu_zeta : float, >= 0
+    nu_zeta : float, > 0
         Rotating lag frequency per rev (0.7 soft, 1.4 stiff in-plane).
     method : {'propulsive', 'moment'}
         The paper's propulsive trim (default) or the moment trim (module docstring).
@@ -450,8 +455,8 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     f_over_a : float, >= 0
         Fuselage equivalent flat-plate area over disk area (default 0.01).
     hub_height, x_cg, y_cg : float
-        Propulsive trim only: hub above the c.g. and c.g. aft of / to the advancing side
-        of the shaft, per R (defaults 0.2, 0, 0).
+        Propulsive trim only (other values with ``method='moment'`` are refused): hub above
+        the c.g. and c.g. aft of / to the advancing side of the shaft, per R (defaults 0.2, 0, 0).
     backend : {'auto', 'tfe', 'fourier', 'shooting'}
         Periodic solver: the time finite elements (``rotortfe.periodic(system, nt, ns)``),
         Fourier collocation with ``n_fourier`` points, or solve_ivp shooting; 'auto' is
@@ -460,7 +465,7 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         Time elements and shape functions of the 'tfe' backend.
     n_fourier : int
         Collocation points of the 'fourier' backend.
-    tol : float
+    tol : float, in (0, 1e-3]
         Required max-norm of the trim equations (per solidity; rad for the flapping);
         the iteration stops at the first evaluation that meets it.
     max_iter : int
@@ -493,7 +498,12 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     hub_height = _validate.real(hub_height, "hub_height")
     x_cg = _validate.real(x_cg, "x_cg")
     y_cg = _validate.real(y_cg, "y_cg")
-    tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True)
+    if method == "moment" and (hub_height, x_cg, y_cg) != (0.2, 0.0, 0.0):
+        # (they were ignored without a word: the moment trim sets the hub moments to zero)
+        raise InputError(f"`hub_height`, `x_cg` and `y_cg` apply to the propulsive trim only (the moment trim sets "
+                         f"the hub moments to zero); got {hub_height:g}, {x_cg:g}, {y_cg:g} with method='moment'.")
+    # (tol = 1 returned the start, 0 iterations, with C_T/sigma = 0.061 for the target 0.1)
+    tol = _validate.real(tol, "tol", minimum=0.0, strict_min=True, maximum=TRIM_TOL_MAX)
     max_iter = _validate.count(max_iter, "max_iter")
     nt = _validate.count(nt, "nt")
     ns = _validate.count(ns, "ns", minimum=2)
