@@ -82,6 +82,8 @@ sphinx:
     # adds only a _static folder at the root by itself.
     html_static_path: ["book/_static"]
     html_css_files: ["rotortfe.css"]
+    # (tables as labelled cards on a phone: the script labels the cells, the stylesheet lays them out)
+    html_js_files: ["rotortfe.js"]
     # Equation numbers are the paper's: a label eqNN is shown as (NN) (book/_ext/paper_equations.py).
     math_numfig: false
     numfig: true

@@ -257,6 +257,11 @@ PHONE_PROBE = """<!DOCTYPE html><html><body>
 document.getElementById("page").onload = function () { setTimeout(function () {
   var doc = document.getElementById("page").contentDocument, lines = [];
   lines.push("width " + doc.documentElement.scrollWidth);
+  doc.querySelectorAll("article td").forEach(function (e) {
+    var r = e.getBoundingClientRect();  // a table cell past the screen's edge, even in a scroll box
+    if (r.right > %(width)d + 1 && (e.textContent || "").trim() && !e.closest(".cell_output"))
+      lines.push("off-screen cell: " + (e.textContent || "").slice(0, 60).replace(/\\s+/g, " "));
+  });
   doc.querySelectorAll("article *").forEach(function (e) {
     var r = e.getBoundingClientRect();
     if (r.right > %(width)d + 1 && r.width > 0 && !e.parentElement.closest(".pst-scrollable-table-container, pre, .cell_output, mjx-container, .highlight, .tag_wide-output, .MathJax_Display, div.math-wrapper, .math"))
@@ -302,4 +307,7 @@ def test_pages_fit_a_phone_without_panning_sideways(page, server, tmp_path):
     # equation the API page at 660 px: the page could be panned into blank space
     lines = _probe(server, tmp_path, "phone", PHONE_WIDTH, page, "width")
     width = int(lines[0].split()[1])
+    # (the equation index's four columns put its errata off-screen, behind an overlay scroll bar)
+    off = [line for line in lines if line.startswith("off-screen cell")]
+    assert not off, f"{page}: table cells past the edge of a {PHONE_WIDTH} px phone: {off}"
     assert width <= PHONE_WIDTH, f"{page}: lays out {width} px wide on a {PHONE_WIDTH} px phone; sticking out: {lines[1:]}"
