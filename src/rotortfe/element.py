@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import _validate
-from ._resources import physical_memory, require_memory, require_size
+from ._resources import FEWER_ELEMENTS, physical_memory, require_memory, require_size
 from ._results import ReadOnlyArrays
 from .basis import element_basis
 from .systems import LinearSystem
@@ -91,6 +91,18 @@ _RULE_HINT = ("the Gauss rule and the element tensors grow as nq^2 and nq ns^2; 
               "cost far less")
 
 
+def _require_units(count, bytes_each, what, argument, hint=FEWER_ELEMENTS):
+    """:func:`rotortfe._resources.require_memory` for ``count`` units of ``bytes_each``; names the largest count."""
+    memory = physical_memory()
+    if memory is not None:
+        require_memory(count * bytes_each, what, argument, largest=memory // bytes_each, memory=memory, hint=hint)
+
+
+def _mesh(nt, ns, nd):
+    """'nt = 4 elements (ns = 8, 1 DOF)': the mesh, in the memory guards' messages."""
+    return f"nt = {nt} elements (ns = {ns}, {nd} {'DOF' if nd == 1 else 'DOFs'})"
+
+
 def check_memory(nt, ns, nd, floats_per_element):
     """Refuse NT elements that cannot fit in RAM before anything is allocated (InputError).
 
@@ -100,13 +112,7 @@ def check_memory(nt, ns, nd, floats_per_element):
     this test NT = 10^9 died in numpy's MemoryError deep in the solve, and NT = 10^8
     allocated for minutes before the kernel was killed.
     """
-    per_element = 8 * floats_per_element
-    memory = physical_memory()
-    if memory is None:
-        return
-    dof = "DOF" if nd == 1 else "DOFs"
-    require_memory(nt * per_element, f"nt = {nt} elements (ns = {ns}, {nd} {dof})", "nt",
-                   largest=memory // per_element, memory=memory)
+    _require_units(nt, 8 * floats_per_element, _mesh(nt, ns, nd), "nt")
 
 
 def check_march_memory(nt, ns, nd, revolutions, floats_per_element):
@@ -118,16 +124,10 @@ def check_march_memory(nt, ns, nd, revolutions, floats_per_element):
     for hours toward a MemoryError, and is now refused at once (Eq. 49 on (4, 8): at most
     1.25e7 revolutions on 23.5 GiB, which would take about 10 minutes).
     """
-    memory = physical_memory()
-    if memory is None:
-        return
-    per_revolution = 8 * floats_per_element * nt
-    dof = "DOF" if nd == 1 else "DOFs"
-    require_memory(revolutions * per_revolution,
-                   f"the history of {revolutions} revolutions of nt = {nt} elements (ns = {ns}, {nd} {dof})",
-                   "revolutions", largest=max(memory // per_revolution, 0), memory=memory,
-                   hint="march fewer revolutions at a time, each from the last one's q_end and qdot_end; "
-                        "for the periodic state use rotortfe.periodic")
+    _require_units(revolutions, 8 * floats_per_element * nt, f"the history of {revolutions} revolutions of "
+                   f"{_mesh(nt, ns, nd)}", "revolutions",
+                   hint="march fewer revolutions at a time, each from the last one's q_end and qdot_end; for the "
+                        "periodic state use rotortfe.periodic")
 
 
 def element_grid(period, nt, tau):
