@@ -251,6 +251,7 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
     -------
     list of NotebookRun
     """
+    import nbformat
     import papermill
     from tqdm import tqdm
 
@@ -286,10 +287,13 @@ def run_notebooks(root, names=None, timeout=600, progress=True):
                 log_output=False,
                 execution_timeout=timeout,
             )
-            coalesce_streams(out)
+            # one read and one write for the three touches of papermill's notebook (they were three of each)
+            nb = nbformat.read(str(out), as_version=4)
+            _coalesce(nb)
+            _relative_paths(nb, root, output_path=final)
+            nb.metadata["rotortfe"] = _source_record(root, src)
+            nbformat.write(nb, str(out))
             os.replace(out, final)
-            relative_papermill_paths(final, root, output_path=final)
-            record_source_version(final, root, src)
             error = None
         except Exception as exc:  # noqa: BLE001 - report every failure and go on with the rest
             error = _describe_failure(exc)
@@ -327,10 +331,14 @@ def record_source_version(path, root, source):
     """
     import nbformat
 
-    commit, changed = source_version(root, source)
     nb = nbformat.read(str(path), as_version=4)
-    nb.metadata["rotortfe"] = {"git_commit": commit, "changed_since_commit": changed}
+    nb.metadata["rotortfe"] = _source_record(root, source)
     nbformat.write(nb, str(path))
+
+
+def _source_record(root, source):
+    commit, changed = source_version(root, source)
+    return {"git_commit": commit, "changed_since_commit": changed}
 
 
 def relative_papermill_paths(path, root, output_path=None):
@@ -343,6 +351,14 @@ def relative_papermill_paths(path, root, output_path=None):
     import nbformat
 
     nb = nbformat.read(str(path), as_version=4)
+    changed = _relative_paths(nb, root, output_path)
+    if changed:
+        nbformat.write(nb, str(path))
+    return changed
+
+
+def _relative_paths(nb, root, output_path=None):
+    """:func:`relative_papermill_paths` on a notebook in memory; True when it changed it."""
     record = nb.metadata.setdefault("papermill", {}) if output_path is not None else nb.metadata.get("papermill", {})
     changed = output_path is not None
     if changed:
@@ -355,8 +371,6 @@ def relative_papermill_paths(path, root, output_path=None):
                 changed = True
             except ValueError:  # outside the repository: leave it
                 pass
-    if changed:
-        nbformat.write(nb, str(path))
     return changed
 
 
@@ -379,6 +393,14 @@ def coalesce_streams(path):
     import nbformat
 
     nb = nbformat.read(str(path), as_version=4)
+    merged = _coalesce(nb)
+    if merged:
+        nbformat.write(nb, str(path))
+    return merged
+
+
+def _coalesce(nb):
+    """:func:`coalesce_streams` on a notebook in memory; the number of outputs merged away."""
     merged = 0
     for cell in nb.cells:
         if cell.cell_type != "code":
@@ -393,8 +415,6 @@ def coalesce_streams(path):
             else:
                 outputs.append(out)
         cell.outputs = outputs
-    if merged:
-        nbformat.write(nb, str(path))
     return merged
 
 
