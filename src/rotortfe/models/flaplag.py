@@ -39,7 +39,7 @@ from .. import _validate
 from ..systems import NonlinearSystem
 from .aero import BladeElement, check_blade, moment_integrals_jacobian, span_integrals
 
-__all__ = ["FlapLag", "flap_lag"]
+__all__ = ["FlapLag", "flap_lag", "flap_lag_model"]
 
 
 @dataclass(frozen=True)
@@ -186,6 +186,18 @@ class FlapLag:
         jz = np.stack(row_z) - scale * d_z
         jac = np.stack([jb, jz], axis=1)  # (4, 2, n): [k, i]
         return m, np.transpose(jac[:2], (2, 1, 0)), np.transpose(jac[2:], (2, 1, 0))
+
+
+def flap_lag_model(system):
+    """The :class:`FlapLag` parameters of a flap-lag ``system`` (its ``g`` is their method), or None.
+
+    ``system`` may be the FlapLag itself; anything else (another NonlinearSystem, a Trim, None)
+    gives None.
+    """
+    if isinstance(system, FlapLag):
+        return system
+    model = getattr(getattr(system, "g", None), "__self__", None)
+    return model if isinstance(model, FlapLag) else None
 
 
 def flap_lag(mu, inflow, theta0, theta1c=0.0, theta1s=0.0, nu_beta=1.15, nu_zeta=1.4, gamma=5.0,

@@ -57,7 +57,7 @@ from .._memo import last_psi
 from .._results import ReadOnlyArrays
 from ..errors import ConvergenceError, InputError, InputTypeError, NumericalError
 from .aero import reverse_flow_radius, section_loads, section_velocities, span_rule
-from .flaplag import flap_lag
+from .flaplag import flap_lag, flap_lag_model
 
 __all__ = ["Trim", "harmonics", "moment_trim_inflow", "rotor_loads", "trim"]
 
@@ -115,13 +115,10 @@ def rotor_loads(model, q_func, qdot_func, n=_N_AVG, breaks=None):
         advancing side) and ``CMx``, ``CMy`` (hub roll and pitch moments), all divided by
         sigma; C_T/sigma = (1/2) < int_0^1 (F_n cos beta - F_z sin beta sin zeta) dr >.
     """
-    from ..systems import NonlinearSystem
-
-    if isinstance(model, NonlinearSystem):  # (a Trim's system: its g is a method of the FlapLag model)
-        model = getattr(model.g, "__self__", model)
-    if not hasattr(model, "blade") or not callable(getattr(model, "pitch", None)):
+    given, model = model, flap_lag_model(model)  # (a Trim's system too: its g is a method of the FlapLag)
+    if model is None:
         raise InputTypeError(f"`model` must be a FlapLag model (``system.g.__self__`` of a flap-lag system, or the "
-                             f"system itself), got {type(model).__name__}.")
+                             f"system itself), got {type(given).__name__}.")
     blade = model.blade
     if breaks is None:
         breaks = getattr(getattr(q_func, "__self__", None), "psi_ends", None)

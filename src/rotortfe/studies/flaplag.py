@@ -16,6 +16,7 @@ from .. import _validate
 from ..errors import ConvergenceError, InputError, InputTypeError
 from ..floquet import floquet
 from ..nonlinear import linearize
+from ..models.flaplag import flap_lag_model
 from ..models.trim import harmonics
 from ..models.trim import trim as _trim
 
@@ -192,9 +193,9 @@ def trim_continued(mu, nu_zeta, trim_method="propulsive", **trim_kw):
     except ConvergenceError as cold:
         first_error = cold
     largest, smallest = CONTINUATION_STEPS
-    rotor = getattr(getattr(getattr(start, "system", None), "g", None), "__self__", None)  # its FlapLag model
+    rotor = flap_lag_model(getattr(start, "system", None))
     if (start is not None and start.method == trim_method and start.mu < mu
-            and getattr(rotor, "nu_zeta", None) == float(nu_zeta)):
+            and rotor is not None and rotor.nu_zeta == float(nu_zeta)):
         tr, at, step = start, start.mu, largest
     else:
         tr, at, step = _trim(0.0, nu_zeta, trim_method, **trim_kw), 0.0, largest
