@@ -116,6 +116,23 @@ def test_well_separated_multipliers_do_not_warn():
         rt.floquet(rt.LinearSystem(1.0, 2.5, 1.0), nt=8, ns=12)
 
 
+@pytest.mark.parametrize("period", [1e-20, 1e-3, 1e3, 1e20])
+def test_the_roundoff_warning_does_not_depend_on_the_time_unit(period):
+    """q'' + 0.1 w q' + w^2 q = w^2, w = 2 pi / T: the same multipliers 0.73 for every T, though
+    Phi's entries of q' against q scale like 1/T (unbalanced, T = 1e-20 and 1e20 warned)."""
+    import warnings
+
+    w = 2 * np.pi / period
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = rt.floquet(rt.LinearSystem(1.0, 0.1 * w, w * w, w * w, period=period), nt=4, ns=8)
+    ref = rt.floquet(rt.LinearSystem(1.0, 0.1, 1.0, 1.0), nt=4, ns=8)
+    np.testing.assert_allclose(np.sort_complex(r.multipliers), np.sort_complex(ref.multipliers), rtol=1e-9)
+    # the time-scaled strongly damped system still warns, as q'' + 20 q' + q = 0 does
+    with pytest.warns(rt.errors.AccuracyWarning, match="at roundoff level"):
+        rt.floquet(rt.LinearSystem(1.0, 20.0 * w, w * w, period=period), nt=8, ns=12)
+
+
 def test_stability_boundary_is_silent_about_unresolved_decaying_modes():
     """q'' + 20 q' + k q = 0: the decaying multiplier (about e^-125) is at roundoff level, the
     largest exponent -10 + sqrt(100 - k) is not, and crosses zero at k = 0."""

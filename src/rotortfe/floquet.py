@@ -308,8 +308,8 @@ def _rcond_2x2(Phi):
     return float(min(abs(big) / max(1.0, abs(1.0 - big)), abs(small) / max(1.0, abs(1.0 - small))))
 
 
-#: A multiplier below this times max|Phi_ij| (about 4.5 eps) has few or no correct digits left:
-#: eig finds the multipliers to an absolute accuracy of about eps max|Phi_ij| (measured 0.01 to
+#: A multiplier below this times max|B_ij| (about 4.5 eps; B = Phi balanced) has few or no correct digits
+#: left: eig finds the multipliers to an absolute accuracy of about eps max|B_ij| (measured 0.01 to
 #: 4 eps, :data:`rotortfe.estimate.ROUNDOFF_ABSOLUTE`); :func:`floquet_decomposition` warns.
 UNRESOLVED = 1e-15
 
@@ -342,9 +342,18 @@ def floquet_decomposition(Phi, period):
     scale = np.abs(Phi).max()
     small = np.abs(lam) < UNRESOLVED * scale
     if small.any():
+        # eig finds the multipliers to the accuracy of Phi balanced as LAPACK balances it
+        # (exponent_roundoff): entries of q' against q scale like 1/T, and unbalanced, a change of time
+        # unit alone (q'' + 0.1 w q' + w^2 q = w^2, w = 2 pi / T, T = 1e-20 or 1e20) flagged both
+        # multipliers 0.73 as roundoff.  (Balanced only here: it costs ~20 us on a 2 x 2 Phi.)
+        with np.errstate(all="ignore"):
+            scale = np.abs(sla.matrix_balance(Phi, permute=False)[0]).max()
+        small = np.abs(lam) < UNRESOLVED * scale
+    if small.any():
         warnings.warn(
             f"{int(small.sum())} of {lam.size} Floquet multipliers lie at roundoff level (|Lambda| below "
-            f"{UNRESOLVED:.0e} max|Phi_ij|, i.e. below {UNRESOLVED * scale:.1e} with max|Phi_ij| = {scale:.1e}; "
+            f"{UNRESOLVED:.0e} max|B_ij|, B the transition matrix balanced as eig balances it, i.e. below "
+            f"{UNRESOLVED * scale:.1e} with max|B_ij| = {scale:.1e}; "
             f"smallest {np.abs(lam).min():.1e}): "
             "the exponents of these strongly decaying modes have few or no correct digits (an exactly zero "
             "multiplier gives -inf); this roundoff does not affect the other exponents, nor the stability "
