@@ -13,6 +13,22 @@ def test_count_rejects_bools_calling_them_bools(value):
         _validate.count(value, "nt")
 
 
+def test_boolean_arrays_are_refused_like_boolean_scalars():
+    """numpy calls True 1: M = [[True]] was a unit mass, a bool K(psi) a unit spring, without a word."""
+    import rotortfe as rt
+
+    with pytest.raises(InputTypeError, match=r"`M` must be array_like of numbers, got booleans \(dtype bool\)"):
+        rt.LinearSystem(np.array([[True]]), 0.1, 1.0)
+    with pytest.raises(InputTypeError, match=r"`K` must be array_like of numbers, got booleans"):
+        rt.LinearSystem(1.0, 0.1, [[True]])
+    s = rt.LinearSystem(1.0, 0.1, lambda psi: np.ones((psi.size, 1, 1), bool))
+    with pytest.raises(InputTypeError, match=r"`K` must be a callable .*it returned booleans"):
+        rt.periodic(s, 2, 4)
+    with pytest.raises(InputTypeError, match=r"`q0` must be array_like of numbers, got booleans"):
+        rt.march(rt.models.flapping(), [False], [0.0], 2, 4)
+    assert _validate.array([1, 2], "x").dtype == float  # integers are numbers
+
+
 def test_count_messages_for_floats_and_other_types():
     with pytest.raises(InputTypeError, match=r"got the float 4\.0; pass int\(4\.0\)"):
         _validate.count(4.0, "nt")

@@ -64,7 +64,9 @@ def array(value, name, shape=None, dtype=float, allow_complex=False):
         out = np.asarray(value, dtype=complex if allow_complex else None)
     except (TypeError, ValueError) as exc:
         raise InputTypeError(f"`{name}` must be array_like of numbers: {exc}") from None
-    if out.dtype == object or not (np.issubdtype(out.dtype, np.number) or out.dtype == bool):
+    if out.dtype == bool:  # like real() and count(): True is no stiffness, though numpy calls it 1
+        raise InputTypeError(f"`{name}` must be array_like of numbers, got booleans (dtype bool).")
+    if out.dtype == object or not np.issubdtype(out.dtype, np.number):
         raise InputTypeError(f"`{name}` must be array_like of numbers, got dtype {out.dtype}.")
     if np.iscomplexobj(out) and not allow_complex:
         raise InputTypeError(f"`{name}` must be real, got a complex array.")

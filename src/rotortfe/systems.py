@@ -183,6 +183,8 @@ class _Coefficient:
                 out = np.asarray(out)
                 if out.dtype.kind == "c":  # (a cast to float would drop the imaginary part with a ComplexWarning)
                     raise TypeError(f"it returned complex values (dtype {out.dtype}); C, K, F must be real")
+                if out.dtype == bool:  # (as for constant arrays: booleans are a slip, not coefficients)
+                    raise TypeError("it returned booleans (dtype bool); C, K, F must be real numbers")
                 out = out.astype(float, copy=False)
         except (TypeError, ValueError) as exc:
             raise InputTypeError(
