@@ -68,6 +68,19 @@ def test_arguments():
         blade_chain(3, coupling=-1.0)
 
 
+def test_a_chain_too_large_for_memory_is_refused_with_the_largest_nd(monkeypatch):
+    """nd = 10^7 raised numpy's MemoryError (728 TiB) from inside the model."""
+    import importlib
+
+    synthetic = importlib.import_module("rotortfe.models.synthetic")
+    monkeypatch.setattr(synthetic, "physical_memory", lambda: 24 * 200**2)  # 24 nd^2 bytes fit up to nd = 200
+    with pytest.raises(InputError, match=r"blade_chain\(nd = 10000000\).*`nd` must be <= 200 here"):
+        blade_chain(10**7)
+    with pytest.raises(InputError, match=r"`nd` must be <= 200 here"):
+        blade_chain(201)
+    assert blade_chain(200).nd == 200  # the largest allowed is built
+
+
 # --- the structured route on the chain: chunked condensation and the cyclic solve ---
 
 

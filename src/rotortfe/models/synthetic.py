@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate
+from .._resources import physical_memory, require_size
 from ..systems import LinearSystem, _locked
 from .flapping import flapping
 
@@ -117,6 +118,10 @@ def blade_chain(nd=10, gamma=5.0, mu=0.2, coupling=0.2, theta=0.2, lambda_i=0.04
         For nd = 1 and coupling = 0 it is exactly Eq. (49).
     """
     nd = _validate.count(nd, "nd", minimum=1)
+    # M, the Laplacian and the system's locked copy of it are dense (nd, nd): nd = 10^7 raised numpy's
+    # MemoryError for 728 TiB.  (Any solve holds (NS ND)^2 per element, far more.)
+    require_size(lambda n: 24 * n * n, nd, f"blade_chain(nd = {nd}): its three dense (nd, nd) matrices", "nd",
+                 physical_memory(), hint="every element of a solve holds (ns nd)^2 numbers besides")
     mu = _validate.real(mu, "mu", minimum=0.0, maximum=0.75, strict_max=True)
     coupling = _validate.real(coupling, "coupling", minimum=0.0)
     blade = flapping(gamma=gamma, mu=mu, theta=theta, lambda_i=lambda_i, lambda_in=lambda_in, nu_beta=nu_beta)
