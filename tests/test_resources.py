@@ -126,6 +126,51 @@ def test_an_element_order_far_too_high_is_refused_naming_ns(name, monkeypatch):
         SOLVES[name](rt.models.flapping(), 1, 3000)
 
 
+def _clear_rule_caches():
+    import rotortfe.basis as basis
+
+    element._cached_weight_table.cache_clear()
+    element._forcing_weights.cache_clear()
+    for value in vars(basis).values():
+        if hasattr(value, "cache_clear"):
+            value.cache_clear()
+
+
+@pytest.mark.parametrize("name", ["periodic", "floquet", "march"])
+def test_the_bound_of_a_high_order_element_is_close_to_its_peak(name):
+    """ns = 1000 passed the bound (3 nq ns^2 floats) and the kernel killed the process: the element
+    weights were built from (nq, ns, ns) temporaries and held in two caches, 6-12 times 8 ns^3 at the
+    peak.  Now the bound (2 nq ns^2) is a lower bound within 25 % of the measured peak."""
+    ns = 160
+    _clear_rule_caches()
+    tracemalloc.start()
+    try:
+        SOLVES[name](rt.LinearSystem(1.0, 0.1, 2.0, 1.0), 4, ns)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    bound = element._rule_bytes(ns, ns)
+    assert bound <= peak <= 1.25 * bound, (bound, peak)
+
+
+def test_a_large_weight_table_is_shared_while_in_use_and_not_kept(monkeypatch):
+    """Above TABLE_CACHE_BYTES the table is not cached (ns = nq = 400 held 2 GB for the rest of the process),
+    and the condensation threads that ask for it at once get one table (each built its own: twice the peak)."""
+    monkeypatch.setattr(element, "TABLE_CACHE_BYTES", 2**20)
+    _clear_rule_caches()
+    builds = []
+    real = element._build_weight_table
+    monkeypatch.setattr(element, "_build_weight_table", lambda ns, nq: builds.append((ns, nq)) or real(ns, nq))
+    a = element._gemm_weights(60, 60, True)
+    b = element._gemm_weights(60, 60, False)
+    assert np.shares_memory(a, b) and builds == [(60, 60)]
+    np.testing.assert_array_equal(a, real(60, 60))
+    del a, b
+    assert len(element._large_tables) == 0 and element._cached_weight_table.cache_info().currsize == 0
+    r = rt.periodic(rt.LinearSystem(1.0, 0.1, 2.0, 1.0), 4, 60)
+    assert r.q0[0] == pytest.approx(0.5, abs=1e-12) and len(element._large_tables) == 0
+
+
 def test_the_largest_ns_and_nq_named_pass_and_one_more_is_refused(monkeypatch):
     memory = 2**30
     monkeypatch.setattr(element, "physical_memory", lambda: memory)

@@ -14,6 +14,8 @@ Blocks are stored node-major: row/column index ``j * ND + d`` (node j, dof d);
 node 0 is the element start and node NS-1 its end.
 """
 
+import threading
+import weakref
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -64,11 +66,14 @@ def check_counts(nt, ns, nq):
 
 
 def _rule_bytes(ns, nq):
-    # the reference tensors w H_i dH_j and w H_i H_j (2 NQ NS^2 floats) and a temporary of half that,
+    # the weight table of the element GEMM (:func:`_build_weight_table`, 2 NQ NS^2 floats, filled in place),
     # and the eigenvalue problems of the companion matrices that give the Gauss points and the nodes
     # (NQ^2 and NS^2 each, with LAPACK's copies and workspace: nq = 40000 with 12.8 GB of matrix
-    # was killed by the kernel on a 23.5 GiB machine)
-    return 8 * (3 * nq * ns * ns + 4 * nq * nq + 4 * ns * ns)
+    # was killed by the kernel on a 23.5 GiB machine).  Measured peaks (tracemalloc, NT = 1 or 4, NS = NQ =
+    # 100 ... 400): 1.02-1.07 times this.  (When the table was built from temporaries and held in two caches
+    # the peak was 6-12 times 8 NS^3, against the 3 counted here then: ns = 1000 passed this test and the
+    # kernel killed the process.)
+    return 8 * (2 * nq * ns * ns + 4 * nq * nq + 4 * ns * ns)
 
 
 def _check_rule_memory(ns, nq, argument):
@@ -87,7 +92,7 @@ def _check_rule_memory(ns, nq, argument):
                      "nq", memory, _RULE_HINT)
 
 
-_RULE_HINT = ("the Gauss rule and the element tensors grow as nq^2 and nq ns^2; more elements (nt) of lower order "
+_RULE_HINT = ("the Gauss rule and the element weights grow as nq^2 and nq ns^2; more elements (nt) of lower order "
               "cost far less")
 
 
@@ -171,9 +176,8 @@ class ElementMatrices(ReadOnlyArrays):
     nd: int
 
 
-@lru_cache(maxsize=128)
 def reference_tensors(ns, nq):
-    """h-independent quadrature tensors of one element (cached per (NS, NQ)).
+    """h-independent quadrature tensors of one element (views of a table cached per (NS, NQ)).
 
     With w, H, dH the Gauss weights and shape functions on [-1, 1] and
     jac = h/2 (dpsi = jac dtau, d/dpsi = d/dtau / jac):
@@ -184,21 +188,70 @@ def reference_tensors(ns, nq):
     * ``Wf`` (NS, NQ):       w H_i                      -> forcing, factor jac
 
     so that every element block is one GEMM of ``W`` with C, K at the Gauss
-    points (no einsum path search, no per-element Python work).
+    points (no einsum path search, no per-element Python work).  All three are read-only.
     """
-    eb = element_basis(ns, nq)
-    w, H, dH = eb.weights, eb.H, eb.dH
-    S = (w[:, None] * dH).T @ dH
-    WC = (w[:, None, None] * H[:, :, None] * dH[:, None, :]).reshape(nq, ns * ns)
-    WK = (w[:, None, None] * H[:, :, None] * H[:, None, :]).reshape(nq, ns * ns)
-    W = np.concatenate([WC, WK])
-    Wf = (w[:, None] * H).T.copy()
-    for a in (S, W, Wf):
-        a.setflags(write=False)
-    return S, W, Wf
+    table = _weight_table(ns, nq)
+    return table[2 * nq, : ns * ns].reshape(ns, ns), table[: 2 * nq, : ns * ns], _forcing_weights(ns, nq)
 
 
 @lru_cache(maxsize=256)
+def _forcing_weights(ns, nq):
+    """Wf of :func:`reference_tensors`, (NS, NQ): w H_i (element_forcing needs no more of the table)."""
+    eb = element_basis(ns, nq)
+    Wf = (eb.weights[:, None] * eb.H).T.copy()
+    Wf.setflags(write=False)
+    return Wf
+
+
+#: Weight tables above this many bytes are kept only while in use: the table grows as 16 NQ NS^2
+#: (NS = NQ = 400: 2 GB, which the cache held for the rest of the process); below it (NS = NQ <= 128)
+#: they are cached, as every mesh of the error control (NS <= 24) and the book's are.
+TABLE_CACHE_BYTES = 64 * 2**20
+_large_tables = weakref.WeakValueDictionary()  # (ns, nq) -> table, while some caller holds it
+_large_tables_lock = threading.Lock()
+
+
+def _table_bytes(ns, nq):
+    return 8 * (2 * nq + 1) * (ns * ns + 2 * ns)
+
+
+def _weight_table(ns, nq):
+    """The table of :func:`_gemm_weights` with sums (its columns also hold W and S), cached if small."""
+    if _table_bytes(ns, nq) <= TABLE_CACHE_BYTES:
+        return _cached_weight_table(ns, nq)
+    # one table however many condensation threads ask for it at once (each built its own: the peak doubled)
+    with _large_tables_lock:
+        table = _large_tables.get((ns, nq))
+        if table is None:
+            table = _large_tables[(ns, nq)] = _build_weight_table(ns, nq)
+        return table
+
+
+def _build_weight_table(ns, nq):
+    """(2 NQ + 1, NS*NS + 2 NS), filled in place: no (NQ, NS, NS) temporaries (there were four, and four
+    more copies in the two caches: 6 x 8 NQ NS^2 bytes at the peak, 3 GB for NS = NQ = 400)."""
+    eb = element_basis(ns, nq)
+    w, H, dH = eb.weights, eb.H, eb.dH
+    n2 = ns * ns
+    table = np.zeros((2 * nq + 1, n2 + 2 * ns))
+    wH = w[:, None] * H
+    for rows, right in ((slice(0, nq), dH), (slice(nq, 2 * nq), H)):  # w H_i dH_j, then w H_i H_j
+        block = table[rows, :n2].reshape(nq, ns, ns)
+        assert np.shares_memory(block, table)  # (reshape of a column slice: a view, or out= would be lost)
+        np.multiply(wH[:, :, None], right[:, None, :], out=block)
+    table[2 * nq, :n2] = ((w[:, None] * dH).T @ dH).reshape(n2)  # S, the inertia
+    # the sums of each block over its nodes (w H_i in the K rows: M and C drop out exactly, their weights
+    # sum to 0) and over its test functions (w dH_j, then w H_j; no inertia: the sum of the dH_i is 0)
+    table[nq : 2 * nq, n2 : n2 + ns] = wH
+    table[:nq, n2 + ns :] = w[:, None] * dH
+    table[nq : 2 * nq, n2 + ns :] = wH
+    table.setflags(write=False)
+    return table
+
+
+_cached_weight_table = lru_cache(maxsize=256)(_build_weight_table)
+
+
 def _gemm_weights(ns, nq, sums):
     """The weights of the one GEMM that forms the element blocks: shape (2 NQ + 1, NS*NS [+ 2 NS]).
 
@@ -206,19 +259,11 @@ def _gemm_weights(ns, nq, sums):
     last row multiplies M / jac (S_ij, the inertia): B = W^T (-C; -jac K; M / jac) with no separate
     sign or inertia pass (each was a full pass over B; at the paper's one-element meshes together
     ~7 of the ~40 us of the blocks).  With ``sums`` 2 NS more columns: the sums of each block over
-    its nodes (w H_i in the K rows: M and C drop out exactly, their weights sum to 0) and over its
-    test functions (w dH_j, then w H_j; no inertia: the sum of the dH_i is 0).
+    its nodes and over its test functions (:func:`_build_weight_table`).  Without, a view of the
+    first NS*NS columns (BLAS takes its row stride as it is).
     """
-    eb = element_basis(ns, nq)
-    w, H, dH = eb.weights, eb.H, eb.dH
-    S, W, _ = reference_tensors(ns, nq)
-    out = np.concatenate([W, S.reshape(1, ns * ns)])
-    if sums:
-        over_nodes = np.concatenate([np.zeros((nq, ns)), w[:, None] * H, np.zeros((1, ns))])
-        over_tests = np.concatenate([w[:, None] * dH, w[:, None] * H, np.zeros((1, ns))])
-        out = np.concatenate([out, over_nodes, over_tests], axis=1)
-    out.setflags(write=False)
-    return out
+    table = _weight_table(ns, nq)
+    return table if sums else table[:, : ns * ns]
 
 
 def _gemm_operand(h, M, C, K, rows=None, cols=None):
@@ -336,8 +381,7 @@ def pattern_blocks(eb, h, M, C, K, rows, cols, sums=False):
 def element_forcing(eb, h, F):
     """f_i = int G_i F dpsi of every element from F at its Gauss points (NT, NQ, ND) -> (NT, NS*ND)."""
     nt, nq, nd = F.shape
-    _, _, Wf = reference_tensors(eb.ns, nq)
-    return (0.5 * h * (Wf @ F)).reshape(nt, eb.ns * nd)
+    return (0.5 * h * (_forcing_weights(eb.ns, nq) @ F)).reshape(nt, eb.ns * nd)
 
 
 def system_period(system):
