@@ -262,8 +262,22 @@ def _gemm_weights(ns, nq, sums):
     its nodes and over its test functions (:func:`_build_weight_table`).  Without, a view of the
     first NS*NS columns (BLAS takes its row stride as it is).
     """
-    table = _weight_table(ns, nq)
-    return table if sums else table[:, : ns * ns]
+    if sums:
+        return _weight_table(ns, nq)
+    if _table_bytes(ns, nq) <= TABLE_CACHE_BYTES:
+        return _cached_plain_weights(ns, nq)
+    return _weight_table(ns, nq)[:, : ns * ns]
+
+
+@lru_cache(maxsize=256)
+def _cached_plain_weights(ns, nq):
+    # column-major, as the GEMM had it before the table was shared (W came out of np.concatenate in
+    # Fortran order): BLAS sums another layout in another order, and the last bits moved -- enough to turn
+    # a Newton iteration that stalled at a residual of 7e-12 on the resonant q'' + q = cos psi into one
+    # that converged, and to change which trial meshes a test's failed search named
+    plain = np.asfortranarray(_weight_table(ns, nq)[:, : ns * ns])
+    plain.setflags(write=False)
+    return plain
 
 
 def _gemm_operand(h, M, C, K, rows=None, cols=None):
