@@ -1,5 +1,6 @@
 """Floquet transition matrix, exponents and the stability boundary."""
 
+import importlib
 import warnings
 
 import numpy as np
@@ -246,6 +247,43 @@ def test_an_instability_on_a_mesh_that_does_not_resolve_a_stiff_decaying_mode_wa
     assert fine.stable and fine.max_real == pytest.approx(-0.05432, abs=1e-5)
     assert not unstable.stable
     assert not [w for w in caught if "strongly damped mode" in str(w.message)]
+
+
+def _fast_mathieu():
+    """q'' + 0.01 q' + (400 + 6 cos 2 psi) q = 0, T = pi: a stable oscillation at 20 per rad."""
+    return rt.LinearSystem(1.0, 0.01, lambda p: (400 + 6 * np.cos(2 * p)).reshape(-1, 1, 1), period=np.pi)
+
+
+def test_a_stable_result_whose_elements_cannot_follow_the_oscillation_warns():
+    """An outside review's case: (4, 8) gave Re eta -3.0e-3 and Im eta +-0.819 for -5.0e-3 and +-2.8e-4,
+    stable and silent (only unstable results were checked)."""
+    s = _fast_mathieu()
+    exact = rt.reference.floquet_ivp(s).exponents
+    with pytest.warns(AccuracyWarning, match=r"does not resolve the fastest oscillation \(omega = 20.1 per rad.*"
+                                              r"nt >= 6 at this ns"):
+        coarse = rt.floquet(s, 4, 8)
+    assert coarse.stable and np.abs(coarse.exponents.imag).max() > 100 * np.abs(exact.imag).max()  # what it warns of
+    with pytest.warns(AccuracyWarning, match="fastest oscillation"):
+        rt.march(s, [1.0], [0.0], 4, 8)  # the same elements, the same defect
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fine = rt.floquet(s, 8, 12)  # omega h / (2 (NS - 1)) = 0.36
+        rt.march(s, [1.0], [0.0], 8, 12)
+        rt.floquet(rt.models.flapping(), 1, 21)  # row 2 of the benchmarks
+    np.testing.assert_allclose(np.sort_complex(fine.exponents), np.sort_complex(exact), atol=3e-8)
+
+
+def test_the_oscillation_bound_is_computed_once_per_system(monkeypatch):
+    floquet_module = importlib.import_module("rotortfe.floquet")
+    calls = []
+    real = floquet_module.eigenvalue_bound
+    monkeypatch.setattr(floquet_module, "eigenvalue_bound", lambda *a: calls.append(a) or real(*a))
+    s = rt.models.flapping()
+    for nt in (2, 4, 8):
+        rt.floquet(s, nt, 10)
+    assert len(calls) == 1
+    rt.floquet(rt.models.flapping(), 4, 10)  # another system: its own bound
+    assert len(calls) == 2
 
 
 def test_multipliers_and_eigenvectors_are_complex_even_when_all_are_real():

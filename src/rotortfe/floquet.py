@@ -28,7 +28,7 @@ from .errors import AccuracyWarning, ConvergenceError, InputError, NumericalErro
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem
 
-__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_stiff_modes", "eigenvalue_bound",
+__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_oscillation", "check_stiff_modes", "eigenvalue_bound",
            "exponents_from_multipliers", "floquet", "max_real_exponent", "stability_boundary", "state_eigenvalues"]
 
 
@@ -425,6 +425,8 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     lam, eta, vec = floquet_decomposition(Phi, system.period)
     if np.abs(lam).max() > 1.0:  # claimed unstable: is it a mode the elements cannot follow?
         check_stiff_modes(system, nt, ns=ns)
+    else:  # stable: are the exponents of an oscillation the elements cannot follow wrong?
+        check_oscillation(system, nt, ns)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
 
 
@@ -518,6 +520,40 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             f"NS - 1 = {ns - 1}): an element cannot follow it, and the instability can be spurious.  Check with a "
             f"finer mesh before trusting it (nt >= {need} at this ns, or a larger ns).",
             AccuracyWarning, stacklevel=stacklevel)
+
+
+def _memo(system, key, compute):
+    """``compute()`` once per system (systems are frozen: their coefficients cannot change)."""
+    memo = system.__dict__.setdefault("_floquet_memo", {})
+    if key not in memo:
+        memo[key] = compute()
+    return memo[key]
+
+
+def check_oscillation(system, nt, ns, points=8, stacklevel=3):
+    """Warn (AccuracyWarning) when a stable result's elements cannot follow the fastest oscillation.
+
+    :func:`check_stiff_modes` asks this of a result with a multiplier outside the unit circle; a
+    stable result can be as wrong: q'' + 0.01 q' + (400 + 6 cos 2 psi) q = 0 (T = pi) on (4, 8),
+    omega h / (2 (NS - 1)) = 1.12, gave Re eta -3.0e-3 and Im eta +-0.819 for -5.0e-3 and
+    +-2.8e-4 (exact, solve_ivp), without a word; (8, 12), at 0.36, is right to 1.4e-8.  So the same
+    test (omega h / 2 against OSCILLATION_RESOLUTION (NS - 1), omega the largest |Im lambda| of the
+    state matrix at ``points`` azimuths) is made for every result.  The cheap bound
+    (:func:`eigenvalue_bound`) decides first and, like the eigenvalues, is computed once per system.
+    """
+    h = system.period / nt
+    resolved = OSCILLATION_RESOLUTION * 2.0 * (ns - 1)
+    if h * _memo(system, ("bound", points), lambda: eigenvalue_bound(system, points)) <= resolved:
+        return
+    omega = _memo(system, ("omega", points), lambda: float(np.max(np.abs(state_eigenvalues(system, points).imag))))
+    if h * omega > resolved:
+        need = int(np.ceil(system.period * omega / resolved))
+        warnings.warn(
+            f"the mesh does not resolve the fastest oscillation (omega = {omega:.3g} per rad, omega h / 2 = "
+            f"{h * omega / 2:.3g} on {nt} elements of degree NS - 1 = {ns - 1}): an element cannot follow it, "
+            "so that mode's exponents (their imaginary parts most) and a march's response in it can be far "
+            "off, and with them the stability margin if it is the least damped mode.  Refine before trusting "
+            f"them (nt >= {need} at this ns, or a larger ns).", AccuracyWarning, stacklevel=stacklevel)
 
 
 def max_real_exponent(system, nt, ns, *, nq=None):

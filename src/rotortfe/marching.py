@@ -267,9 +267,10 @@ def _warn_if_unresolved_stiff_growth(system, T, nt, ns):
     elements where the exact solution decays to 0.18, without a word.  Only when Phi_h (the product
     of the element maps over one period) has a multiplier outside the unit circle is the stiff-mode
     test of floquet run: a stable march pays the product and its eigenvalues (~30 us for Eq. 49 on
-    4 elements; the state-matrix bound first cost ~150 us).
+    4 elements; the state-matrix bound first cost ~150 us), and the oscillation test of
+    :func:`rotortfe.floquet.check_oscillation`, whose bound is computed once per system.
     """
-    from .floquet import check_stiff_modes
+    from .floquet import check_oscillation, check_stiff_modes
 
     with np.errstate(all="ignore"):
         Phi = product(T)
@@ -278,6 +279,8 @@ def _warn_if_unresolved_stiff_growth(system, T, nt, ns):
     rho = np.abs(np.linalg.eigvals(Phi)).max() if np.isfinite(Phi).all() else np.inf
     if not np.isfinite(rho) or rho > 1.0:
         check_stiff_modes(system, nt, stacklevel=4, ns=ns)  # (the caller of march)
+    else:  # (its bound, ~100 us for Eq. 49, is computed once per system)
+        check_oscillation(system, nt, ns, stacklevel=4)
 
 
 def _singular(elements):

@@ -64,13 +64,15 @@ def exact_end_state(system=None, reference="fourier"):
 def paper_march(system, nt, ns, nq=None):
     """The paper's Table 1 procedure: march from rest until beta(2 pi) stops changing (a MarchResult).
 
-    :func:`rotortfe.march` with ``until_periodic=True``, without its warning that the march stopped
-    away from the periodic state: reproducing where the paper's rule stops is the point here, and
-    the tables report the distance as error.  Other warnings pass.
+    :func:`rotortfe.march` with ``until_periodic=True``, without its warnings that the march stopped
+    away from the periodic state and that the elements cannot follow the oscillation (the paper's
+    (NT, 2) meshes): reproducing where the paper's rule stops on its meshes is the point here, and
+    the tables report the error of each.  Other warnings pass.
     """
     nd = system.nd
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", r"march\(until_periodic=True\) stopped", AccuracyWarning)
+        warnings.filterwarnings("ignore", r"the mesh does not resolve the fastest oscillation", AccuracyWarning)
         return march(system, np.zeros(nd), np.zeros(nd), nt, ns, nq=nq, until_periodic=True)
 
 
