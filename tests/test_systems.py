@@ -51,6 +51,34 @@ def test_bad_callables_are_caught_at_evaluation_with_the_name():
         rt.periodic(s, 2, 4)
 
 
+def test_a_callable_returning_one_value_for_all_azimuths_is_refused():
+    """An outside review: lambda p: [[2 + cos(p[0])]] was broadcast as a constant K = 3 (q0 0.333 for a
+    periodic response), and F returning (ND,) for a 2-DOF system likewise."""
+    s = rt.LinearSystem(1.0, 0.1, lambda p: np.array([[2 + np.cos(p[0])]]), 1.0)
+    with pytest.raises(InputError, match=r"`K`\(psi\) returned one value of shape \(1, 1\) for \d+ azimuths psi; "
+                                         r"it must return shape \(\d+, 1, 1\).*pass the array itself"):
+        rt.periodic(s, 4, 8)
+    s2 = rt.LinearSystem(np.eye(2), 0.1 * np.eye(2), np.eye(2), lambda p: np.array([1.0, np.sin(p[0])]))
+    with pytest.raises(InputError, match=r"`F`\(psi\) returned one value of shape \(2,\)"):
+        rt.periodic(s2, 4, 8)
+    # for a single azimuth one value is the same numbers: accepted
+    np.testing.assert_array_equal(s.stiffness([0.5]), [[[2 + np.cos(0.5)]]])
+
+
+def test_the_azimuths_a_callable_gets_are_read_only():
+    """C, K and F get the same psi: a K that scaled it in place (p *= 2) changed the psi F saw
+    (q0 -0.495 for 0.990, without a word)."""
+
+    def stiffness(p):
+        p *= 2.0
+        return np.ones((p.size, 1, 1))
+
+    s = rt.LinearSystem(1.0, 0.1, stiffness, lambda p: np.cos(p)[:, None])
+    with pytest.raises(InputTypeError, match=r"`K` must be a callable .*read-only.*\(psi is read-only: it is shared by "
+                                             r"C, K and F; copy it to change it\)"):
+        rt.periodic(s, 4, 8)
+
+
 def test_all_errors_share_one_base():
     for name in ("InputError", "InputTypeError", "NoUniquePeriodicSolution", "ConvergenceError", "SingularMatrixError"):
         assert issubclass(getattr(rt.errors, name), RotorTFEError)

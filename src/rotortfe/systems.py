@@ -177,8 +177,12 @@ class _Coefficient:
         n = psi.size
         if self.func is None:
             return np.broadcast_to(self.const, (n,) + self.trailing)
+        # a read-only view: the same azimuths go to C, K and F, and a callable that scaled its argument in
+        # place (p *= 2) changed the psi the next one saw (q0 -0.495 for 0.990, without a word)
+        arg = (psi if psi.ndim == 1 else psi.reshape(-1)).view()
+        arg.flags.writeable = False
         try:
-            out = self.func(psi if psi.ndim == 1 else psi.reshape(-1))
+            out = self.func(arg)
             if type(out) is not np.ndarray or out.dtype != _FLOAT64:  # (the common case skips ~1 us of casts)
                 out = np.asarray(out)
                 if out.dtype.kind == "c":  # (a cast to float would drop the imaginary part with a ComplexWarning)
@@ -187,15 +191,23 @@ class _Coefficient:
                     raise TypeError("it returned booleans (dtype bool); C, K, F must be real numbers")
                 out = out.astype(float, copy=False)
         except (TypeError, ValueError) as exc:
+            hint = " (psi is read-only: it is shared by C, K and F; copy it to change it)" if "read-only" in str(exc) else ""
             raise InputTypeError(
                 f"`{self.name}` must be a callable of psi (array of shape (n,)) returning an array "
-                f"of shape (n, {', '.join(map(str, self.trailing))}); calling it failed: {exc}"
+                f"of shape (n, {', '.join(map(str, self.trailing))}); calling it failed: {exc}{hint}"
             ) from exc
         want = (n,) + self.trailing
         if out.shape != want:
-            if out.shape == self.trailing:
-                # a callable that ignores psi: accept, it is a constant
-                out = np.broadcast_to(out, want)
+            if out.shape == self.trailing and n == 1:  # (the same numbers)
+                out = out.reshape(want)
+            elif out.shape == self.trailing:
+                # one value for all n azimuths was taken as a constant, and lambda p: [[2 + cos(p[0])]]
+                # became K = 3 everywhere (q0 0.333 for a periodic response), without a word
+                raise InputError(
+                    f"`{self.name}`(psi) returned one value of shape {out.shape} for {n} azimuths psi; it must "
+                    f"return shape {want}, one value per azimuth: vectorize it over psi (for a constant "
+                    f"`{self.name}`, pass the array itself, not a callable)."
+                )
             else:
                 raise InputError(
                     f"`{self.name}`(psi) must return shape {want} for psi of shape ({n},), got {out.shape}; "
