@@ -26,7 +26,7 @@ from ._results import ReadOnlyArrays
 from .element import check_counts, check_memory
 from .errors import AccuracyWarning, ConvergenceError, InputError, NumericalError
 from .marching import _transfer_chunked, product
-from .systems import LinearSystem
+from .systems import LinearSystem, system_memo
 
 __all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_oscillation", "check_stiff_modes", "eigenvalue_bound",
            "exponents_from_multipliers", "floquet", "max_real_exponent", "stability_boundary", "state_eigenvalues"]
@@ -522,14 +522,6 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             AccuracyWarning, stacklevel=stacklevel)
 
 
-def _memo(system, key, compute):
-    """``compute()`` once per system (systems are frozen: their coefficients cannot change)."""
-    memo = system.__dict__.setdefault("_floquet_memo", {})
-    if key not in memo:
-        memo[key] = compute()
-    return memo[key]
-
-
 def check_oscillation(system, nt, ns, points=8, stacklevel=3):
     """Warn (AccuracyWarning) when a stable result's elements cannot follow the fastest oscillation.
 
@@ -543,9 +535,9 @@ def check_oscillation(system, nt, ns, points=8, stacklevel=3):
     """
     h = system.period / nt
     resolved = OSCILLATION_RESOLUTION * 2.0 * (ns - 1)
-    if h * _memo(system, ("bound", points), lambda: eigenvalue_bound(system, points)) <= resolved:
+    if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= resolved:
         return
-    omega = _memo(system, ("omega", points), lambda: float(np.max(np.abs(state_eigenvalues(system, points).imag))))
+    omega = system_memo(system, ("oscillation", points), lambda: float(np.max(np.abs(state_eigenvalues(system, points).imag))))
     if h * omega > resolved:
         need = int(np.ceil(system.period * omega / resolved))
         warnings.warn(

@@ -221,6 +221,19 @@ class _Coefficient:
         return out
 
 
+def system_memo(system, key, compute):
+    """``compute()`` once per system, then its stored value (systems are frozen: their data cannot change).
+
+    For the accuracy checks of fixed-mesh solves (the oscillation bound of :func:`rotortfe.floquet.check_oscillation`,
+    the data harmonics of :func:`rotortfe.periodic.check_data_resolution`): a study that solves one system on many
+    meshes pays them once.  Not pickled (a copy is rebuilt from the fields, :meth:`LinearSystem.__reduce__`).
+    """
+    memo = system.__dict__.setdefault("_memo", {})
+    if key not in memo:
+        memo[key] = compute()
+    return memo[key]
+
+
 #: Spread max/min of |diag M| above which DOF units count as differing: the condensation is then
 #: equilibrated (:func:`rotortfe.marching._dof_scales`) and M inverted equilibrated (:func:`inverse_mass`).
 SCALE_SPREAD = 100.0
