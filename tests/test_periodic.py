@@ -557,3 +557,43 @@ def test_an_exactly_singular_shooting_matrix_goes_to_the_chain_lu():
     X1, X2 = 1 / (-1 + 0.05j - 49), 1 / (-4 + 2e-6j + 4)
     assert np.abs(r.q_nodes[:, 0] - np.real(X1 * np.exp(1j * r.psi_nodes)) + 0.5 / 49).max() < 1e-12 * abs(X1)
     assert np.abs(r.q_nodes[:, 1] - np.real(X2 * np.exp(2j * r.psi_nodes))).max() < 5e-8 * abs(X2)
+
+
+def test_a_mesh_that_cannot_follow_the_forcing_warns():
+    """An outside review: q'' + 0.1 q' + q = cos 8 psi gave q0 = -0.783 on (2, 6) and +0.462 on (1, 8)
+    for -0.0159, without a word."""
+    import importlib
+    import warnings
+
+    s = rt.LinearSystem(1.0, 0.1, 1.0, lambda p: np.cos(8 * p)[:, None])
+    exact = -63 / (63**2 + 0.8**2)  # q0 = Re 1 / (1 - 64 + 0.8 i)
+    for nt, ns, need in ((2, 6, 7), (1, 8, 5)):
+        with pytest.warns(rt.errors.AccuracyWarning, match=rf"does not resolve the data: C, K or F carries harmonic 8 "
+                                                            rf".*\({nt}, {ns}\).*nt >= {need} at this ns"):
+            r = rt.periodic(s, nt, ns)
+        assert abs(r.q0[0] - exact) > 10 * abs(exact)  # what it warns of
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fine = rt.periodic(s, 8, 8)
+        rt.periodic(rt.models.flapping(), 4, 8)  # the book's meshes
+        rt.periodic(rt.models.flapping(), 1, 23)  # row 1 of the benchmarks
+        # a square wave (not smooth: not judged) with its jumps on the element ends is resolved
+        square = rt.LinearSystem(1.0, 0.5, 1.0, lambda p: np.where(np.mod(p, 2 * np.pi) < np.pi, 1.0, -1.0)[:, None])
+        rt.periodic(square, 2, 8)
+    assert fine.q0[0] == pytest.approx(exact, rel=1e-6)
+    # one threshold for the data (periodic) and for the oscillation (floquet, march)
+    assert importlib.import_module("rotortfe.periodic").DATA_RESOLUTION == importlib.import_module(
+        "rotortfe.floquet").OSCILLATION_RESOLUTION
+
+
+def test_the_data_harmonics_are_computed_once_per_system(monkeypatch):
+    import importlib
+
+    adaptive = importlib.import_module("rotortfe.adaptive")
+    calls = []
+    real = adaptive.data_harmonics
+    monkeypatch.setattr(adaptive, "data_harmonics", lambda *a, **k: calls.append(a) or real(*a, **k))
+    s = rt.models.flapping()
+    for nt in (2, 4, 8):
+        rt.periodic(s, nt, 8)
+    assert len(calls) == 1

@@ -697,10 +697,10 @@ def _data_moments(system, nt, nq, forcing):
     return out
 
 
-def data_harmonics(system, forcing=True):
-    """The highest harmonic (cycles per period) of C, K (and F) above DATA_SPECTRUM of the largest.
+def data_harmonics(system, forcing=True, level=None, samples=256):
+    """The highest harmonic (cycles per period) of C, K (and F) above ``level`` (default DATA_SPECTRUM) of the largest.
 
-    From the FFT of samples at 256, 512, ... DATA_SAMPLES_MAX equally spaced points, doubled
+    From the FFT of samples at ``samples``, twice as many, ... DATA_SAMPLES_MAX equally spaced points, doubled
     until the harmonics above 0.4 of the Nyquist one are below that level; data that never gets
     there (a kink or a jump) gives the last Nyquist harmonic.  Eq. 49: 2; a pulse
     exp(-((psi - 2) / 0.03)^2): ~330.
@@ -708,12 +708,12 @@ def data_harmonics(system, forcing=True):
     parts = _varying_data(system, forcing)
     if not parts:
         return 0
-    n = 256
+    n = samples
     while True:
         psi = system.period * np.arange(n) / n
         values = np.concatenate([v(psi).reshape(n, -1) for _, v in parts], axis=1)
         spectrum = np.abs(np.fft.rfft(values, axis=0)).max(axis=1)
-        above = np.flatnonzero(spectrum > DATA_SPECTRUM * spectrum.max())
+        above = np.flatnonzero(spectrum > (DATA_SPECTRUM if level is None else level) * spectrum.max())
         top = int(above.max()) if above.size else 0
         if top < 0.4 * (n // 2) or n >= DATA_SAMPLES_MAX:
             return top

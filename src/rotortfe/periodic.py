@@ -80,9 +80,9 @@ from ._resources import physical_memory, require_memory
 from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
-from .floquet import periodicity_rcond, pow2_scaled, times_pow2
+from .floquet import OSCILLATION_RESOLUTION, periodicity_rcond, pow2_scaled, times_pow2
 from .marching import _dof_scales, _transfer_chunked, affine_product, transfer_from_matrices
-from .systems import LinearSystem, NonlinearSystem
+from .systems import LinearSystem, NonlinearSystem, system_memo
 
 __all__ = ["RCOND_MIN", "RESONANCE_CHECK", "RESONANCE_WARN", "PeriodicResult", "assemble", "check_resonance", "periodic",
            "periodic_linear"]
@@ -310,6 +310,48 @@ def _uniqueness(Phi, rcond_min, inverse=None, period=None):
     return rcond
 
 
+#: Harmonics of C, K, F above this fraction of the largest count for :func:`check_data_resolution`.
+DATA_WARN_LEVEL = 1e-6
+
+#: pi k / NT (the half angle of harmonic k over an element) above this times NS - 1 is not resolved
+#: by the elements (:func:`check_data_resolution`): the threshold of an oscillation for floquet.
+DATA_RESOLUTION = OSCILLATION_RESOLUTION
+
+
+def check_data_resolution(system, nt, ns, stacklevel=3):
+    """Warn (AccuracyWarning) when the elements cannot follow the harmonics of C, K or F.
+
+    The response carries the data's harmonics; an element of degree NS - 1 follows cos(k 2 pi psi / T)
+    only while its half angle over the element, a = pi k / NT, stays below about NS - 1.  An outside
+    review's q'' + 0.1 q' + q = cos 8 psi on (2, 6) (a / (NS - 1) = 2.5) gave q0 = -0.783 for -0.0159,
+    and on (1, 8) +0.462, without a word.  Measured on 7 systems (Eq. 49 at two (mu, gamma), the blade
+    chain, forcings at 3, 5 and 8 /rev, a stiffness at 3 /rev) and 17 meshes each (NT 1 ... 8, NS 2 ... 16),
+    max|q_h - q| / max|q| over the period: the 64 cases above a / (NS - 1) = DATA_RESOLUTION had 4.2e-3
+    to 5.8e2 (median 1.0), the 50 below it 1.9e-9 to 0.16 (median 1.3e-4), except the 5 below it of a
+    lightly damped system forced at its resonance (q'' + 0.001 q' + 25 q = cos 5 psi: up to 1.3, the
+    response amplifying every error by 1 / (2 zeta) = 100, which no data test sees and rcond = 0.8 does
+    not flag either).  k is the highest harmonic above DATA_WARN_LEVEL of the largest
+    (:func:`rotortfe.adaptive.data_harmonics`), computed once per system; data that is not smooth
+    (a kink or a jump: the spectrum reaches the sampling limit) is not judged, since elements whose
+    ends sit on the kinks resolve it.
+    """
+    from .adaptive import DATA_SAMPLES_MAX, data_harmonics
+
+    k = system_memo(system, ("data harmonics", DATA_WARN_LEVEL), lambda: data_harmonics(system, level=DATA_WARN_LEVEL, samples=64))
+    if k == 0 or k >= 0.4 * (DATA_SAMPLES_MAX // 2):  # constant data, or not smooth
+        return
+    half_angle = math.pi * k / nt
+    if half_angle > DATA_RESOLUTION * (ns - 1):
+        need = math.ceil(math.pi * k / (DATA_RESOLUTION * (ns - 1)))
+        warnings.warn(
+            f"the mesh does not resolve the data: C, K or F carries harmonic {k} (cycles per period, above "
+            f"{DATA_WARN_LEVEL:.0e} of the largest), whose half angle over an element, pi k / NT = {half_angle:.3g}, "
+            f"is above {DATA_RESOLUTION:g} (NS - 1) = {DATA_RESOLUTION * (ns - 1):.3g} on (NT, NS) = ({nt}, {ns}): an "
+            "element cannot follow it, and the response "
+            f"can be far off (q'' + 0.1 q' + q = cos 8 psi on (2, 6): q0 49 times the exact one).  Refine (nt >= "
+            f"{need} at this ns, or a larger ns), or use tol= for error control.", AccuracyWarning, stacklevel=stacklevel)
+
+
 def check_resonance(system, nt, ns, nq, rcond, stacklevel=3):
     """Warn when a multiplier lies near 1 and the mesh does not resolve its distance from 1.
 
@@ -477,6 +519,7 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     system.check_periodic()
     result = periodic_linear(system, nt, ns, nq, method, rcond_min)
     check_resonance(system, result.nt, result.ns, result.nq, result.rcond)
+    check_data_resolution(system, result.nt, result.ns)
     return result
 
 

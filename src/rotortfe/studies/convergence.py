@@ -80,7 +80,9 @@ def _solve(mode, system, nt, ns, nq):
     if mode == "marching":
         r = paper_march(system, nt, ns, nq)
         return r.q_end, r.qdot_end
-    r = periodic(system, nt, ns, nq=nq)
+    with warnings.catch_warnings():  # (the table reports each mesh's error: the paper's coarse meshes are the point)
+        warnings.filterwarnings("ignore", r"the mesh does not resolve the data", AccuracyWarning)
+        r = periodic(system, nt, ns, nq=nq)
     return r.q0, r.qdot0
 
 
