@@ -114,3 +114,21 @@ def test_soft_vs_stiff_refuses_what_is_not_a_sweep():
 
     with pytest.raises(rt.errors.InputTypeError, match="`sweep` must be the result of stability_sweep"):
         flaplag.soft_vs_stiff({"moment": 3})  # (a raw TypeError)
+
+
+def test_measured_meshes_leaves_out_only_the_unresolved_mesh_warnings():
+    import warnings
+
+    from rotortfe.studies.convergence import measured_meshes
+
+    s = rt.LinearSystem(1.0, 0.1, 1.0, lambda p: np.cos(8 * p)[:, None])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with measured_meshes():
+            rt.periodic(s, 2, 6)  # the data are not resolved
+            fast = rt.LinearSystem(1.0, 0.01, lambda p: (400 + 6 * np.cos(2 * p)).reshape(-1, 1, 1), period=np.pi)
+            assert rt.floquet(fast, 4, 8).stable  # nor the oscillation (a spurious instability would still warn)
+            with pytest.raises(rt.errors.AccuracyWarning, match="near 1"):
+                rt.periodic(rt.LinearSystem(1.0, 0.0, 4.0, lambda p: np.cos(2 * p)[:, None]), 4, 8)  # resonance passes
+    with pytest.warns(rt.errors.AccuracyWarning, match="does not resolve the data"):
+        rt.periodic(s, 2, 6)  # outside the context, as before

@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import _validate
 from ..errors import InputError
-from .convergence import paper_march
+from .convergence import measured_meshes, paper_march
 from ..models.flapping import flapping
 from ..models.synthetic import blade_chain
 from ..periodic import periodic
@@ -68,7 +68,8 @@ def work_precision(system=None, repeat=3):
         out["marching"].append({"setting": f"NT={nt} NS={ns} ({r.revolutions} rev)",
                                 "error": state_error(r.q_end, r.qdot_end, ref, scale), "seconds": t})
     for nt, ns in ((1, 4), (2, 4), (2, 6), (2, 8), (4, 8), (4, 10), (4, 12), (4, 14)):
-        r, t = timed(lambda nt=nt, ns=ns: periodic(system, nt, ns), repeat)
+        with measured_meshes():  # (the diagram plots each mesh's error)
+            r, t = timed(lambda nt=nt, ns=ns: periodic(system, nt, ns), repeat)
         out["imposed periodicity"].append({"setting": f"NT={nt} NS={ns}",
                                            "error": state_error(r.q0, r.qdot0, ref, scale), "seconds": t})
     for rtol in (1e-4, 1e-6, 1e-8, 1e-10, 1e-12):
@@ -154,8 +155,9 @@ def estimate_effectivity(system, nts=(1, 2, 4), ns_range=(5, 20)):
     for nt in nts:
         nt = _validate.count(nt, "nts", minimum=1)
         for ns in range(lo, hi + 1):
-            r = periodic(system, nt, ns)
-            f = floquet(system, nt, ns)
+            with measured_meshes():  # (the study reports each mesh's true error)
+                r = periodic(system, nt, ns)
+                f = floquet(system, nt, ns)
             factor = _S_FLOQUET_NT1 if nt == 1 else _S_FLOQUET
             f_est = factor * float(np.max(exponent_errors(f, transition_correction(system, nt, ns))))
             out.append({"nt": nt, "ns": ns, "periodic_true": periodic_error(r, ref),

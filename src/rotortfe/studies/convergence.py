@@ -9,6 +9,7 @@ whose keys mirror ``tables.json`` of the paper's transcription:
 import json
 import time
 import warnings
+from contextlib import contextmanager
 from importlib import resources
 
 import numpy as np
@@ -61,6 +62,24 @@ def exact_end_state(system=None, reference="fourier"):
     return np.concatenate([np.atleast_1d(r.q0), np.atleast_1d(r.qdot0)])
 
 
+#: The AccuracyWarnings that a mesh cannot follow the data (rotortfe.periodic.check_data_resolution) or the
+#: fastest oscillation (rotortfe.floquet.check_oscillation), which :func:`measured_meshes` leaves out.
+UNRESOLVED_MESH = r"the mesh does not resolve the (data|fastest oscillation)"
+
+
+@contextmanager
+def measured_meshes():
+    """Leave out the warnings that a mesh cannot follow the data or the oscillation.
+
+    For studies that solve coarse meshes on purpose and report each one's error (the paper's
+    tables, the work-precision diagram, the estimator study): there the warning says what the
+    error column shows.  Other warnings pass.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", UNRESOLVED_MESH, AccuracyWarning)
+        yield
+
+
 def paper_march(system, nt, ns, nq=None):
     """The paper's Table 1 procedure: march from rest until beta(2 pi) stops changing (a MarchResult).
 
@@ -70,9 +89,8 @@ def paper_march(system, nt, ns, nq=None):
     the tables report the error of each.  Other warnings pass.
     """
     nd = system.nd
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), measured_meshes():
         warnings.filterwarnings("ignore", r"march\(until_periodic=True\) stopped", AccuracyWarning)
-        warnings.filterwarnings("ignore", r"the mesh does not resolve the fastest oscillation", AccuracyWarning)
         return march(system, np.zeros(nd), np.zeros(nd), nt, ns, nq=nq, until_periodic=True)
 
 
@@ -80,8 +98,7 @@ def _solve(mode, system, nt, ns, nq):
     if mode == "marching":
         r = paper_march(system, nt, ns, nq)
         return r.q_end, r.qdot_end
-    with warnings.catch_warnings():  # (the table reports each mesh's error: the paper's coarse meshes are the point)
-        warnings.filterwarnings("ignore", r"the mesh does not resolve the data", AccuracyWarning)
+    with measured_meshes():  # (the table reports each mesh's error: the paper's coarse meshes are the point)
         r = periodic(system, nt, ns, nq=nq)
     return r.q0, r.qdot0
 
