@@ -69,7 +69,7 @@ def test_smooth_nonlinear_systems_meet_tol(g, tol):
     # g is smooth: its Gauss rule needs no check, and the cost is that of the trials alone
     assert r.quadrature_checks == ()
     assert r.cost == sum(nt * ns * s.nd for nt, ns, _ in r.trials)
-    assert len(r.trials) > 1 and r.start == "x0"  # the last trial started from the one before
+    assert len(r.trials) > 1 and r.start == "previous trial"  # the last trial started from the one before
 
 
 def test_the_flap_lag_blade_meets_tol_through_the_quadrature_check(monkeypatch):
@@ -168,3 +168,14 @@ def test_a_search_that_finds_no_solution_names_the_meshes_it_tried():
     with pytest.raises(rt.errors.ConvergenceError, match=r"no solution found on the trial meshes \(NT, NS\) = "
                                                           r"\(1, 7\), \(2, 7\), \(4, 7\); the last one's error"):
         rt.periodic(undamped, tol=1e-6)
+
+
+def test_the_start_of_the_returned_trial_says_previous_trial_not_x0():
+    """An outside review: periodic(NonlinearSystem, tol=1e-6).start was 'x0' (documented as the caller's
+    guess) though no x0 was given: the trials after the first start from the one before."""
+    s = rt.NonlinearSystem(1.0, duffing)
+    r = rt.periodic(s, tol=1e-6)
+    assert len(r.trials) > 1 and r.start == "previous trial"
+    one = rt.periodic(s, tol=1e-6, x0=rt.periodic(s, 4, 8))
+    assert one.start in ("x0", "previous trial")  # the caller's guess is 'x0' where it started the returned trial
+    assert rt.periodic(s, 4, 8).start != "previous trial"  # fixed meshes as before

@@ -134,7 +134,8 @@ class AdaptiveNonlinearPeriodicResult(NonlinearPeriodicResult):
     estimate inf for a trial whose nonlinear solve failed, followed by one of twice its NT),
     and ``quadrature_checks``: (NT, NS, NQ, change) of every check of the Gauss rule (module
     docstring).  The solver's record (``iterations``, ``residual_history``, ``start``) is the
-    returned trial's.
+    returned trial's; its ``start`` is 'previous trial' where that trial started from the one
+    before it ('x0' only for the caller's own guess).
     """
 
     tol: float = None
@@ -233,6 +234,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
     options = dict(solver=solver, method=method, tol=newton_tol, max_iterations=max_iterations, rcond_min=rcond_min)
     last = []  # the last trial: the start of the next
     notes = {}  # id(trial) -> its AccuracyWarnings, re-issued for the returned trial only
+    starts = {}  # id(trial) -> 'previous trial' where it started from the trial before it
     rule = [1]  # Gauss points per element = rule[0] * (nq or NS): raised when a check finds the rule too coarse
     checks = []  # (NT, NS, NQ, change) of every quadrature check: solves of the trial's size, counted in cost
 
@@ -255,6 +257,8 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
                     raise type(default)(f"{default}  (From {where} as the start: {from_start})",
                                         **_error_fields(default)) from default
         notes[id(r)] = caught
+        if start is not None and start is not x0 and r.start == "x0":
+            starts[id(r)] = "previous trial"  # ('x0' is the caller's guess: none was given for this trial)
         return r
 
     def solve(nt, ns):
@@ -310,6 +314,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
             "(module docstring, Limits): compare with a finer fixed mesh.", AccuracyWarning, stacklevel=3)
     cost += sum(nt * ns * system.nd for nt, ns, _, _ in checks)
     values = {f.name: getattr(r, f.name) for f in fields(NonlinearPeriodicResult)}
+    values["start"] = starts.get(id(r), r.start)
     return AdaptiveNonlinearPeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials,
                                            quadrature_checks=tuple(checks))
 

@@ -43,8 +43,9 @@ class FloquetModes(ReadOnlyArrays):
     multipliers : ndarray, shape (2ND,), complex
         Eigenvalues Lambda_k of the transition matrix, in the order of ``exponents``.
     exponents : ndarray, shape (2ND,), complex
-        eta_k = ln(Lambda_k)/T (principal log), 1/rad of psi (per radian of azimuth: divide
-        Im eta by 1/rev = 1 for a frequency per rev when T = 2 pi), sorted by descending
+        eta_k = ln(Lambda_k)/T (principal log), per unit of psi: 1/rad for psi in radians of
+        azimuth (divide Im eta by 1/rev = 1 for a frequency per rev when T = 2 pi); for psi in
+        seconds, 1/s -- and ``tol`` of floquet(tol=) bounds them in that unit.  Sorted by descending
         real part (ties: ascending imaginary part).  Im eta_k is defined modulo 2 pi / T.
     eigenvectors : ndarray, shape (2ND, 2ND), complex
         Column k is the eigenvector of ``multipliers[k]`` (unit 2-norm): its
