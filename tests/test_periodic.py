@@ -20,6 +20,7 @@ def exact(flap):
     return rt.reference.fourier_periodic(flap)
 
 
+@pytest.mark.filterwarnings("ignore:the mesh does not resolve the data")  # (routes compared, not accuracy)
 @pytest.mark.parametrize("nt, ns", [(1, 3), (2, 2), (3, 5), (8, 8)])
 def test_routes_agree(flap, nt, ns):
     res = {m: rt.periodic(flap, nt, ns, method=m) for m in ("dense", "sparse", "structured")}
@@ -425,6 +426,7 @@ def test_closed_form_rcond_and_det_of_huge_transition_matrices_are_not_nan():
     assert periodic_module._det_I_minus(np.diag([1e200, 1e200])) == np.inf
 
 
+@pytest.mark.filterwarnings("ignore:the mesh does not resolve the data")  # (routes compared, not accuracy)
 @pytest.mark.parametrize("nd", [1, 2, 3])
 def test_condensed_and_assembled_routes_agree_on_every_small_mesh(nd):
     # numpy 2.4's np.negative(x, out=strided) is wrong for an input stride of 64 bytes: the
