@@ -404,3 +404,14 @@ def test_a_growing_mode_far_from_1_does_not_set_the_resonance_floor():
     # where Phi_h cannot carry the multiplier near 1, error control says so instead of "no discretization"
     with pytest.raises(ConvergenceError, match="cannot be estimated"):
         rt.periodic(s, tol=1e-8)
+
+
+def test_a_search_ended_by_the_data_check_says_why():
+    """An outside review: a forcing jump at psi = 2 (inside any uniform element) ended in 'no untried
+    discretization ... predicted to meet tol', with the trial that had met tol by its estimate listed
+    twice and nothing said of the quadrature check that refused it."""
+    s = rt.LinearSystem(1.0, 0.2, 1.0, lambda p: np.where(np.mod(p, 2 * np.pi) < 2.0, 1.0, -1.0)[:, None])
+    with pytest.raises(rt.errors.ConvergenceError, match=r"The trial \(NT, NS\) = \(\d+, \d+\) met tol by its estimate "
+                                                         r".*finer Gauss rule it changed by .*kink or jump inside the "
+                                                         r"elements.*nt_multiple=m"):
+        rt.periodic(s, tol=1e-4)

@@ -944,6 +944,7 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
     cost = 0
     reason = f"stopped after {_MAX_TRIALS} trials without meeting tol = {tol:.1e}"
     failed = 0
+    missed = None
     for _ in range(_MAX_TRIALS):
         try:
             result = solve(nt, ns)
@@ -975,6 +976,7 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
             if change <= tol:
                 return result, max(est, change), cost, tuple(trials)
             data.active = True
+            missed = (nt, ns, est, change)  # for the message, should the search end without a result
         if model is None:
             reason = f"the estimate {est:.1e} gives nothing to refine from (tol = {tol:.1e})"
             break
@@ -995,6 +997,12 @@ def _search(solve, estimate, tol, nt_max, system, what, params, cycles=None, nt_
                       f"(multiples of {nt_multiple}) is predicted to meet tol = {tol:.1e}")
             break
         nt, ns = nxt
+    if missed is not None:  # (a trial that met tol was refused by the data check: say why, and what helps)
+        reason += (f".  The trial (NT, NS) = {missed[:2]} met tol by its estimate ({missed[2]:.1e}), but solved again "
+                   f"with a finer Gauss rule it changed by {missed[3]:.1e} (listed after it): the rule misses features "
+                   "of C, K or F, such as a kink or jump inside the elements, where the estimate, which assumes smooth "
+                   "data, is not to be trusted.  For kinks at k T / m, nt_multiple=m puts them at element ends (the elements "
+                   "are uniform), as do fixed nt, ns with nt a multiple of m")
     raise ConvergenceError(f"{what}: {reason}; trials (NT, NS, estimate): {trials}.", residual=trials[-1][2])
 
 
