@@ -273,6 +273,22 @@ def test_a_stable_result_whose_elements_cannot_follow_the_oscillation_warns():
     np.testing.assert_allclose(np.sort_complex(fine.exponents), np.sort_complex(exact), atol=3e-8)
 
 
+def test_a_stable_result_whose_mesh_cannot_resolve_a_fast_decaying_mode_warns():
+    """An outside review: M = I, C = diag(0.1, 300), K = I on (4, 8) returned the exponent -0.151 for -300,
+    stable and silent; on a mesh that resolves the mode its multiplier is at roundoff level, as solve_ivp's."""
+    s = rt.LinearSystem(np.eye(2), np.diag([0.1, 300.0]), np.eye(2))
+    with pytest.warns(AccuracyWarning, match=r"does not resolve the exponent of a fast-decaying mode \(decay rate 300 "
+                                              r"per rad.*nt >= 20 at this ns"):
+        coarse = rt.floquet(s, 4, 8)
+    assert coarse.stable and -1.0 < np.sort(coarse.exponents.real)[0]  # the spurious exponent it warns of
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccuracyWarning)
+        fine = rt.floquet(s, 32, 8)
+    assert [w for w in caught if "roundoff level" in str(w.message)]  # the resolved mode: below roundoff
+    assert not [w for w in caught if "fast-decaying" in str(w.message)]
+    np.testing.assert_allclose(np.sort(fine.exponents.real)[1:], np.sort(coarse.exponents.real)[1:], atol=1e-9)
+
+
 def test_the_oscillation_bound_is_computed_once_per_system(monkeypatch):
     floquet_module = importlib.import_module("rotortfe.floquet")
     calls = []

@@ -28,7 +28,8 @@ from .errors import AccuracyWarning, ConvergenceError, InputError, NumericalErro
 from .marching import _transfer_chunked, product
 from .systems import LinearSystem, system_memo
 
-__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_oscillation", "check_stiff_modes", "eigenvalue_bound",
+__all__ = ["STIFF_RESOLUTION", "FloquetResult", "StabilityBoundary", "check_damped_modes", "check_oscillation",
+           "check_stiff_modes", "eigenvalue_bound",
            "exponents_from_multipliers", "floquet", "max_real_exponent", "stability_boundary", "state_eigenvalues"]
 
 
@@ -426,8 +427,9 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     lam, eta, vec = floquet_decomposition(Phi, system.period)
     if np.abs(lam).max() > 1.0:  # claimed unstable: is it a mode the elements cannot follow?
         check_stiff_modes(system, nt, ns=ns)
-    else:  # stable: are the exponents of an oscillation the elements cannot follow wrong?
+    else:  # stable: are the exponents of an oscillation, or of a damped mode, the elements cannot follow wrong?
         check_oscillation(system, nt, ns)
+        check_damped_modes(system, nt, ns)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
 
 
@@ -547,6 +549,40 @@ def check_oscillation(system, nt, ns, points=8, stacklevel=3):
             "so that mode's exponents (their imaginary parts most) and a march's response in it can be far "
             "off, and with them the stability margin if it is the least damped mode.  Refine before trusting "
             f"them (nt >= {need} at this ns, or a larger ns).", AccuracyWarning, stacklevel=stacklevel)
+
+
+#: h |Re lambda| / NS above which a stable result's strongly damped mode counts as unresolved by
+#: :func:`check_damped_modes`.  Measured on M = I, C = diag(0.1, 300), K = I (decay 300 per rad), NS = 4,
+#: 8, 16, NT = 4 ... 128: its exponent came out -0.03 ... -2.6 (a multiplier e^(-0.2 ... -16) where the
+#: exact one is e^(-1885), below roundoff) for h |Re lambda| / NS >= 14.7, and at roundoff level (as
+#: solve_ivp's) for <= 7.4.
+DAMPED_RESOLUTION = 12.0
+
+
+def check_damped_modes(system, nt, ns, points=8, stacklevel=3):
+    """Warn (AccuracyWarning) when a stable result's mesh cannot resolve a strongly damped mode.
+
+    The element maps are not L-stable: for h |Re lambda| large against NS the multiplier of a mode
+    that decays in a fraction of an element comes out far above its exact value (which is at or below
+    roundoff): an outside review's M = I, C = diag(0.1, 300), K = I on (4, 8) returned the exponent
+    -0.151 for -300, without a word (:func:`check_stiff_modes` speaks only when such a multiplier
+    crosses the unit circle; on a mesh that resolves the mode, the multiplier is at roundoff level and
+    :func:`floquet_decomposition` says so).  The decay rate is the largest -Re lambda of the state
+    matrix at ``points`` azimuths; the bound and the eigenvalues are computed once per system.
+    """
+    h = system.period / nt
+    limit = DAMPED_RESOLUTION * ns
+    if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= limit:
+        return
+    decay = system_memo(system, ("decay", points), lambda: float(np.max(-state_eigenvalues(system, points).real)))
+    if h * decay > limit:
+        need = int(np.ceil(system.period * decay / limit))
+        warnings.warn(
+            f"the mesh does not resolve the exponent of a fast-decaying mode (decay rate {decay:.3g} per rad, h |Re lambda| = "
+            f"{h * decay:.3g} on {nt} elements of NS = {ns}): the element maps are not L-stable, and its multiplier "
+            "comes out far above its exact value (near 0), so its exponent is wrong -- and so is the stability "
+            "margin if that mode comes out as the least damped one.  The other exponents are not affected.  Refine "
+            f"(nt >= {need} at this ns) if that exponent matters.", AccuracyWarning, stacklevel=stacklevel)
 
 
 def max_real_exponent(system, nt, ns, *, nq=None):
