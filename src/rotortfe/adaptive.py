@@ -111,7 +111,7 @@ meshes.
 
 Measured cost (total unknowns of all trials / the cheapest fixed (NT, NS), NT
 1..64, NS 2..24, whose true error meets tol; tol = 1e-4, 1e-5, ..., 1e-11),
-reproduced by ``python benchmarks/error_control.py`` (about 10 s; the problem
+reproduced by ``python benchmarks/error_control.py`` (1-2 minutes; the problem
 sets are defined there):
 
 =====================================  ==============  ==============
@@ -272,7 +272,8 @@ Limits (documented, measured on fresh random problems, not proven)
   :func:`rotortfe.estimate.exponent_roundoff`, and once the discretization
   estimate meets tol but twice the floor does not, a
   :class:`~rotortfe.errors.ConvergenceError` is raised (the
-  critically damped q'' + 2 q' + q = 0, floor 2e-7, meets tol = 1e-4 and
+  critically damped q'' + 2 q' + q = 0, floor 2e-8 where the search stops (it grows as the double
+  multiplier is resolved: 4e-8 at (4, 8), 4e-7 at (8, 12)), meets tol = 1e-4 and
   refuses 1e-8).
 * Roundoff is not in the periodic estimate (except near resonance, for light DOFs and
   for data that amplify it, above): the true error has a floor of ~1e-14 relative for the

@@ -37,7 +37,8 @@ extra solves, see :func:`_schur_periodicity`) and raises
 number, measured mode by mode in the eigenbasis of Phi_h
 (:func:`rotortfe.floquet.periodicity_rcond`: the minimum over the multipliers of
 |1 - Lambda_k| / max(1, |Lambda_k|)), is below ``rcond_min`` (default 1e-10).
-Undamped resonance gives about 1e-13 at (NT, NS) = (4, 8); a lightly damped
+Undamped resonance gives about 1e-13 at (NT, NS) = (4, 8) for q'' + 4q = cos 2 psi with its own
+period pi (with period 2 pi, below, 4e-10: the mesh is twice as coarse per period); a lightly damped
 oscillator (c = 1e-9) at resonance is still solved (3e-9).
 
 Near resonance: a relative error e of a discrete multiplier moves the periodic
@@ -45,7 +46,7 @@ response by up to about e / |1 - Lambda| (the mode-by-mode solve above), an erro
 that is not local and that no local estimate sees.  A coarse mesh can even hide a
 true resonance: q'' + 4q = cos 2 psi (undamped, forced at its natural frequency,
 no periodic solution) gives rcond 4e-10 and q0 = -7e9 at (NT, NS) = (4, 8), 4e-6
-and q0 = -7.5e3 at (2, 8), 1e-2 at (2, 6), and is raised (rcond 6e-14) at (8, 12).
+and q0 = -7.5e3 at (2, 8), 1e-2 at (2, 6), and is raised (rcond 2e-14) at (8, 12) (period 2 pi).
 So when rcond < ``RESONANCE_CHECK`` (0.1: a multiplier within about 0.1 of 1, rare
 away from resonance) the error of the multipliers is estimated
 (:func:`rotortfe.estimate.resonance_amplification`, about the cost of a second
@@ -56,8 +57,9 @@ ratio 1.0).  The lightly damped q'' + 1e-9 q' + 4q = cos 2 psi (q = sin(2 psi) /
 at (4, 8) (ratio 0.56: q0 = -2.3e9, q0' = 6.8e8 against 0 and 1e9) and no longer from (4, 10) on
 (ratio 1.3e-4, q0' right to 5e-8; q0 = -2.6e5, 2.6e-4 of the amplitude), nor does Eq. (49)
 (rcond 0.87, never checked).
-Not caught: a mesh so coarse that rcond itself is above 0.1 (the resonance above
-at (1, 6): rcond 1.2).  Not estimable: when another mode grows by many orders over the
+Not caught here: a mesh so coarse that rcond itself is above 0.1 (the resonance above
+at (1, 6): rcond 1.2, q0 = -0.27; :func:`check_data_resolution` warns there, the forcing's
+harmonic 2 being more than one element of degree 5 can follow).  Not estimable: when another mode grows by many orders over the
 period, Phi_h carries the multipliers near 1 only in its roundoff (or overflows); the
 estimate then cannot be formed, and the warning says so instead (q'' - 200 q' + q = cos psi,
 multipliers 0.97 and e^1256, is solved to 1e-13 all the same).
