@@ -525,6 +525,16 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             AccuracyWarning, stacklevel=stacklevel)
 
 
+def _rate_beyond(system, h, limit, name, rate, points):
+    """``rate(lambda)`` (per rad) of the state matrix's eigenvalues at ``points`` azimuths if h times it
+    exceeds ``limit``, else None.  The cheap bound (:func:`eigenvalue_bound`) decides first; it and the
+    rate are computed once per system (:func:`rotortfe.systems.system_memo`)."""
+    if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= limit:
+        return None
+    value = system_memo(system, (name, points), lambda: float(rate(state_eigenvalues(system, points))))
+    return value if h * value > limit else None
+
+
 def check_oscillation(system, nt, ns, points=8, stacklevel=3):
     """Warn (AccuracyWarning) when a stable result's elements cannot follow the fastest oscillation.
 
@@ -538,10 +548,8 @@ def check_oscillation(system, nt, ns, points=8, stacklevel=3):
     """
     h = system.period / nt
     resolved = OSCILLATION_RESOLUTION * 2.0 * (ns - 1)
-    if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= resolved:
-        return
-    omega = system_memo(system, ("oscillation", points), lambda: float(np.max(np.abs(state_eigenvalues(system, points).imag))))
-    if h * omega > resolved:
+    omega = _rate_beyond(system, h, resolved, "oscillation", lambda lam: np.max(np.abs(lam.imag)), points)
+    if omega is not None:
         need = int(np.ceil(system.period * omega / resolved))
         warnings.warn(
             f"the mesh does not resolve the fastest oscillation (omega = {omega:.3g} per rad, omega h / 2 = "
@@ -572,10 +580,8 @@ def check_damped_modes(system, nt, ns, points=8, stacklevel=3):
     """
     h = system.period / nt
     limit = DAMPED_RESOLUTION * ns
-    if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= limit:
-        return
-    decay = system_memo(system, ("decay", points), lambda: float(np.max(-state_eigenvalues(system, points).real)))
-    if h * decay > limit:
+    decay = _rate_beyond(system, h, limit, "decay", lambda lam: np.max(-lam.real), points)
+    if decay is not None:
         need = int(np.ceil(system.period * decay / limit))
         warnings.warn(
             f"the mesh does not resolve the exponent of a fast-decaying mode (decay rate {decay:.3g} per rad, h |Re lambda| = "
