@@ -76,9 +76,12 @@ t_F the tail of the homogeneous solutions, A an eigenvalue-conditioning factor,
 x30 for NT = 1) spread over about 3 decades (10 % to 90 %).  The trial solves
 take the banded condensation when the DOF coupling is narrow, as
 :func:`rotortfe.floquet` does (its gbtrf factors serve the transposed solves).
-``floquet(tol=1e-8)`` takes 1.0 ms for Eq. 49, 8 ms for blade_chain(20) and
-0.38 s for blade_chain(100), 0.2 s of which is the omega of the pilot (16
-eigenvalue problems of the 200 x 200 state matrix).
+``floquet(tol=1e-8)`` takes 6.3 ms for Eq. 49 (two trials, (1, 5) and (1, 19), of 0.4 ms each;
+the rest is the two dual-weighted estimates, the roundoff floors and the data check), 36 ms for
+blade_chain(20) and 1.2 s for blade_chain(100), 0.6 s of which is the omega of the pilot (16
+eigenvalue problems of the 200 x 200 state matrix), against 0.10 s for a fixed solve on the mesh
+it ends on (measured 2026-12-18 with OPENBLAS_NUM_THREADS=1 on an idle 2-core machine; this docstring
+said 1.0 ms, 8 ms and 0.38 s before, measured on another day).
 
 Prediction and search
 ---------------------
