@@ -417,6 +417,7 @@ def coefficients_at(system, eb, h, elements, forcing=True):
     """C, K (n, NQ, ND, ND) at the Gauss points of the elements ``elements`` (n,), and f (n, NS*ND)."""
     n, nq, nd = len(elements), eb.nq, system.nd
     psi = (h * (np.asarray(elements, dtype=float)[:, None] + eb.fractions)).reshape(-1)
+    psi.setflags(write=False)  # (shared by C, K and F: LinearSystem hands it on as it is, without a view each)
     C = system.damping(psi).reshape(n, nq, nd, nd)
     K = system.stiffness(psi).reshape(n, nq, nd, nd)
     if forcing and system.has_forcing:

@@ -427,7 +427,9 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     lam, eta, vec = floquet_decomposition(Phi, system.period)
     if np.abs(lam).max() > 1.0:  # claimed unstable: is it a mode the elements cannot follow?
         check_stiff_modes(system, nt, ns=ns)
-    else:  # stable: are the exponents of an oscillation, or of a damped mode, the elements cannot follow wrong?
+    elif h_bound_exceeds(system, nt, min(OSCILLATION_RESOLUTION * 2.0 * (ns - 1), DAMPED_RESOLUTION * ns)):
+        # stable: are the exponents of an oscillation, or of a damped mode, the elements cannot follow wrong?
+        # (one bound test for both first: on the paper's meshes neither needs more, ~2 us a call)
         check_oscillation(system, nt, ns)
         check_damped_modes(system, nt, ns)
     return FloquetResult(Phi, lam, eta, vec, system.period, nt, ns, nq)
@@ -523,6 +525,12 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             f"NS - 1 = {ns - 1}): an element cannot follow it, and the instability can be spurious.  Check with a "
             f"finer mesh before trusting it (nt >= {need} at this ns, or a larger ns).",
             AccuracyWarning, stacklevel=stacklevel)
+
+
+def h_bound_exceeds(system, nt, limit, points=8):
+    """Whether h times :func:`eigenvalue_bound` (computed once per system) exceeds ``limit``."""
+    bound = system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points))
+    return system.period / nt * bound > limit
 
 
 def _rate_beyond(system, h, limit, name, rate, points):

@@ -337,10 +337,8 @@ def check_data_resolution(system, nt, ns, stacklevel=3):
     (a kink or a jump: the spectrum reaches the sampling limit) is not judged, since elements whose
     ends sit on the kinks resolve it.
     """
-    from .adaptive import DATA_SAMPLES_MAX, data_harmonics
-
-    k = system_memo(system, ("data harmonics", DATA_WARN_LEVEL), lambda: data_harmonics(system, level=DATA_WARN_LEVEL, samples=64))
-    if k == 0 or k >= 0.4 * (DATA_SAMPLES_MAX // 2):  # constant data, or not smooth
+    k = system_memo(system, ("data harmonics", DATA_WARN_LEVEL), lambda: _smooth_data_harmonics(system))
+    if k == 0:  # constant data, or not smooth
         return
     half_angle = math.pi * k / nt
     if half_angle > DATA_RESOLUTION * (ns - 1):
@@ -352,6 +350,15 @@ def check_data_resolution(system, nt, ns, stacklevel=3):
             "element cannot follow it, and the response "
             f"can be far off (q'' + 0.1 q' + q = cos 8 psi on (2, 6): q0 49 times the exact one).  Refine (nt >= "
             f"{need} at this ns, or a larger ns), or use tol= for error control.", AccuracyWarning, stacklevel=stacklevel)
+
+
+def _smooth_data_harmonics(system):
+    """The highest harmonic of C, K, F above DATA_WARN_LEVEL of the largest; 0 for constant data or data
+    that is not smooth (the spectrum reaches the sampling limit of rotortfe.adaptive.data_harmonics)."""
+    from .adaptive import DATA_SAMPLES_MAX, data_harmonics  # (adaptive imports this module)
+
+    k = data_harmonics(system, level=DATA_WARN_LEVEL, samples=64)
+    return 0 if k >= 0.4 * (DATA_SAMPLES_MAX // 2) else k
 
 
 def check_resonance(system, nt, ns, nq, rcond, stacklevel=3):

@@ -179,8 +179,10 @@ class _Coefficient:
             return np.broadcast_to(self.const, (n,) + self.trailing)
         # a read-only view: the same azimuths go to C, K and F, and a callable that scaled its argument in
         # place (p *= 2) changed the psi the next one saw (q0 -0.495 for 0.990, without a word)
-        arg = (psi if psi.ndim == 1 else psi.reshape(-1)).view()
-        arg.flags.writeable = False
+        arg = psi if psi.ndim == 1 else psi.reshape(-1)
+        if arg.flags.writeable:  # (the solvers' grids come read-only: 0.2 us here instead of 0.8)
+            arg = arg.view()
+            arg.setflags(write=False)
         try:
             out = self.func(arg)
             if type(out) is not np.ndarray or out.dtype != _FLOAT64:  # (the common case skips ~1 us of casts)
