@@ -128,6 +128,7 @@ def test_measured_meshes_leaves_out_only_the_unresolved_mesh_warnings():
             rt.periodic(s, 2, 6)  # the data are not resolved
             fast = rt.LinearSystem(1.0, 0.01, lambda p: (400 + 6 * np.cos(2 * p)).reshape(-1, 1, 1), period=np.pi)
             assert rt.floquet(fast, 4, 8).stable  # nor the oscillation (a spurious instability would still warn)
+            rt.floquet(rt.LinearSystem(np.eye(2), np.diag([0.1, 300.0]), np.eye(2)), 4, 8)  # nor a fast decay
             with pytest.raises(rt.errors.AccuracyWarning, match="near 1"):
                 rt.periodic(rt.LinearSystem(1.0, 0.0, 4.0, lambda p: np.cos(2 * p)[:, None]), 4, 8)  # resonance passes
     with pytest.warns(rt.errors.AccuracyWarning, match="does not resolve the data"):

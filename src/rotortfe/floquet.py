@@ -427,7 +427,7 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     lam, eta, vec = floquet_decomposition(Phi, system.period)
     if np.abs(lam).max() > 1.0:  # claimed unstable: is it a mode the elements cannot follow?
         check_stiff_modes(system, nt, ns=ns)
-    elif h_bound_exceeds(system, nt, min(OSCILLATION_RESOLUTION * 2.0 * (ns - 1), DAMPED_RESOLUTION * ns)):
+    elif _h_bound_exceeds(system, nt, min(OSCILLATION_RESOLUTION * 2.0 * (ns - 1), DAMPED_RESOLUTION * ns)):
         # stable: are the exponents of an oscillation, or of a damped mode, the elements cannot follow wrong?
         # (one bound test for both first: on the paper's meshes neither needs more, ~2 us a call)
         check_oscillation(system, nt, ns)
@@ -527,7 +527,7 @@ def check_stiff_modes(system, nt, points=8, stacklevel=3, ns=None):
             AccuracyWarning, stacklevel=stacklevel)
 
 
-def h_bound_exceeds(system, nt, limit, points=8):
+def _h_bound_exceeds(system, nt, limit, points=8):
     """Whether h times :func:`eigenvalue_bound` (computed once per system) exceeds ``limit``."""
     bound = system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points))
     return system.period / nt * bound > limit

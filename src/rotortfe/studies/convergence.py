@@ -62,14 +62,15 @@ def exact_end_state(system=None, reference="fourier"):
     return np.concatenate([np.atleast_1d(r.q0), np.atleast_1d(r.qdot0)])
 
 
-#: The AccuracyWarnings that a mesh cannot follow the data (rotortfe.periodic.check_data_resolution) or the
-#: fastest oscillation (rotortfe.floquet.check_oscillation), which :func:`measured_meshes` leaves out.
-UNRESOLVED_MESH = r"the mesh does not resolve the (data|fastest oscillation)"
+#: The AccuracyWarnings that a mesh cannot follow the data (rotortfe.periodic.check_data_resolution), the
+#: fastest oscillation (rotortfe.floquet.check_oscillation) or a fast-decaying mode of a stable result
+#: (rotortfe.floquet.check_damped_modes), which :func:`measured_meshes` leaves out.
+UNRESOLVED_MESH = r"the mesh does not resolve the (data|fastest oscillation|exponent of a fast-decaying mode)"
 
 
 @contextmanager
 def measured_meshes():
-    """Leave out the warnings that a mesh cannot follow the data or the oscillation.
+    """Leave out the warnings that a mesh cannot follow the data, the oscillation or a fast-decaying mode.
 
     For studies that solve coarse meshes on purpose and report each one's error (the paper's
     tables, the work-precision diagram, the estimator study): there the warning says what the
