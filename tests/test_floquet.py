@@ -391,3 +391,17 @@ def test_a_boundary_found_on_a_mesh_that_does_not_resolve_the_growth_warns_once(
         warnings.simplefilter("error", AccuracyWarning)
         assert abs(rt.stability_boundary(family, (1.0, 10.0), nt=8, ns=12).value - 1.4041191719816) < 1e-9
         assert critical_mu() is not None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_eigenvalue_bound_is_the_norm_bound_of_the_state_matrix(seed):
+    """eigenvalue_bound forms max sqrt(||A||_1 ||A||_inf) from M^-1 C and M^-1 K without A."""
+    from rotortfe.floquet import eigenvalue_bound
+    from rotortfe.models.synthetic import random_system
+
+    s = random_system(100 + seed) if seed < 5 else rt.models.blade_chain(7)
+    psi = np.linspace(0.0, s.period, 8, endpoint=False)
+    a = np.abs(s.state_matrix(psi))
+    expected = float(np.sqrt(a.sum(axis=1).max(axis=1) * a.sum(axis=2).max(axis=1)).max())
+    assert eigenvalue_bound(s) == pytest.approx(expected, rel=1e-13)
+    assert eigenvalue_bound(s) >= np.abs(np.linalg.eigvals(s.state_matrix(psi))).max()
