@@ -538,14 +538,18 @@ def _h_bound_exceeds(system, nt, limit, points=8):
     return system.period / nt * bound > limit
 
 
-def _rate_beyond(system, h, limit, name, rate, points):
-    """``rate(lambda)`` (per rad) of the state matrix's eigenvalues at ``points`` azimuths if h times it
-    exceeds ``limit``, else None.  The cheap bound (:func:`eigenvalue_bound`) decides first; it and the
-    rate are computed once per system (:func:`rotortfe.systems.system_memo`)."""
+def _rate_beyond(system, nt, limit, name, rate, points):
+    """(rate, h, the least NT that brings h rate to ``limit``) when h = T / nt times ``rate(lambda)`` (per rad)
+    of the state matrix's eigenvalues at ``points`` azimuths exceeds ``limit``, else None.  The cheap bound
+    (:func:`eigenvalue_bound`) decides first; it and the rate are computed once per system
+    (:func:`rotortfe.systems.system_memo`)."""
+    h = system.period / nt
     if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= limit:
         return None
     value = system_memo(system, (name, points), lambda: float(rate(state_eigenvalues(system, points))))
-    return value if h * value > limit else None
+    if h * value <= limit:
+        return None
+    return value, h, int(np.ceil(system.period * value / limit))
 
 
 def check_oscillation(system, nt, ns, points=8, stacklevel=3):
@@ -559,11 +563,10 @@ def check_oscillation(system, nt, ns, points=8, stacklevel=3):
     state matrix at ``points`` azimuths) is made for every result.  The cheap bound
     (:func:`eigenvalue_bound`) decides first and, like the eigenvalues, is computed once per system.
     """
-    h = system.period / nt
-    resolved = OSCILLATION_RESOLUTION * 2.0 * (ns - 1)
-    omega = _rate_beyond(system, h, resolved, "oscillation", lambda lam: np.max(np.abs(lam.imag)), points)
-    if omega is not None:
-        need = int(np.ceil(system.period * omega / resolved))
+    found = _rate_beyond(system, nt, OSCILLATION_RESOLUTION * 2.0 * (ns - 1), "oscillation",
+                         lambda lam: np.max(np.abs(lam.imag)), points)
+    if found is not None:
+        omega, h, need = found
         warnings.warn(
             f"the mesh does not resolve the fastest oscillation (omega = {omega:.3g} per rad, omega h / 2 = "
             f"{h * omega / 2:.3g} on {nt} elements of degree NS - 1 = {ns - 1}): an element cannot follow it, "
@@ -591,11 +594,9 @@ def check_damped_modes(system, nt, ns, points=8, stacklevel=3):
     :func:`floquet_decomposition` says so).  The decay rate is the largest -Re lambda of the state
     matrix at ``points`` azimuths; the bound and the eigenvalues are computed once per system.
     """
-    h = system.period / nt
-    limit = DAMPED_RESOLUTION * ns
-    decay = _rate_beyond(system, h, limit, "decay", lambda lam: np.max(-lam.real), points)
-    if decay is not None:
-        need = int(np.ceil(system.period * decay / limit))
+    found = _rate_beyond(system, nt, DAMPED_RESOLUTION * ns, "decay", lambda lam: np.max(-lam.real), points)
+    if found is not None:
+        decay, h, need = found
         warnings.warn(
             f"the mesh does not resolve the exponent of a fast-decaying mode (decay rate {decay:.3g} per rad, h |Re lambda| = "
             f"{h * decay:.3g} on {nt} elements of NS = {ns}): the element maps are not L-stable, and its multiplier "
