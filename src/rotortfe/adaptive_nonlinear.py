@@ -233,8 +233,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
             "is of the discretization error, which an unconverged Newton iteration would hide.")
     options = dict(solver=solver, method=method, tol=newton_tol, max_iterations=max_iterations, rcond_min=rcond_min)
     last = []  # the last trial: the start of the next
-    notes = {}  # id(trial) -> its AccuracyWarnings, re-issued for the returned trial only
-    starts = {}  # id(trial) -> 'previous trial' where it started from the trial before it
+    notes = {}  # id(trial) -> (its AccuracyWarnings, re-issued for the returned trial only; its start)
     rule = [1]  # Gauss points per element = rule[0] * (nq or NS): raised when a check finds the rule too coarse
     checks = []  # (NT, NS, NQ, change) of every quadrature check: solves of the trial's size, counted in cost
 
@@ -242,6 +241,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
         return None if rule[0] == 1 and nq is None else rule[0] * (nq or ns)
 
     def nonlinear_solve(nt, ns, nq_trial, start):
+        previous = start is not None and start is not x0  # started from the trial before, not the caller's x0
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", AccuracyWarning)
             try:
@@ -253,12 +253,11 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
                     r = periodic_nonlinear(system, nt, ns, nq=nq_trial, **options)  # the default starts, as a fixed mesh would
                 except (ConvergenceError, NoUniquePeriodicSolution) as default:
                     # (the start's failure was lost: a user's x0 seemed never tried)
-                    where = "x0" if start is x0 else "the previous trial"
+                    where = "the previous trial" if previous else "x0"
                     raise type(default)(f"{default}  (From {where} as the start: {from_start})",
                                         **_error_fields(default)) from default
-        notes[id(r)] = caught
-        if start is not None and start is not x0 and r.start == "x0":
-            starts[id(r)] = "previous trial"  # ('x0' is the caller's guess: none was given for this trial)
+        # ('x0' is the caller's guess: where none was given for this trial, its start is 'previous trial')
+        notes[id(r)] = (caught, "previous trial" if previous and r.start == "x0" else r.start)
         return r
 
     def solve(nt, ns):
@@ -301,7 +300,8 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
     r, est, cost, trials = _search(solve, estimate, tol, nt_max, guard_system, "periodic(NonlinearSystem, tol=...)",
                                    PERIODIC_SEARCH, nt_multiple=nt_multiple,
                                    least_nt=lambda: (lambda ns: floor_nt[0]) if floor_nt else None)
-    for w in notes[id(r)]:
+    caught, start = notes[id(r)]
+    for w in caught:
         warnings.warn(w.message, w.category, stacklevel=3)
     failed = [c for c in checks if _QUADRATURE_SAFETY * c[3] > tol]
     if failed:
@@ -314,7 +314,7 @@ def periodic_nonlinear_adaptive(system, tol, *, nq=None, method="auto", rcond_mi
             "(module docstring, Limits): compare with a finer fixed mesh.", AccuracyWarning, stacklevel=3)
     cost += sum(nt * ns * system.nd for nt, ns, _, _ in checks)
     values = {f.name: getattr(r, f.name) for f in fields(NonlinearPeriodicResult)}
-    values["start"] = starts.get(id(r), r.start)
+    values["start"] = start
     return AdaptiveNonlinearPeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials,
                                            quadrature_checks=tuple(checks))
 
