@@ -329,11 +329,19 @@ def record_source_version(path, root, source):
     ``git_commit`` and ``changed_since_commit`` (the source notebook or src/ had uncommitted
     changes then; None without git).
     """
+    _rewrite(path, lambda nb: nb.metadata.update(rotortfe=_source_record(root, source)) or True)
+
+
+def _rewrite(path, transform):
+    """Apply ``transform(nb)`` (an in-memory edit, as run_notebooks applies them) to the notebook at
+    ``path``; write it back when the result is truthy, and return the result."""
     import nbformat
 
     nb = nbformat.read(str(path), as_version=4)
-    nb.metadata["rotortfe"] = _source_record(root, source)
-    nbformat.write(nb, str(path))
+    result = transform(nb)
+    if result:
+        nbformat.write(nb, str(path))
+    return result
 
 
 def _source_record(root, source):
@@ -348,13 +356,7 @@ def relative_papermill_paths(path, root, output_path=None):
     changed the committed notebooks' metadata.  ``output_path``: the path to record as the output
     (the notebook was executed elsewhere and moved to it).  Returns True when the notebook was rewritten.
     """
-    import nbformat
-
-    nb = nbformat.read(str(path), as_version=4)
-    changed = _relative_paths(nb, root, output_path)
-    if changed:
-        nbformat.write(nb, str(path))
-    return changed
+    return _rewrite(path, lambda nb: _relative_paths(nb, root, output_path))
 
 
 def _relative_paths(nb, root, output_path=None):
@@ -390,13 +392,7 @@ def coalesce_streams(path):
     one box in one run and two in the next: the book showed split outputs, and the stored
     notebook changed with no change of its content.  Returns the number of outputs merged away.
     """
-    import nbformat
-
-    nb = nbformat.read(str(path), as_version=4)
-    merged = _coalesce(nb)
-    if merged:
-        nbformat.write(nb, str(path))
-    return merged
+    return _rewrite(path, _coalesce)
 
 
 def _coalesce(nb):
