@@ -128,3 +128,12 @@ def test_a_quick_run_does_not_replace_the_committed_record(tmp_path):
     assert run.returncode == 0, run.stderr[-2000:]
     assert "results not written" in run.stdout
     assert (record.read_bytes() if record.exists() else None) == before
+
+
+def test_the_mesh_check_measurements_back_their_thresholds():
+    """benchmarks/mesh_checks.py: the numbers quoted by check_data_resolution and DAMPED_RESOLUTION."""
+    run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mesh_checks.py")], capture_output=True,
+                         text=True, timeout=300, cwd=ROOT)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "above             64 cases: 4.2e-03 ... 5.8e+02, median 1.0e+00" in run.stdout
+    assert "below             50 cases: 1.9e-09 ... 1.6e-01, median 1.3e-04" in run.stdout

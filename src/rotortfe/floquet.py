@@ -579,7 +579,7 @@ def check_oscillation(system, nt, ns, points=8, stacklevel=3):
 #: :func:`check_damped_modes`.  Measured on M = I, C = diag(0.1, 300), K = I (decay 300 per rad), NS = 4,
 #: 8, 16, NT = 4 ... 128: its exponent came out -0.03 ... -2.6 (a multiplier e^(-0.2 ... -16) where the
 #: exact one is e^(-1885), below roundoff) for h |Re lambda| / NS >= 14.7, and at roundoff level (as
-#: solve_ivp's) for <= 7.4.
+#: solve_ivp's) for <= 7.4 (``benchmarks/mesh_checks.py`` prints the table).
 DAMPED_RESOLUTION = 12.0
 
 

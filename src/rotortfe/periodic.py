@@ -328,7 +328,7 @@ def check_data_resolution(system, nt, ns, stacklevel=3):
     review's q'' + 0.1 q' + q = cos 8 psi on (2, 6) (a / (NS - 1) = 2.5) gave q0 = -0.783 for -0.0159,
     and on (1, 8) +0.462, without a word.  Measured on 7 systems (Eq. 49 at two (mu, gamma), the blade
     chain, forcings at 3, 5 and 8 /rev, a stiffness at 3 /rev) and 17 meshes each (NT 1 ... 8, NS 2 ... 16),
-    max|q_h - q| / max|q| over the period: the 64 cases above a / (NS - 1) = DATA_RESOLUTION had 4.2e-3
+    max|q_h - q| / max|q| over the period (``benchmarks/mesh_checks.py`` reproduces it): the 64 cases above a / (NS - 1) = DATA_RESOLUTION had 4.2e-3
     to 5.8e2 (median 1.0), the 50 below it 1.9e-9 to 0.16 (median 1.3e-4), except the 5 below it of a
     lightly damped system forced at its resonance (q'' + 0.001 q' + 25 q = cos 5 psi: up to 1.3, the
     response amplifying every error by 1 / (2 zeta) = 100, which no data test sees and rcond = 0.8 does
