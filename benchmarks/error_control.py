@@ -13,9 +13,18 @@ tol.  This is the table of the ``rotortfe.adaptive`` docstring.
     python benchmarks/error_control.py --sets new -v   # one set, every case printed
     python benchmarks/error_control.py --quick         # smoke run: 3 problems, 2 tolerances
 
+    python benchmarks/error_control.py --sets broad     # the broader family (about 1 minute)
+
 The sets: "development", "fresh" and "hold-out" were used to tune the
 estimators and the search; "final" was evaluated once per estimator; "new" was
-made after both estimators were chosen.
+made after both estimators were chosen.  "broad" (not in the default run) is a
+wider family made on 2026-12-18, after everything else was fixed
+(:func:`broad_system`: periods other than 2 pi, modes ringing up to 10 times a
+period, damping ratios 0.01 to 0.5, coefficients with up to 4 harmonics and
+forcing with up to 5); no parameter was changed after it.  There a search may
+refuse a tol as below the roundoff floor of the exponents: such cases are
+counted apart ("refused"), and only a returned result above tol is a failure
+(exit status 1).
 """
 
 import argparse
@@ -60,10 +69,72 @@ def problem_set(name):
         return ([(f"random {s}", random_system(s)) for s in range(9401, 9431)]
                 + [(f"Eq. 49 mu={m} gamma={g}", flap(mu=m, gamma=g)) for m, g in ((0.05, 3.0), (0.2, 10.0), (0.4, 5.5), (0.5, 8.0))]
                 + [("chain nd=2 mu=0.45", chain(nd=2, mu=0.45)), ("chain nd=4 mu=0.05 c=0.2", chain(nd=4, mu=0.05, coupling=0.2))])
+    if name == "broad":
+        return [broad_system(s) for s in BROAD_SEEDS]
     raise SystemExit(f"unknown set {name!r}")
 
 
 SETS = ("development", "fresh", "hold-out", "final", "new")
+#: sets run only when asked for (``--sets broad``)
+OTHER_SETS = ("broad",)
+#: the seeds of the "broad" set
+BROAD_SEEDS = range(110, 140)
+
+
+class _Harmonics:
+    """const + sum_k cos(k 2 pi psi / T + phase_k) A_k: a coefficient of :func:`broad_system`."""
+
+    def __init__(self, const, parts, period):
+        self.const, self.parts, self.w = const, parts, 2 * np.pi / period
+
+    def __call__(self, psi):
+        psi = np.asarray(psi, dtype=float)
+        out = np.broadcast_to(self.const, psi.shape + self.const.shape).copy()
+        for k, phase, A in self.parts:
+            out += np.cos(k * self.w * psi + phase)[(...,) + (None,) * A.ndim] * A
+        return out
+
+
+def broad_system(seed):
+    """(label, LinearSystem) of the "broad" set: a random 1-4 DOF system of a wider family than random_system.
+
+    T in {1, pi, 2 pi, 20}; undamped natural frequencies 10^U(-0.5, 1) cycles per period; one damping
+    ratio 10^U(-2, -0.3) for every mode (M = I + 0.2 A A^T, modes mixed by a random rotation);
+    stiffness and damping vary with 1 to 4 harmonics (k-th of amplitude 0.15 / k of the largest
+    constant entry scale), forcing with 1 to 5 (amplitude 0.7^k).  Parametric resonance can make a
+    system unstable; the periodic response is defined all the same.
+    """
+    rng = np.random.default_rng(seed)
+    nd = int(rng.integers(1, 5))
+    T = float(rng.choice([2 * np.pi, np.pi, 1.0, 20.0]))
+    cycles = 10 ** rng.uniform(-0.5, 1.0, nd)
+    omega = 2 * np.pi * cycles / T
+    Q, _ = np.linalg.qr(rng.standard_normal((nd, nd)))
+    a = rng.standard_normal((nd, nd))
+    M = np.eye(nd) + 0.2 * a @ a.T
+    L = np.linalg.cholesky(M)
+    K0 = L @ Q @ np.diag(omega**2) @ Q.T @ L.T
+    zeta = 10 ** rng.uniform(-2, -0.3)
+    C0 = L @ Q @ np.diag(2 * zeta * omega) @ Q.T @ L.T
+    harmonics = int(rng.integers(1, 5))
+    k_parts = [(k, rng.uniform(0, 2 * np.pi), 0.15 * np.max(omega**2) * rng.standard_normal((nd, nd)) / k)
+               for k in range(1, harmonics + 1)]
+    c_parts = [(k, rng.uniform(0, 2 * np.pi), 0.15 * np.max(2 * zeta * omega) * rng.standard_normal((nd, nd)) / k)
+               for k in range(1, harmonics + 1)]
+    forcing = int(rng.integers(1, 6))
+    f_parts = [(k, rng.uniform(0, 2 * np.pi), rng.standard_normal(nd) * 0.7**k) for k in range(1, forcing + 1)]
+    system = rt.LinearSystem(M, _Harmonics(C0, c_parts, T), _Harmonics(K0, k_parts, T),
+                             _Harmonics(rng.standard_normal(nd), f_parts, T), period=T)
+    label = f"broad {seed} nd={nd} T={T:.3g} cyc={cycles.max():.2g} zeta={zeta:.2g}"
+    return label, system
+
+
+def periodic_reference(system):
+    """fourier_periodic at its default tol 1e-14, else 1e-13 (some "broad" systems settle at 1.3e-14)."""
+    try:
+        return fourier_periodic(system)
+    except rt.errors.ConvergenceError:
+        return fourier_periodic(system, tol=1e-13)
 
 
 def cheapest(error, cache, tol, nd):
@@ -84,7 +155,7 @@ def cheapest(error, cache, tol, nd):
 def run_set(name, tols, limit=None, verbose=False):
     cases = []
     for label, system in problem_set(name)[:limit]:
-        ref = fourier_periodic(system)
+        ref = periodic_reference(system)
         Phi = transition_matrix_ivp(system)
         eta = np.log(np.linalg.eigvals(Phi).astype(complex)) / system.period
         caches = {"periodic": {}, "floquet": {}}
@@ -102,36 +173,50 @@ def run_set(name, tols, limit=None, verbose=False):
                 try:
                     r = solve(system, tol=tol)
                     true, cost, trials = errors[kind](r), r.cost, [t[:2] for t in r.trials]
+                    refused = False
                 except rt.errors.RotorTFEError as exc:
                     true, cost, trials = np.inf, np.inf, f"{type(exc).__name__}: {exc}"[:100]
+                    refused = True
                 best = cheapest(fixed[kind], caches[kind], tol, system.nd)
                 ratio = cost / best if best else np.inf
                 case = {"set": name, "problem": label, "kind": kind, "tol": tol, "true_error": true,
-                        "cost": cost, "cheapest": best, "ratio": ratio, "trials": trials}
+                        "cost": cost, "cheapest": best, "ratio": ratio, "trials": trials, "refused": refused}
                 cases.append(case)
                 if verbose or true > tol or ratio > 2:
-                    flag = ("  TRUE > TOL" if true > tol else "") + ("  COST > 2x" if ratio > 2 else "")
+                    flag = ("  REFUSED" if refused else "  TRUE > TOL" if true > tol else "") + (
+                        "  COST > 2x" if ratio > 2 else "")
                     print(f"  {label:<26} {kind:<8} tol {tol:.0e}  true {true:.1e}  cost/cheapest {ratio:.2f}  "
                           f"trials {trials}{flag}", flush=True)
     return cases
 
 
 def summary(cases):
-    lines = [f"{'set':<12} {'kind':<9} {'cases':>5} {'median':>7} {'worst':>7} {'> 2x':>5} {'true > tol':>10}"]
+    """The table of the module docstring.
+
+    median, worst and "> 2x" are over the cases with a fixed (NT, NS) of the grid meeting tol
+    (every case of the default sets); "refused": a ConvergenceError (e.g. tol below the roundoff
+    floor of the exponents), of which "(n fixed)" had such a fixed mesh (they count in "> 2x");
+    "true > tol": returned results only.
+    """
+    lines = [f"{'set':<12} {'kind':<9} {'cases':>5} {'median':>7} {'worst':>7} {'> 2x':>5} {'true > tol':>10} "
+             f"{'refused':>7}"]
     for name in dict.fromkeys(c["set"] for c in cases):
         for kind in ("periodic", "floquet"):
             sel = [c for c in cases if c["set"] == name and c["kind"] == kind]
-            ratios = np.array([c["ratio"] for c in sel])
+            ratios = np.array([c["ratio"] for c in sel if c["cheapest"] is not None])
             over = int(np.sum(ratios > 2))
-            bad = sum(c["true_error"] > c["tol"] for c in sel)
+            bad = sum(c["true_error"] > c["tol"] and not c.get("refused", False) for c in sel)
+            refused = [c for c in sel if c.get("refused", False)]
+            fixed = sum(c["cheapest"] is not None for c in refused)
             lines.append(f"{name:<12} {kind:<9} {len(sel):>5} {np.median(ratios):>7.2f} {np.max(ratios):>7.2f} "
-                         f"{over:>5} {bad:>10}")
+                         f"{over:>5} {bad:>10} {len(refused):>7}" + (f" ({fixed} fixed)" if refused else ""))
     return "\n".join(lines)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sets", default=",".join(SETS), help=f"comma-separated, from {', '.join(SETS)}")
+    ap.add_argument("--sets", default=",".join(SETS),
+                    help=f"comma-separated, from {', '.join(SETS + OTHER_SETS)} (default: {', '.join(SETS)})")
     ap.add_argument("--quick", action="store_true", help="3 problems of the development set, tol 1e-4 and 1e-8")
     ap.add_argument("--json", help="write every case to this file")
     ap.add_argument("-v", "--verbose", action="store_true", help="print every case (default: only > 2x or true > tol)")
@@ -148,7 +233,7 @@ def main(argv=None):
     print(f"[{time.perf_counter() - t0:.0f} s]", file=sys.stderr)
     if args.json:
         Path(args.json).write_text(json.dumps(cases, indent=1, default=float))
-    return 0 if all(c["true_error"] <= c["tol"] for c in cases) else 1
+    return 0 if all(c["true_error"] <= c["tol"] or c["refused"] for c in cases) else 1
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ from rotortfe import adaptive
 from rotortfe.estimate import exponent_errors, exponent_roundoff, resonance_amplification, transition_correction
 from rotortfe.floquet import FloquetResult, floquet_decomposition
 from rotortfe.periodic import RCOND_MIN, periodic_linear
-from rotortfe.reference import exponent_error, fourier_periodic, periodic_error, transition_matrix_ivp
+from rotortfe.reference import exponent_error, periodic_error, transition_matrix_ivp
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -56,7 +56,7 @@ class Table:
     def references(self):
         if self._ref is None:
             Phi = transition_matrix_ivp(self.system)
-            self._ref = (fourier_periodic(self.system), np.log(np.linalg.eigvals(Phi).astype(complex)) / self.system.period)
+            self._ref = (error_control.periodic_reference(self.system), np.log(np.linalg.eigvals(Phi).astype(complex)) / self.system.period)
         return self._ref
 
     def entry(self, kind, nt, ns):
@@ -101,28 +101,34 @@ def _fingerprint():
     return digest.hexdigest()
 
 
-def load_tables(rebuild=False):
-    """{(set, label): Table} of every problem of every set, filled from the cache where it has them.
+def load_tables(rebuild=False, sets=error_control.SETS):
+    """{(set, label): Table} of every problem of ``sets``, filled from the cache where it has them.
 
     The cache is used only if it was made by the same package sources (:func:`_fingerprint`).
     """
-    stored = {}
-    if CACHE.exists() and not rebuild:
-        cached = pickle.loads(CACHE.read_bytes())
-        if cached.get("fingerprint") == _fingerprint():
-            stored = cached["tables"]
+    stored = {} if rebuild else _stored()
     tables = {}
-    for name in error_control.SETS:
+    for name in sets:
         for label, system in error_control.problem_set(name):
             tables[(name, label)] = table = Table(label, system)
             table.entries.update(stored.get((name, label), {}))
     return tables
 
 
+def _stored():
+    """The cached tables made by the same package sources ({} if none)."""
+    if CACHE.exists():
+        cached = pickle.loads(CACHE.read_bytes())
+        if cached.get("fingerprint") == _fingerprint():
+            return cached["tables"]
+    return {}
+
+
 def save_tables(tables):
+    """Cache ``tables``, keeping the cached tables of the sets not loaded (same sources only)."""
     CACHE.parent.mkdir(exist_ok=True)
-    CACHE.write_bytes(pickle.dumps({"fingerprint": _fingerprint(),
-                                    "tables": {key: t.entries for key, t in tables.items()}}))
+    merged = {**_stored(), **{key: t.entries for key, t in tables.items()}}
+    CACHE.write_bytes(pickle.dumps({"fingerprint": _fingerprint(), "tables": merged}))
 
 
 class _Trial:
@@ -220,18 +226,20 @@ def replay(tables, sets=error_control.SETS, tols=error_control.TOLS, periodic_se
                 oracle = oracle_cost(table, kind, tol, trials[0]) if trials and best else None
                 cases.append({"set": name, "problem": label, "kind": kind, "tol": tol, "true_error": true,
                               "cost": cost, "cheapest": best, "ratio": cost / best if best else np.inf,
-                              "oracle_ratio": oracle / best if oracle else np.inf, "trials": trials})
+                              "oracle_ratio": oracle / best if oracle else np.inf, "trials": trials,
+                              "refused": not trials})
     return cases
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sets", default=",".join(error_control.SETS))
+    ap.add_argument("--sets", default=",".join(error_control.SETS),
+                    help=f"comma-separated, from {', '.join(error_control.SETS + error_control.OTHER_SETS)}")
     ap.add_argument("--rebuild", action="store_true", help="discard the cached tables")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    tables = load_tables(args.rebuild)
+    tables = load_tables(args.rebuild, args.sets.split(","))
     cases = replay(tables, sets=args.sets.split(","))
     save_tables(tables)
     for c in cases:

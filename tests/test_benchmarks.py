@@ -44,7 +44,7 @@ def test_both_sides_reach_the_row_accuracy(quick, row):
     assert entry["ours"]["seconds"] > 0 and entry["baseline"]["seconds"] > 0
 
 
-# the error-control study (benchmarks/error_control.py, about 10 s): every case must meet tol;
+# the error-control study (benchmarks/error_control.py, about a minute): every case must meet tol;
 # the cases above 2x the cheapest fixed mesh may not grow in number (a ratchet on the
 # counts measured when the bubble and dual-weighted estimates landed).  Re-based once, for
 # hold-out and new floquet (5 -> 6, 12 -> 14): numpy 2.4's np.negative(out=) had corrupted the
@@ -68,6 +68,27 @@ def test_error_control_study_meets_tol_everywhere(tmp_path):
         ratios = [c["ratio"] for c in cases if c["set"] == name and c["kind"] == kind]
         assert sum(r > 2.0 for r in ratios) <= limit, (name, kind)
         assert sorted(ratios)[len(ratios) // 2] <= 1.75, (name, kind)  # median
+
+
+# the "broad" set (benchmarks/error_control.py --sets broad, 1-2 minutes): a wider family made after the
+# search was fixed.  No returned result may exceed tol; the cases above 2x and the refusals (tol below
+# the exponents' roundoff floor) may not grow in number (measured 2026-12-18: 104 and 137 above 2x, 28
+# floquet refusals, 19 of them where a fixed mesh meets tol).
+BROAD_AT_MOST = {"periodic": {"over_2x": 104, "refused": 0}, "floquet": {"over_2x": 137, "refused": 28}}
+
+
+def test_error_control_broad_set_returns_nothing_above_tol(tmp_path):
+    out = tmp_path / "broad.json"
+    run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "error_control.py"), "--sets", "broad", "--json",
+                          str(out)], capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
+    cases = json.loads(out.read_text())
+    assert len(cases) == 2 * 8 * 30
+    for kind, limits in BROAD_AT_MOST.items():
+        sel = [c for c in cases if c["kind"] == kind]
+        assert not [c for c in sel if c["true_error"] > c["tol"] and not c["refused"]], kind
+        assert sum(c["refused"] for c in sel) <= limits["refused"], kind
+        assert sum(c["ratio"] > 2 for c in sel if c["cheapest"] is not None) <= limits["over_2x"], kind
 
 
 def test_error_control_replay_runs_the_shipped_search(monkeypatch, tmp_path):
