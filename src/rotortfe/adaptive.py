@@ -131,6 +131,8 @@ final (34: 30 random, Eq. 49 x3,       1.52 / 2.61      1.56 / 2.92
 blade_chain nd=3) [1]                  (12 of 272)      (12 of 272)
 new (36: 30 random, Eq. 49 x4,         1.52 / 2.62      1.58 / 3.96
 blade_chain nd=2, 4) [1]               (16 of 288)      (14 of 288)
+broad (30 random 1-4 DOF systems of    1.95 / 3.22      2.12 / 3.40 [3]
+a wider family) [2]                    (104 of 240)     (137 of 231)
 =====================================  ==============  ==============
 
 True error <= tol in every case of the table.  (Re-measured after a numpy 2.4 defect in
@@ -147,6 +149,29 @@ and "new" then had one case above tol (random 9401, tol 1e-7, true 1.2e-7 at
 from the measured NT = 1 spread, checked on the tuning sets) removed it.  The
 dual-weighted estimate with a fixed prior of 1.2 per degree read 1.73 / 2.11
 (3), 1.58 / 1.90 (0), 1.56 / 2.19 (6), 1.55 / 3.87 (12), 1.58 / 3.96 (24).
+
+[2] ``python benchmarks/error_control.py --sets broad`` (about 2 minutes; not in the default
+run): made on 2026-12-18 after the search and its parameters were fixed, and not tuned on
+(:func:`broad_system` there: T in {1, pi, 2 pi, 20}, modes ringing 0.3 to 10 times a period,
+damping ratios 0.01 to 0.5, coefficients with 1 to 4 harmonics and forcing with 1 to 5).  No
+returned result is above tol.  The cost target is missed far more often there than on the
+sets above (43 % and 59 % of the cases against 4 %): on these problems the one-element pilot
+(1, 7) is further from the asymptotic regime, its prediction misses more often, and a miss
+costs a third trial.  The estimator is not the limit: a search that knew every mesh's
+estimate would keep 0 of the 104 periodic cases above 2x, and 1 of the 116 returned floquet
+ones (``error_control_replay.py --sets broad``, which leaves out the guards: 116, not 118).  A safer first prediction (``safety_pilot`` 0.01 instead of 0.1) brings the broad
+periodic cases above 2x from 104 to 83, but the other sets' from 37 to 204 of 928; a pilot
+sized by the fastest mode (NS = 7 + omega T / 2 pi) made the broad set worse (121), and
+taking the safer prediction only after a pilot estimate above 1e-2 (or a decay below 0.5 per
+degree) traded the same way (broad 81 to 98, the others 131 to 177): the pilots of the two
+families look alike (median estimate 0.28 and 0.20).  Measured in the replay, none adopted.
+[3] Of the 240 floquet cases, 28 are refused as below the roundoff floor of the exponents
+(ConvergenceError): 9 correctly (no fixed mesh of the grid meets tol), 19 where one does --
+the floor (:func:`rotortfe.estimate.exponent_roundoff`) is a bound, above the errors that
+fixed meshes reach on strongly damped modes (broad 126 and 129: floors 3.7e-7 and 1.8e-7,
+fixed meshes 2e-8 and 1.3e-8 from the reference, |Lambda| down to 2e-4 and 9e-8).  Those 19 count among the
+137 above 2x (118 returned results are; the worst of them is 3.40); the other 9 are left out of
+the ratio columns.
 
 The 2x target of issue 5 is met in the median but not in every case: the
 cheapest fixed mesh is a single element of 10-24 nodes (or two of 14-24), so
