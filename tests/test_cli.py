@@ -321,6 +321,33 @@ def test_summarized_warnings_prints_one_line_per_category(capsys):
     assert capsys.readouterr().out == ""  # nothing warned: nothing printed
 
 
+def test_summarized_warnings_keeps_the_callers_filters(capsys):
+    import warnings
+
+    import pytest
+
+    from rotortfe.cli import summarized_warnings
+    from rotortfe.errors import AccuracyWarning
+
+    # (it counted and printed the warnings a notebook had asked to ignore)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("once", category=UserWarning)
+        warnings.filterwarnings("ignore", category=AccuracyWarning)
+        warnings.filterwarnings("ignore", message="hush")  # (the first filter that matches decides)
+        with summarized_warnings("the test") as caught:
+            for k in range(3):
+                warnings.warn(f"point {k} is coarse", AccuracyWarning)
+                warnings.warn("hush", UserWarning)
+                warnings.warn("say it", UserWarning)  # "once" would show it once: every one is counted
+        assert [str(w.message) for w in caught] == ["say it"] * 3
+        assert capsys.readouterr().out.splitlines() == ["3 UserWarnings in the test; the first: say it"]
+        warnings.filterwarnings("error", category=RuntimeWarning)
+        with pytest.raises(RuntimeWarning):
+            with summarized_warnings():
+                warnings.warn("an error", RuntimeWarning)
+    assert not any(f[0] == "ignore" and f[2] is AccuracyWarning for f in warnings.filters)  # restored
+
+
 def test_each_executed_notebook_records_the_commit_it_ran_at(tmp_path):
     import nbformat
 

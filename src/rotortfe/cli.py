@@ -78,10 +78,23 @@ def summarized_warnings(what="the calls of this cell"):
     count and the first message (printed to stdout, so that the summary is part of the cell's
     output).  Nothing is printed when nothing warned.
 
+    The filters in force are kept: a warning they ignore (``warnings.filterwarnings("ignore",
+    category=AccuracyWarning)`` before the cell) is neither counted nor printed, and one they
+    turn into an error still raises.  Only their deduplication ("default", "once", "module")
+    is lifted, so that every warning is counted.
+
     Yields the list of caught ``warnings.WarningMessage`` (filled when the block ends).
     """
+    saved = list(warnings.filters)
     with warnings.catch_warnings(record=True) as caught:
+        # ("always" alone counted the warnings the caller had asked to ignore)
+        warnings.resetwarnings()
         warnings.simplefilter("always")
+        for action, message, category, module, lineno in reversed(saved):
+            # (message and module are compiled patterns, None, or -- from some plug-ins -- plain strings)
+            warnings.filterwarnings("always" if action in ("default", "once", "module") else action,
+                                    getattr(message, "pattern", message) or "", category,
+                                    getattr(module, "pattern", module) or "", lineno)
         yield caught
     by_category = {}
     for w in caught:
