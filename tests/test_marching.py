@@ -658,3 +658,81 @@ def test_march_progress_bar_is_shown_on_request_for_long_marches_and_refuses_a_n
         assert "march" not in capsys.readouterr().err
         with pytest.raises(rt.errors.InputTypeError, match="`progress` must be True or False"):
             rt.march(system, [0.0], [0.0], 4, 6, progress="yes")
+
+
+def _damped_forced_exact(t, q0, v0):
+    """q'' + 0.1 q' + 4 q = cos t from (q0, v0): the closed-form q(t) and q'(t)."""
+    a, b = 300 / 901, 10 / 901  # the particular solution a cos t + b sin t
+    w = np.sqrt(4 - 0.05**2)
+    c1 = q0 - a
+    c2 = (v0 - b + 0.05 * c1) / w
+    decay, c, s = np.exp(-0.05 * t), np.cos(w * t), np.sin(w * t)
+    q = decay * (c1 * c + c2 * s) + a * np.cos(t) + b * np.sin(t)
+    v = decay * (-0.05 * (c1 * c + c2 * s) + w * (c2 * c - c1 * s)) - a * np.sin(t) + b * np.cos(t)
+    return q, v
+
+
+@pytest.fixture(scope="module")
+def damped_forced_march():
+    s = rt.LinearSystem(1.0, 0.1, 4.0, lambda p: np.cos(p)[:, None])
+    return rt.march(s, [1.0], [-0.5], 16, 8, revolutions=3)
+
+
+def test_q_at_the_nodal_times_returns_the_nodal_displacements(damped_forced_march):
+    r = damped_forced_march
+    np.testing.assert_allclose(r.q_at(r.psi), r.q, rtol=0, atol=1e-14)  # measured 1.7e-15
+    assert r.element_nodes.shape == (48, 8, 1) and not r.element_nodes.flags.writeable
+    np.testing.assert_array_equal(r.element_nodes[:, 0], r.q[:-1:7])  # element e starts at node 7 e
+    np.testing.assert_array_equal(r.element_nodes[:-1, -1], r.element_nodes[1:, 0])  # ends are shared nodes
+    assert r.q_at(1.0).shape == (1, 1) and r.q_at([]).shape == (0, 1) and r.qdot_at([]).shape == (0, 1)
+
+
+def test_q_at_and_qdot_at_match_the_exact_solution_between_the_nodes(damped_forced_march):
+    r = damped_forced_march
+    t = np.random.default_rng(1).uniform(r.psi[0], r.psi[-1], 200)
+    q, v = _damped_forced_exact(t, 1.0, -0.5)
+    # measured on (16, 8) over 3 revolutions: 1.0e-10 (q) and 7.4e-9 (q'); nodal q alone is ~1e-14 off
+    np.testing.assert_allclose(r.q_at(t)[:, 0], q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.qdot_at(t)[:, 0], v, rtol=0, atol=1e-7)
+    # end velocities (Eq. 34): measured 1.6e-14, where the shape derivative is ~1e-8 off
+    np.testing.assert_allclose(r.qdot_at(r.psi_ends)[:, 0], _damped_forced_exact(r.psi_ends, 1.0, -0.5)[1],
+                               rtol=0, atol=1e-12)
+
+
+def test_qdot_at_the_element_ends_is_the_end_momentum_velocity(damped_forced_march):
+    r = damped_forced_march
+    np.testing.assert_array_equal(r.qdot_at(r.psi_ends), r.qdot_ends)
+    np.testing.assert_array_equal(r.qdot_at(r.psi[:: r.ns - 1]), r.qdot_ends)  # the nodal times of the ends
+    # just inside an element, the shape functions' derivative (continuous, close to the end velocity)
+    inside = r.qdot_at(r.psi_ends[1:-1] + 1e-9)
+    assert not np.array_equal(inside, r.qdot_ends[1:-1])
+    np.testing.assert_allclose(inside, r.qdot_ends[1:-1], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["q_at", "qdot_at"])
+def test_q_at_refuses_azimuths_outside_the_march(damped_forced_march, method):
+    r = damped_forced_march
+    end = r.psi[-1]
+    for bad in (end + 1e-9, -1e-9, end + 2 * np.pi):
+        with pytest.raises(InputError, match=r"`psi` = .* outside the marched interval \[0\.0, 18\.849"):
+            getattr(r, method)([1.0, bad])
+    with pytest.raises(InputError, match="`psi` must be finite"):
+        getattr(r, method)([np.nan])
+    # roundoff at the two ends is allowed: the end values themselves
+    at_ends = getattr(r, method)([-1e-17, end * (1 + 2e-16)])
+    np.testing.assert_allclose(at_ends, getattr(r, method)([0.0, end]), rtol=0, atol=1e-14)
+
+
+def test_a_nonlinear_march_evaluates_between_its_nodes_too():
+    duffing = rt.NonlinearSystem(1.0, lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - np.cos(p)[:, None])
+    r = rt.march(duffing, [0.2], [0.0], 16, 8, revolutions=2)
+    assert isinstance(r, rt.NonlinearMarchResult)
+    rhs = lambda t, y: [y[1], np.cos(t) - 0.1 * y[1] - y[0] - 0.5 * y[0] ** 3]  # noqa: E731
+    ref = solve_ivp(rhs, (0, 4 * np.pi), [0.2, 0.0], method="DOP853", rtol=1e-13, atol=1e-15, dense_output=True)
+    t = np.random.default_rng(2).uniform(r.psi[0], r.psi[-1], 200)
+    exact = ref.sol(t)
+    # measured: 7.4e-9 (q) and 3.2e-7 (q')
+    np.testing.assert_allclose(r.q_at(t)[:, 0], exact[0], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(r.qdot_at(t)[:, 0], exact[1], rtol=0, atol=3e-6)
+    np.testing.assert_allclose(r.q_at(r.psi), r.q, rtol=0, atol=1e-14)  # measured 2.0e-15
+    np.testing.assert_array_equal(r.qdot_at(r.psi_ends), r.qdot_ends)

@@ -40,7 +40,7 @@ from tqdm.auto import tqdm
 from . import _lapack, _validate
 from ._blas import limit_blas
 from ._results import ReadOnlyArrays
-from .basis import element_basis
+from .basis import element_basis, tabulated
 from .basis import nodes as _nodes
 from .element import (
     ElementMatrices,
@@ -695,9 +695,38 @@ def periodic_gap(T, g, s0, s_end, period=None):
     return float(np.abs(s_end - star).max() / scale) if scale > 0 else 0.0
 
 
+def interpolate(element_nodes, e, tau, ns):
+    """Displacements from the shape functions: element ``e[m]`` at ``tau[m]``, shape (n, ND).
+
+    ``element_nodes`` (NE, NS, ND) holds each element's nodal displacements, both ends included.
+    """
+    H, _ = tabulated(tau, ns)
+    return np.einsum("nj,njd->nd", H, element_nodes[e])
+
+
+def velocity(element_nodes, qdot_ends, e, tau, h, psi, end_tol, ns):
+    """Velocities at ``psi`` (element ``e[m]``, ``tau[m]``; elements of length ``h``), shape (n, ND).
+
+    Inside an element: the derivative of the shape functions; at element ends (|tau| = 1 within
+    ``end_tol``, or the roundoff eps |psi| / h that locating psi leaves in tau): ``qdot_ends``
+    (NE + 1, ND), the end-momentum velocity (Eqs. 34, 41), far more accurate there.
+    """
+    _, dH = tabulated(tau, ns)
+    out = np.einsum("nj,njd->nd", dH, element_nodes[e]) * (2.0 / h)
+    tol = np.maximum(end_tol, 8 * np.finfo(float).eps * np.abs(psi) / h)
+    at_start = tau <= -1.0 + tol
+    at_end = tau >= 1.0 - tol
+    out[at_start] = qdot_ends[e[at_start]]
+    out[at_end] = qdot_ends[e[at_end] + 1]
+    return out
+
+
 @dataclass(frozen=True, eq=False, repr=False)
 class MarchResult(ReadOnlyArrays):
     """Result of :func:`march`.
+
+    :meth:`q_at` and :meth:`qdot_at` evaluate the marched solution at any azimuths in
+    [psi[0], psi[-1]] (the shape functions; the end velocities at element ends).
 
     Attributes
     ----------
@@ -748,6 +777,53 @@ class MarchResult(ReadOnlyArrays):
     nq: int
     stopped_by: str
     periodic_gap: Any
+
+    @property
+    def element_nodes(self):
+        """The nodal displacements element by element, both ends included: a read-only view of ``q``.
+
+        Shape (NT*R, NS, ND); node NS - 1 of element e is node 0 of element e + 1 (row
+        e*(NS-1) + NS - 1 of ``q``).  What :meth:`q_at` and :meth:`qdot_at` interpolate.
+        """
+        step = self.ns - 1
+        return np.lib.stride_tricks.sliding_window_view(self.q, self.ns, axis=0)[::step].transpose(0, 2, 1)
+
+    def _locate(self, psi):
+        """Validated ``psi`` (n,), and its element e (n,), reference point tau (n,) and the element length h."""
+        psi = _validate.azimuths(psi)
+        ends = self.psi_ends
+        ne = ends.size - 1
+        h = (ends[-1] - ends[0]) / ne
+        lo, hi = self.psi[0], self.psi[-1]
+        slack = 4 * np.finfo(float).eps * max(abs(lo), abs(hi), h)
+        outside = (psi < lo - slack) | (psi > hi + slack)
+        if outside.any():
+            raise _validate.InputError(
+                f"`psi` = {float(psi[outside][0])!r} is outside the marched interval [{float(lo)!r}, {float(hi)!r}] "
+                "(a march is not periodic: evaluate it where it was marched, or march more revolutions).")
+        e = np.clip(np.floor((psi - ends[0]) / h).astype(int), 0, ne - 1)
+        tau = 2.0 * (psi - ends[e]) / h - 1.0
+        return psi, e, np.clip(tau, -1.0, 1.0), h
+
+    def q_at(self, psi):
+        """Displacement at ``psi`` (rad, array_like (n,), within [psi[0], psi[-1]]), shape (n, ND).
+
+        Interpolated by the shape functions of the element holding each point; at the nodal
+        times it returns ``q`` (to roundoff, ~1e-15).  (``q`` itself is the field of nodal displacements.)
+        """
+        psi, e, tau, _ = self._locate(psi)
+        return interpolate(self.element_nodes, e, tau, self.ns)
+
+    def qdot_at(self, psi, end_tol=1e-12):
+        """Velocity at ``psi`` (rad, array_like (n,), within [psi[0], psi[-1]]), shape (n, ND).
+
+        Inside an element: the derivative of the shape functions; at element ends (|tau| = 1
+        within ``end_tol``): the end-momentum velocity ``qdot_ends`` (Eq. 34), which is far more
+        accurate there.  The tolerance grows with |psi| by the roundoff eps |psi| / h of tau.
+        """
+        end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
+        psi, e, tau, h = self._locate(psi)
+        return velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
 
 
 #: progress=None shows a march's progress bar above this many marched elements (NT x revolutions)

@@ -77,13 +77,13 @@ import scipy.sparse.linalg as spla
 
 from . import _validate
 from ._results import ReadOnlyArrays
-from .basis import node_fractions, tabulated
+from .basis import node_fractions
 from ._resources import physical_memory, require_memory
 from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
 from .floquet import OSCILLATION_RESOLUTION, periodicity_rcond, pow2_scaled, times_pow2
-from .marching import _dof_scales, _transfer_chunked, affine_product, transfer_from_matrices
+from .marching import _dof_scales, _transfer_chunked, affine_product, interpolate, transfer_from_matrices, velocity
 from .systems import LinearSystem, NonlinearSystem, system_memo
 
 __all__ = ["RCOND_MIN", "RESONANCE_CHECK", "RESONANCE_WARN", "PeriodicResult", "assemble", "check_resonance", "periodic",
@@ -254,8 +254,7 @@ class PeriodicResult(ReadOnlyArrays):
     def q(self, psi):
         """Displacement at ``psi`` (any real values; periodic), shape (n, ND)."""
         psi, e, tau, h = self._locate(psi)
-        H, _ = tabulated(tau, self.ns)
-        return np.einsum("nj,njd->nd", H, self.element_nodes[e])
+        return interpolate(self.element_nodes, e, tau, self.ns)
 
     def qdot(self, psi, end_tol=1e-12):
         """Velocity at ``psi``, shape (n, ND).
@@ -268,14 +267,7 @@ class PeriodicResult(ReadOnlyArrays):
         """
         end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
         psi, e, tau, h = self._locate(psi)
-        _, dH = tabulated(tau, self.ns)
-        out = np.einsum("nj,njd->nd", dH, self.element_nodes[e]) * (2.0 / h)
-        tol = np.maximum(end_tol, 8 * np.finfo(float).eps * np.abs(psi) / h)
-        at_start = tau <= -1.0 + tol
-        at_end = tau >= 1.0 - tol
-        out[at_start] = self.qdot_ends[e[at_start]]
-        out[at_end] = self.qdot_ends[e[at_end] + 1]
-        return out
+        return velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
 
 
 def _schur_periodicity(solve, em, M, N):
