@@ -533,6 +533,6 @@ def test_x0_of_another_period_or_a_march_is_refused_with_the_reason():
     slow = rt.NonlinearSystem(np.eye(1), lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(p)[:, None])
     with pytest.raises(InputError, match=r"`x0` has period 6\.28319; `system` has 5\.23599"):
         rt.periodic(fast, 8, 10, x0=rt.periodic(slow, 8, 10))
-    with pytest.raises(InputTypeError, match="a march has no q"):
+    with pytest.raises(InputTypeError, match="a march has no periodic q.*q_at covers the marched interval only"):
         rt.periodic(slow, 8, 10, x0=rt.march(slow, [0.0], [0.0], 8, 10))
     rt.periodic(fast, 8, 10, x0=rt.periodic(fast, 4, 10))  # the same period: taken

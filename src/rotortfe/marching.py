@@ -695,7 +695,7 @@ def periodic_gap(T, g, s0, s_end, period=None):
     return float(np.abs(s_end - star).max() / scale) if scale > 0 else 0.0
 
 
-def interpolate(element_nodes, e, tau, ns):
+def _interpolate(element_nodes, e, tau, ns):
     """Displacements from the shape functions: element ``e[m]`` at ``tau[m]``, shape (n, ND).
 
     ``element_nodes`` (NE, NS, ND) holds each element's nodal displacements, both ends included.
@@ -704,7 +704,7 @@ def interpolate(element_nodes, e, tau, ns):
     return np.einsum("nj,njd->nd", H, element_nodes[e])
 
 
-def velocity(element_nodes, qdot_ends, e, tau, h, psi, end_tol, ns):
+def _velocity(element_nodes, qdot_ends, e, tau, h, psi, end_tol, ns):
     """Velocities at ``psi`` (element ``e[m]``, ``tau[m]``; elements of length ``h``), shape (n, ND).
 
     Inside an element: the derivative of the shape functions; at element ends (|tau| = 1 within
@@ -812,7 +812,7 @@ class MarchResult(ReadOnlyArrays):
         times it returns ``q`` (to roundoff, ~1e-15).  (``q`` itself is the field of nodal displacements.)
         """
         psi, e, tau, _ = self._locate(psi)
-        return interpolate(self.element_nodes, e, tau, self.ns)
+        return _interpolate(self.element_nodes, e, tau, self.ns)
 
     def qdot_at(self, psi, end_tol=1e-12):
         """Velocity at ``psi`` (rad, array_like (n,), within [psi[0], psi[-1]]), shape (n, ND).
@@ -823,7 +823,7 @@ class MarchResult(ReadOnlyArrays):
         """
         end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
         psi, e, tau, h = self._locate(psi)
-        return velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
+        return _velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
 
 
 #: progress=None shows a march's progress bar above this many marched elements (NT x revolutions)
@@ -972,7 +972,6 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
     # (4096, 6): 1.3e-9, 3e-8 off the exact end state; 3.8e-14, 1.5e-13 now), and the element
     # matrices are never all held
     tr = _transfer_chunked(system, nt, ns, nq)
-    m = (ns - 1) * nd
     states = [s]
     ends = []
     previous_change = np.inf

@@ -765,8 +765,8 @@ def _guess_from(sol, d):
     if not (callable(getattr(sol, "q", None)) and callable(getattr(sol, "qdot", None))):
         hint = ""
         if isinstance(sol, MarchResult):  # (a march is the natural start to try: say how to use one)
-            hint = (" (a march has no q(psi); without x0, periodic() itself falls back on a march that has "
-                    "settled onto the orbit)")
+            hint = (" (a march has no periodic q(psi): its q_at covers the marched interval only; without x0, "
+                    "periodic() itself falls back on a march that has settled onto the orbit)")
         raise InputTypeError(
             f"`x0` must be None or a periodic solution with callables q(psi) and qdot(psi) returning shape "
             f"(n, {d.nd}) (e.g. a previous result of rotortfe.periodic), got {type(sol).__name__}{hint}."

@@ -83,7 +83,7 @@ from .element import check_counts, check_memory, element_matrices
 from .errors import AccuracyWarning, NoUniquePeriodicSolution, NumericalError
 from .estimate import resonance_amplification
 from .floquet import OSCILLATION_RESOLUTION, periodicity_rcond, pow2_scaled, times_pow2
-from .marching import _dof_scales, _transfer_chunked, affine_product, interpolate, transfer_from_matrices, velocity
+from .marching import _dof_scales, _interpolate, _transfer_chunked, _velocity, affine_product, transfer_from_matrices
 from .systems import LinearSystem, NonlinearSystem, system_memo
 
 __all__ = ["RCOND_MIN", "RESONANCE_CHECK", "RESONANCE_WARN", "PeriodicResult", "assemble", "check_resonance", "periodic",
@@ -254,7 +254,7 @@ class PeriodicResult(ReadOnlyArrays):
     def q(self, psi):
         """Displacement at ``psi`` (any real values; periodic), shape (n, ND)."""
         psi, e, tau, h = self._locate(psi)
-        return interpolate(self.element_nodes, e, tau, self.ns)
+        return _interpolate(self.element_nodes, e, tau, self.ns)
 
     def qdot(self, psi, end_tol=1e-12):
         """Velocity at ``psi``, shape (n, ND).
@@ -267,7 +267,7 @@ class PeriodicResult(ReadOnlyArrays):
         """
         end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
         psi, e, tau, h = self._locate(psi)
-        return velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
+        return _velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
 
 
 def _schur_periodicity(solve, em, M, N):
