@@ -152,7 +152,7 @@ dual-weighted estimate with a fixed prior of 1.2 per degree read 1.73 / 2.11
 
 [2] ``python benchmarks/error_control.py --sets broad`` (about 2 minutes; not in the default
 run): made on 2026-12-18 after the search and its parameters were fixed, and not tuned on
-(:func:`broad_system` there: T in {1, pi, 2 pi, 20}, modes ringing 0.3 to 10 times a period,
+(``broad_system`` there: T in {1, pi, 2 pi, 20}, modes ringing 0.3 to 10 times a period,
 damping ratios 0.01 to 0.5, coefficients with 1 to 4 harmonics and forcing with 1 to 5).  No
 returned result is above tol.  The cost target is missed far more often there than on the
 sets above (43 % and 59 % of the cases against 4 %): on these problems the one-element pilot
