@@ -536,3 +536,19 @@ def test_x0_of_another_period_or_a_march_is_refused_with_the_reason():
     with pytest.raises(InputTypeError, match="a march has no periodic q.*q_at covers the marched interval only"):
         rt.periodic(slow, 8, 10, x0=rt.march(slow, [0.0], [0.0], 8, 10))
     rt.periodic(fast, 8, 10, x0=rt.periodic(fast, 4, 10))  # the same period: taken
+
+
+@pytest.mark.filterwarnings("ignore::rotortfe.errors.AccuracyWarning")
+def test_newton_halves_a_step_into_singular_element_equations():
+    # q'' + 0.2 q' + e^q - 1 = 0.5 cos psi: a full Newton step from the linearized guess reached q = 414,
+    # where e^q ~ 1e180 made the element equations singular, and SingularMatrixError ended the solve on
+    # (2, 8), (2, 16), (8, 20) and in periodic(tol=) at every tol; the orbit itself is benign (|q| < 1.2)
+    system = rt.NonlinearSystem(1.0, lambda q, qd, p: 0.2 * qd + np.expm1(q) - 0.5 * np.cos(p)[:, None])
+    fine = rt.periodic(system, 16, 20)
+    with np.errstate(over="ignore"):
+        for nt, ns in [(2, 8), (2, 16), (8, 20)]:
+            r = rt.periodic(system, nt, ns)
+            off = np.abs(fine.q(r.psi_nodes) - r.q_nodes).max() / np.abs(fine.q_nodes).max()
+            assert off <= 3e-3, (nt, ns, off)  # measured 1.1e-3 on (2, 8) (at its nodes, relative)
+        r = rt.periodic(system, tol=1e-6)
+    assert np.abs(fine.q(r.psi_nodes) - r.q_nodes).max() <= 1e-6 * np.abs(fine.q_nodes).max()

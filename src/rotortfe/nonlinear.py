@@ -27,7 +27,7 @@ from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, check_march_memory, check_memory, element_blocks, element_grid
 from .errors import (ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError,
-                     OutsideModelDomain)
+                     OutsideModelDomain, SingularMatrixError)
 from .marching import MarchResult, progress_bar
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
 from .systems import LinearSystem, NonlinearSystem, _locked, _state_scales, inverse_mass
@@ -317,11 +317,14 @@ def _newton(evaluate, x, tol, max_iterations, where, hint, floor_scale=None, uni
         for _ in range(MAX_HALVINGS + 1):
             try:
                 trial = evaluate(x + t * dx)
-            except (OutsideModelDomain, NoUniquePeriodicSolution):
+            except (OutsideModelDomain, NoUniquePeriodicSolution, SingularMatrixError):
                 # a trial state where g is not defined, or where the linearization is singular (its own
                 # step undefined), cannot be the next iterate: halved, as a step that does not lower the
-                # residual.  (Both ended the solve: a forced van der Pol oscillator on (16, 10) raised
-                # NoUniquePeriodicSolution, rcond 8e-15, from a trial state, where (8, 12) converges.)
+                # residual.  (Each ended the solve: a forced van der Pol oscillator on (16, 10) raised
+                # NoUniquePeriodicSolution, rcond 8e-15, from a trial state, where (8, 12) converges; the
+                # spring e^q - 1 forced by 0.5 cos psi raised SingularMatrixError on (2, 8), (2, 16) and
+                # (8, 20) -- a full step reached q = 414, where e^q ~ 1e180 swamps the element
+                # equations -- and so did periodic(tol=) at every tol, where (4, 16) converged.)
                 t *= 0.5
                 continue
             # (both False for a non-finite residual: the step is halved)
