@@ -134,6 +134,70 @@ def test_floquet_refuses_a_tol_below_the_roundoff_of_widely_spread_multipliers(c
         rt.floquet(rt.LinearSystem(1.0, c, 1.0), tol=tol)
 
 
+@pytest.mark.filterwarnings("ignore::rotortfe.errors.AccuracyWarning")  # the unresolved modes' own
+@pytest.mark.parametrize("c, tol", [(5.0, 1e-10), (6.0, 1e-6), (8.0, 1e-8)])
+def test_floquet_bound_max_real_meets_tol_where_every_exponent_cannot(c, tol):
+    """The same systems: the stability margin alone is well conditioned, and bound='max_real'
+    bounds it (measured 1.4e-16 ... 5.3e-16 off, estimates 8.7e-14 ... 1.7e-13)."""
+    system = rt.LinearSystem(1.0, c, 1.0)
+    with pytest.raises(rt.errors.ConvergenceError, match="bound='max_real' bounds the largest real part"):
+        rt.floquet(system, tol=tol)
+    r = rt.floquet(system, tol=tol, bound="max_real")
+    assert isinstance(r, AdaptiveFloquetResult) and r.bound == "max_real"
+    assert r.error_estimate <= tol
+    assert abs(r.max_real - (-c / 2 + np.sqrt(c * c / 4 - 1))) <= tol
+
+
+@pytest.mark.filterwarnings("ignore::rotortfe.errors.AccuracyWarning")
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_floquet_bound_max_real_with_a_strongly_damped_dof(tol):
+    # the overdamped DOF q'' + 300 q' + q has a mode exp(-299.997 psi): its multiplier underflows, its
+    # exponent has no digit, and 'all' refuses any tol; its slow mode -1/300 (to 1e-7) holds the margin
+    system = rt.LinearSystem(np.eye(2), np.diag([0.1, 300.0]), np.eye(2))
+    with pytest.raises(rt.errors.ConvergenceError, match="roundoff"):
+        rt.floquet(system, tol=tol)
+    r = rt.floquet(system, tol=tol, bound="max_real")
+    exact = (-300.0 + np.sqrt(300.0**2 - 4.0)) / 2.0  # measured 1.2e-15 off
+    assert abs(r.max_real - exact) <= tol and r.error_estimate <= tol
+    assert r.stable
+
+
+@pytest.mark.parametrize("seed", [9401, 9408, 9421])
+def test_floquet_bound_max_real_on_periodic_coefficients(seed):
+    # random systems with periodic C and K (conjugate pairs: both members are candidates)
+    system = random_system(seed)
+    lam = np.linalg.eigvals(transition_matrix_ivp(system))
+    exact = np.max(np.log(np.abs(lam))) / system.period
+    for tol in (1e-5, 1e-9):
+        r = rt.floquet(system, tol=tol, bound="max_real")
+        assert abs(r.max_real - exact) <= tol, (tol, r.trials)
+        assert r.bound == "max_real" and rt.floquet(system, tol=tol).bound == "all"
+
+
+def test_margin_candidates():
+    from rotortfe.adaptive import _margin_candidates
+
+    eta = np.array([-0.1 + 1j, -0.1 - 1j, -0.3, -5.0, -np.inf])
+    err = np.array([1e-6, 1e-6, 0.05, 1e3, np.inf])
+    # -0.3 + 0.05 < -0.1 - 1e-6: out; -5 could reach ln(1 + 2 pi 1e3) / 2 pi - 5 = -3.6: out; -inf never
+    assert _margin_candidates(eta, err, 2 * np.pi).tolist() == [True, True, False, False, False]
+    err[2] = 0.5  # -0.3 + ln(1 + 2 pi 0.5) / 2 pi = -0.074 reaches above -0.1: in
+    assert _margin_candidates(eta, err, 2 * np.pi).tolist() == [True, True, True, False, False]
+    assert _margin_candidates(np.array([-np.inf, -np.inf]), np.zeros(2), 1.0).tolist() == [True, True]
+
+
+def test_floquet_bound_arguments():
+    system = random_system(7311)
+    with pytest.raises(InputError, match=r"`bound` must be one of \['all', 'max_real'\], got 'max'"):
+        rt.floquet(system, tol=1e-6, bound="max")
+    with pytest.raises(InputTypeError, match="`bound` must be one of"):
+        rt.floquet(system, tol=1e-6, bound=1)
+    with pytest.raises(InputTypeError, match="only go with `tol`"):
+        rt.floquet(system, 4, 8, bound="max_real")
+    with pytest.raises(InputTypeError, match="bound"):
+        rt.periodic(system, tol=1e-6, bound="max_real")  # (the periodic response has no exponents)
+
+
 def test_floquet_meets_tol_with_moderately_spread_multipliers():
     c = 2.5  # multipliers 0.53 and 2.6e-5
     r = rt.floquet(rt.LinearSystem(1.0, c, 1.0), tol=1e-11)

@@ -83,6 +83,23 @@ eigenvalue problems of the 200 x 200 state matrix), against 0.10 s for a fixed s
 it ends on (measured 2026-12-18 with OPENBLAS_NUM_THREADS=1 on an idle 2-core machine; this docstring
 said 1.0 ms, 8 ms and 0.38 s before, measured on another day).
 
+The stability margin alone (``floquet(tol=..., bound='max_real')``)
+--------------------------------------------------------------------
+``tol`` then bounds |max Re eta_h - max Re eta|.  The estimate is the largest per-exponent
+estimate among the exponents that can hold the largest real part
+(:func:`_margin_candidates`: an exponent whose upper bound, through its multiplier, stays below
+the lower bound of the largest cannot), times MAX_REAL_SAFETY = 2.5 on top of the factors 2 and 4.
+A per-exponent estimate is noisier than their maximum: the dominant exponent's error can fall
+unevenly with NS (random 1-4 DOF system, T = 20, on (2, 15) and (2, 17): estimates 8.7e-9 and
+2.3e-10, true errors 1.9e-8 and 1.1e-9), and with the factor 1 that case returned 1.13e-9 for
+tol = 1e-9.  Measured with the factor 2.5: on the six sets of the table below (1168 cases), 0
+above tol (worst 0.75 tol; 1.4 % more unknowns than with 1); on 40 fresh "broad" systems (seeds
+300-339, 320 cases) 2 above tol, both on one element: 1.09e-8 for 1e-8 (a 1-DOF system whose two
+real multipliers, 0.163 and 0.173, nearly coincide: the raw estimate at (1, 20) is 17x low) and
+1.68e-5 for 1e-5 ((1, 23), 29x low).  On those 40 systems bound='all' returned the first of them
+too (1 of 271 above tol) and refused 49 cases as below the roundoff floor, where 'max_real'
+refused none.
+
 Prediction and search
 ---------------------
 The pilot is one element: (NT, NS) = (1, 7) for periodic; for floquet
@@ -342,6 +359,8 @@ __all__ = [
     "FLOQUET_SEARCH",
     "NS_RANGE",
     "PERIODIC_SEARCH",
+    "FLOQUET_BOUNDS",
+    "FLOQUET_OPTIONS",
     "SEARCH_OPTIONS",
     "AdaptiveFloquetResult",
     "AdaptivePeriodicResult",
@@ -355,6 +374,10 @@ __all__ = [
 
 #: The options of the search that periodic(tol=) and floquet(tol=) pass on (see periodic_adaptive).
 SEARCH_OPTIONS = ("nt_max", "nt_multiple")
+#: ``floquet(tol=...)`` also takes ``bound`` (:func:`floquet_adaptive`)
+FLOQUET_OPTIONS = SEARCH_OPTIONS + ("bound",)
+#: what ``floquet(tol=..., bound=...)`` bounds: every exponent, or the largest real part (stability)
+FLOQUET_BOUNDS = ("all", "max_real")
 
 #: NS range of the comparison grid of the tests; candidates use NS in [_NS_MIN, NS_RANGE[1]].
 NS_RANGE = (2, 24)
@@ -447,14 +470,16 @@ class AdaptivePeriodicResult(PeriodicResult):
 class AdaptiveFloquetResult(FloquetResult):
     """A :class:`~rotortfe.floquet.FloquetResult` chosen by error control.
 
-    Extra attributes as :class:`AdaptivePeriodicResult`; ``error_estimate``
-    bounds max_k |eta_h,k - eta_k| (absolute, 1/rad).
+    Extra attributes as :class:`AdaptivePeriodicResult`, and ``bound`` (str): what ``tol`` and
+    ``error_estimate`` bound (absolute, 1/rad) -- 'all': max_k |eta_h,k - eta_k|; 'max_real':
+    |max_k Re eta_h,k - max_k Re eta_k|, the error of the stability margin (``max_real``).
     """
 
     tol: float = None
     error_estimate: float = None
     cost: int = None
     trials: tuple = ()
+    bound: str = "all"
 
 
 @lru_cache(maxsize=64)
@@ -1152,25 +1177,66 @@ def periodic_adaptive(system, tol, *, nq=None, method="auto", rcond_min=RCOND_MI
     return AdaptivePeriodicResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
 
 
-def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
+#: floquet(tol=..., bound='max_real') multiplies the estimate's factors (2, and 4 for NT = 1) by this: the
+#: least of 1, 2.5, 5 with no case above tol on the six study sets (module docstring)
+MAX_REAL_SAFETY = 2.5
+
+
+def _margin_candidates(exponents, errors, period):
+    """The exponents that can hold the largest real part, given an error bound for each: shape (2ND,) bool.
+
+    Exponent k is a candidate when its real part can reach the lowest the largest can be:
+    Re eta_h,k + ln(1 + T err_k) / T >= max_j (Re eta_h,j - err_j).  Any other lies below the
+    true maximum whatever its error, so |max Re eta_h - max Re eta| <= the largest err_k of the
+    candidates.  The upper side is bounded through the multiplier, |Lambda| (1 + T err_k), as
+    :attr:`FloquetModes.stable` does: a multiplier at roundoff level (q'' + 8 q' + q = 0:
+    3.6e-22 against 0.45) has an exponent floor of ~7 1/rad, linearized, but can reach only
+    ~eps ||Phi||, far below the largest.  Exponents of zero multipliers (-inf) never are candidates.
+    """
+    re = exponents.real
+    finite = np.isfinite(re)
+    if not finite.any():
+        return np.ones(re.shape, dtype=bool)
+    with np.errstate(invalid="ignore", over="ignore"):
+        low = np.max(np.where(finite, re - errors, -np.inf))
+        return finite & (re + np.log1p(period * errors) / period >= low)
+
+
+def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1, bound="all"):
     """Floquet exponents to an absolute accuracy ``tol`` (NT, NS chosen; module docstring).
 
     Parameters
     ----------
     system : LinearSystem
     tol : float in [1e-11, 0.1]
-        Bound on max_k |eta_h,k - eta_k| (1/rad).
+        Bound on the error (1/rad) of what ``bound`` names.
     nq : int, optional
     nt_max, nt_multiple : int
         As for :func:`periodic_adaptive`.
+    bound : {'all', 'max_real'}
+        'all' (default): max_k |eta_h,k - eta_k| over every exponent.  'max_real':
+        |max Re eta_h - max Re eta|, the stability margin alone.  The estimate is then the
+        largest of the exponents that can hold the largest real part
+        (:func:`_margin_candidates`), times MAX_REAL_SAFETY, so a strongly damped mode, whose
+        exponent is limited by roundoff (|Lambda| far below the largest), no longer makes a tol
+        unreachable: M = I, C = diag(0.1, 300), K = I raises with 'all' at any tol (roundoff
+        floor 5.9e4 1/rad), and with 'max_real' returns max Re eta 1.2e-15 off for tol = 1e-4 ...
+        1e-10; so does q'' + c q' + q = 0 for c = 5, 6, 8 (multipliers down to 1e-22 of the
+        largest).  The other exponents are returned as computed, with the warnings of a fixed
+        mesh.
 
     Returns
     -------
     AdaptiveFloquetResult
-        A FloquetResult with ``tol``, ``error_estimate``, ``cost``, ``trials``.
+        A FloquetResult with ``tol``, ``error_estimate``, ``cost``, ``trials``, ``bound``.
     """
     tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
     nq = _check_nq(nq)
+    if not isinstance(bound, str):
+        raise InputTypeError(f"`bound` must be one of {list(FLOQUET_BOUNDS)}, got {type(bound).__name__}.")
+    if bound not in FLOQUET_BOUNDS:
+        raise _validate.InputError(f"`bound` must be one of {list(FLOQUET_BOUNDS)}, got {bound!r}.")
+    candidates = {}  # id(trial) -> the exponents its estimate bounds
 
     corrections = {}
     notes = {}  # id(trial) -> the warnings of its decomposition
@@ -1191,20 +1257,28 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
 
     def estimate(r):
         factor = _S_FLOQUET_NT1 if r.nt == 1 else _S_FLOQUET
-        disc = factor * float(np.max(exponent_errors(r, corrections[id(r)], roundoff=False)))
-        floor = factor * float(np.max(exponent_roundoff(r)))
+        if bound == "max_real":
+            factor *= MAX_REAL_SAFETY
+        disc_k = factor * exponent_errors(r, corrections[id(r)], roundoff=False)
+        floor_k = factor * exponent_roundoff(r)
+        sel = (_margin_candidates(r.exponents, np.maximum(disc_k, floor_k), r.period) if bound == "max_real"
+               else np.ones(disc_k.shape, dtype=bool))
+        candidates[id(r)] = sel
+        disc, floor = float(np.max(disc_k[sel])), float(np.max(floor_k[sel]))
         if disc <= tol < floor:
             # resolved, but roundoff alone exceeds tol (on a coarse mesh the eigenvectors can look
             # ill-conditioned without being so: refine until the discretization itself meets tol)
             raise ConvergenceError(
-                f"floquet(tol=...): the exponents are limited by roundoff to about {floor / factor:.1e}, "
+                f"floquet(tol=...): the {'largest real part is' if bound == 'max_real' else 'exponents are'} "
+                f"limited by roundoff to about {floor / factor:.1e}, "
                 f"above tol = {tol:.1e}; a finer mesh cannot help.  Either the multipliers are ill-conditioned "
                 f"(e.g. a double one: condition number of the eigenvectors {np.linalg.cond(r.eigenvectors):.1e}) "
                 f"or they span too many orders of magnitude for double precision (|Lambda| from "
                 f"{np.abs(r.multipliers).min():.1e} to {np.abs(r.multipliers).max():.1e}: a strongly "
-                "decaying mode is resolved only to eps ||Phi|| / |Lambda|).  tol bounds every exponent; if the "
-                "stability (max Re eta) or the other exponents are what you need, a fixed mesh, "
-                "rotortfe.floquet(system, nt, ns), returns them, with an AccuracyWarning for the unresolved ones.",
+                "decaying mode is resolved only to eps ||Phi|| / |Lambda|)."
+                + ("  tol bounds every exponent; if the stability is what you need, bound='max_real' bounds the "
+                   "largest real part alone, and a fixed mesh, rotortfe.floquet(system, nt, ns), returns every "
+                   "exponent, with an AccuracyWarning for the unresolved ones." if bound == "all" else ""),
                 residual=floor / factor,
             )
         est = max(disc, floor)
@@ -1219,7 +1293,8 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
         lam = np.linalg.eigvals(fine)
         # each exponent against the nearest of the finer rule's (multipliers compared: no branch of
         # log); multipliers below roundoff of the largest (e.g. underflowed to 0) have no digits to compare
-        mine = r.multipliers[np.abs(r.multipliers) > ROUNDOFF_ABSOLUTE * np.abs(r.multipliers).max()]
+        # (with bound='max_real', only the exponents the estimate bounds)
+        mine = r.multipliers[candidates[id(r)] & (np.abs(r.multipliers) > ROUNDOFF_ABSOLUTE * np.abs(r.multipliers).max())]
         lam = lam[np.abs(lam) > ROUNDOFF_ABSOLUTE * np.abs(lam).max()]
         with np.errstate(divide="ignore"):
             ratio = np.abs(np.log(mine[:, None] / lam[None, :].astype(complex)))
@@ -1233,4 +1308,4 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1):
     for w in notes[id(r)]:
         warnings.warn(w.message, w.category, stacklevel=3)
     values = {f.name: getattr(r, f.name) for f in fields(FloquetResult)}
-    return AdaptiveFloquetResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials)
+    return AdaptiveFloquetResult(**values, tol=tol, error_estimate=float(est), cost=cost, trials=trials, bound=bound)

@@ -383,7 +383,8 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     tol : float, optional
         Error control instead of fixed (nt, ns) (:mod:`rotortfe.adaptive`).
     **adaptive
-        With ``tol`` only: ``nt_max``, ``nt_multiple`` of
+        With ``tol`` only: ``nt_max``, ``nt_multiple`` and ``bound`` ('all' exponents, the
+        default, or 'max_real': the stability margin alone) of
         :func:`rotortfe.adaptive.floquet_adaptive`.
 
     Returns
@@ -404,12 +405,12 @@ def floquet(system, nt=None, ns=None, *, nq=None, tol=None, **adaptive):
     if tol is not None:
         if nt is not None or ns is not None:
             raise _validate.InputError("give either `tol` (error control) or `nt` and `ns`, not both.")
-        from .adaptive import SEARCH_OPTIONS, floquet_adaptive
+        from .adaptive import FLOQUET_OPTIONS, floquet_adaptive
 
-        unknown = sorted(set(adaptive) - set(SEARCH_OPTIONS))
+        unknown = sorted(set(adaptive) - set(FLOQUET_OPTIONS))
         if unknown:  # (Python's own TypeError named the internal floquet_adaptive)
             raise _validate.InputTypeError(
-                f"unexpected keyword argument(s) {unknown} with `tol`; allowed: {list(SEARCH_OPTIONS)}.")
+                f"unexpected keyword argument(s) {unknown} with `tol`; allowed: {list(FLOQUET_OPTIONS)}.")
         return floquet_adaptive(system, tol, nq=nq, **adaptive)
     if nt is None or ns is None:
         raise _validate.InputError("`nt` and `ns` are required (or give `tol` for error control).")
