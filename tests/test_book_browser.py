@@ -106,9 +106,9 @@ class _RecordingHandler(http.server.SimpleHTTPRequestHandler):
         self.server.requests.append((unquote(urlparse(self.path).path), int(code)))
 
     def do_GET(self):
-        if self.path.startswith(("/__fit/", "/__phone/")):
+        if self.path.startswith(("/__fit/", "/__phone/", "/__math/")):
             kind, width, page = self.path[len("/__"):].split("/", 2)
-            probe = FIT_PROBE if kind == "fit" else PHONE_PROBE
+            probe = {"fit": FIT_PROBE, "phone": PHONE_PROBE, "math": MATH_PROBE}[kind]
             body = (probe % {"page": page, "width": int(width)}).encode()
             self.send_response(200)
             self.send_header("Content-Type", "text/html; charset=utf-8")
@@ -281,7 +281,8 @@ LAPTOP_WIDTH = 1366
 
 
 def _probe(server, tmp_path, kind, width, page, first):
-    """The lines a probe page (FIT_PROBE or PHONE_PROBE: ``kind`` 'fit' or 'phone') wrote about ``page``."""
+    """The lines a probe page (FIT_PROBE, PHONE_PROBE or MATH_PROBE: ``kind`` 'fit', 'phone' or 'math')
+    wrote about ``page``."""
     url = f"http://127.0.0.1:{server.server_port}/__{kind}/{width}/{page}"
     dom, log = _browse(url, tmp_path, "--dump-dom", f"--window-size={width + 60},1000")
     probe = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
@@ -311,3 +312,46 @@ def test_pages_fit_a_phone_without_panning_sideways(page, server, tmp_path):
     off = [line for line in lines if line.startswith("off-screen cell")]
     assert not off, f"{page}: table cells past the edge of a {PHONE_WIDTH} px phone: {off}"
     assert width <= PHONE_WIDTH, f"{page}: lays out {width} px wide on a {PHONE_WIDTH} px phone; sticking out: {lines[1:]}"
+
+
+#: A page that shows ``/<page>`` in an iframe ``<width>`` CSS pixels wide and, once MathJax has
+#: typeset it, writes into its <pre id="probe"> the number of display equations and of those wider
+#: than their box (they scroll), then one line per equation number that sits on the same line as
+#: (or over) an equation that is cut, and per scrolling equation without a scroll cue
+#: (``GET /__math/<width>/<page>``).
+MATH_PROBE = """<!DOCTYPE html><html><body>
+<iframe id="page" src="/%(page)s" style="width:%(width)dpx;height:844px;border:0"></iframe>
+<pre id="probe">pending</pre><script>
+document.getElementById("page").onload = function () {
+  var win = document.getElementById("page").contentWindow;
+  var typeset = win.MathJax && win.MathJax.startup && win.MathJax.startup.promise;
+  Promise.resolve(typeset).then(function () { setTimeout(function () {
+    var doc = win.document, lines = [], n = 0, wide = 0;
+    doc.querySelectorAll("article mjx-container[display=true]").forEach(function (m) {
+      n += 1;
+      if (m.scrollWidth <= m.clientWidth + 1) return;
+      wide += 1;
+      if (getComputedStyle(m).backgroundImage.indexOf("gradient") < 0)
+        lines.push("no scroll cue: " + (m.textContent || "").slice(0, 40));
+      var box = m.closest("div.math"), tag = box && box.querySelector(":scope > span.eqno");
+      if (!tag) return;
+      var e = m.getBoundingClientRect(), t = tag.getBoundingClientRect();
+      if (t.top < e.bottom - 1 && t.bottom > e.top + 1)  // the number beside the cut (or over it)
+        lines.push("label beside a cut equation: " + tag.textContent.replace("#", "").trim()
+                   + " (equation " + m.scrollWidth + " px in " + m.clientWidth + " px)");
+    });
+    lines.unshift("math " + n + " " + wide);
+    document.getElementById("probe").textContent = lines.join("\\n");
+  }, 500); });
+};
+</script></body></html>"""
+
+
+@pytest.mark.parametrize("page", sorted(_toc_pages()))
+def test_display_equations_on_a_phone(page, server, tmp_path):
+    # 40 of the 72 display equations scrolled on a 390 px phone, with no sign of it, and the
+    # equation number beside the cut read as part of the equation: Eq. (49) showed
+    # "... + [1 + γ/8 ( (49)".  The number now goes under the equation, the display math is set
+    # smaller (26 still scroll) and a scrolling box shows a shadow at its hidden edge.
+    lines = _probe(server, tmp_path, "math", PHONE_WIDTH, page, "math")
+    assert len(lines) == 1, f"{page} at {PHONE_WIDTH} px ({lines[0]}: displays, wider than their box): {lines[1:]}"
