@@ -902,8 +902,10 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         unstable one the change grows from the start and the march stops after
         three periods, far from any periodic state (``end_history`` shows it;
         use :func:`rotortfe.periodic` for the periodic solution of any system),
-        and where the multipliers are complex the change can stall early -- the
-        paper's Table 1 entry NT = NS = 2 stopped after four periods so.  The result's
+        and where the multipliers are complex the change can stall early -- Eq. 49 on
+        (NT, NS) = (2, 2) stops after six periods, 1.1e-2 from the periodic state (the
+        paper's Table 1 entry there is the state after four, where the change still falls:
+        the convergence chapter).  The result's
         ``stopped_by`` and ``periodic_gap`` say why it stopped and how far from the
         periodic state of the same discrete equations.
 
