@@ -75,8 +75,9 @@ sphinx:
   config:
     # MathJax is served from _static/mathjax (copied there by sphinx-mathjax-offline): no CDN.
     mathjax_path: mathjax/tex-chtml.js
-    # Copied to the root of the HTML: the redirecting index.html has no favicon link, so a
-    # browser asks for /favicon.ico there.
+    # Copied to the root of the HTML: index.html, the landing page (the book's title and a link to
+    # the intro; jupyter-book writes its bare redirect only where none exists), and favicon.ico,
+    # which a browser asks for at the root.
     html_extra_path: ["book/_extra"]
     # The book's stylesheet (book/_static/rotortfe.css: room for the printed tables); jupyter-book
     # adds only a _static folder at the root by itself.

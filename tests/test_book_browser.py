@@ -248,6 +248,17 @@ def test_the_html_options_of_config_reach_the_pages():
     assert chapters and chapters[0] == "intro.html", chapters[:3]  # the intro heads the chapter list
 
 
+def test_the_landing_page_has_the_book_title_and_a_link_to_the_intro():
+    # jupyter-book's own index.html was one meta-refresh line: no <title>, nothing to click
+    import yaml
+
+    title = yaml.safe_load((ROOT / "_config.yml").read_text())["title"]
+    page = (HTML / "index.html").read_text(encoding="utf-8")
+    assert re.search(r"<title>(.*?)</title>", page).group(1) == title
+    assert 'content="0; url=book/intro.html"' in page and '<a href="book/intro.html">' in page
+    assert (HTML / "book" / "intro.html").is_file()
+
+
 #: A page that shows ``/<page>`` in an iframe ``<width>`` CSS pixels wide (a phone's layout: the
 #: media queries see the iframe's width) and writes into its <pre id="probe"> the width the page
 #: lays out at and the elements that stick out (``GET /__phone/<width>/<page>``).
