@@ -184,6 +184,11 @@ def test_margin_candidates():
     err[2] = 0.5  # -0.3 + ln(1 + 2 pi 0.5) / 2 pi = -0.074 reaches above -0.1: in
     assert _margin_candidates(eta, err, 2 * np.pi).tolist() == [True, True, True, False, False]
     assert _margin_candidates(np.array([-np.inf, -np.inf]), np.zeros(2), 1.0).tolist() == [True, True]
+    # an undetermined (NaN) error counts as unbounded: a candidate, and the bound of the top stays finite
+    err[2] = np.nan
+    assert _margin_candidates(eta, err, 2 * np.pi).tolist() == [True, True, True, False, False]
+    err[:2] = np.nan  # (it selected nothing, and the estimate's max over the selection raised)
+    assert _margin_candidates(eta, err, 2 * np.pi).tolist() == [True, True, True, True, False]
 
 
 def test_floquet_bound_arguments():

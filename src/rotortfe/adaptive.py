@@ -1197,6 +1197,7 @@ def _margin_candidates(exponents, errors, period):
     finite = np.isfinite(re)
     if not finite.any():
         return np.ones(re.shape, dtype=bool)
+    errors = np.where(np.isnan(errors), np.inf, errors)  # (an undetermined error may be anything)
     with np.errstate(invalid="ignore", over="ignore"):
         low = np.max(np.where(finite, re - errors, -np.inf))
         return finite & (re + np.log1p(period * errors) / period >= low)
