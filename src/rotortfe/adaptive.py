@@ -180,7 +180,7 @@ ones (``error_control_replay.py --sets broad``, which leaves out the guards: 116
 periodic cases above 2x from 104 to 83, but the other sets' from 37 to 204 of 928; a pilot
 sized by the fastest mode (NS = 7 + omega T / 2 pi) made the broad set worse (121), and
 taking the safer prediction only after a pilot estimate above 1e-2 (or a decay below 0.5 per
-degree) traded the same way (broad 81 to 98, the others 131 to 177): the pilots of the two
+degree) traded the same way (broad 81 to 104, the others 131 to 177): the pilots of the two
 families look alike (median estimate 0.28 and 0.20).  Measured in the replay, none adopted.
 [3] Of the 240 floquet cases, 28 are refused as below the roundoff floor of the exponents
 (ConvergenceError): 9 correctly (no fixed mesh of the grid meets tol), 19 where one does --
