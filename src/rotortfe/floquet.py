@@ -544,9 +544,9 @@ def _rate_beyond(system, nt, limit, name, rate, points):
     of the state matrix's eigenvalues at ``points`` azimuths exceeds ``limit``, else None.  The cheap bound
     (:func:`eigenvalue_bound`) decides first; it and the rate are computed once per system
     (:func:`rotortfe.systems.system_memo`)."""
-    h = system.period / nt
-    if h * system_memo(system, ("eigenvalue bound", points), lambda: eigenvalue_bound(system, points)) <= limit:
+    if not _h_bound_exceeds(system, nt, limit, points):
         return None
+    h = system.period / nt
     value = system_memo(system, (name, points), lambda: float(rate(state_eigenvalues(system, points))))
     if h * value <= limit:
         return None
