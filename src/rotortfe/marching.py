@@ -695,23 +695,23 @@ def periodic_gap(T, g, s0, s_end, period=None):
     return float(np.abs(s_end - star).max() / scale) if scale > 0 else 0.0
 
 
-def _interpolate(element_nodes, e, tau, ns):
+def _interpolate(element_nodes, e, tau):
     """Displacements from the shape functions: element ``e[m]`` at ``tau[m]``, shape (n, ND).
 
     ``element_nodes`` (NE, NS, ND) holds each element's nodal displacements, both ends included.
     """
-    H, _ = tabulated(tau, ns)
+    H, _ = tabulated(tau, element_nodes.shape[1])
     return np.einsum("nj,njd->nd", H, element_nodes[e])
 
 
-def _velocity(element_nodes, qdot_ends, e, tau, h, psi, end_tol, ns):
+def _velocity(element_nodes, qdot_ends, e, tau, h, psi, end_tol):
     """Velocities at ``psi`` (element ``e[m]``, ``tau[m]``; elements of length ``h``), shape (n, ND).
 
     Inside an element: the derivative of the shape functions; at element ends (|tau| = 1 within
     ``end_tol``, or the roundoff eps |psi| / h that locating psi leaves in tau): ``qdot_ends``
     (NE + 1, ND), the end-momentum velocity (Eqs. 34, 41), far more accurate there.
     """
-    _, dH = tabulated(tau, ns)
+    _, dH = tabulated(tau, element_nodes.shape[1])
     out = np.einsum("nj,njd->nd", dH, element_nodes[e]) * (2.0 / h)
     tol = np.maximum(end_tol, 8 * np.finfo(float).eps * np.abs(psi) / h)
     at_start = tau <= -1.0 + tol
@@ -812,7 +812,7 @@ class MarchResult(ReadOnlyArrays):
         times it returns ``q`` (to roundoff, ~1e-15).  (``q`` itself is the field of nodal displacements.)
         """
         psi, e, tau, _ = self._locate(psi)
-        return _interpolate(self.element_nodes, e, tau, self.ns)
+        return _interpolate(self.element_nodes, e, tau)
 
     def qdot_at(self, psi, end_tol=1e-12):
         """Velocity at ``psi`` (rad, array_like (n,), within [psi[0], psi[-1]]), shape (n, ND).
@@ -823,7 +823,7 @@ class MarchResult(ReadOnlyArrays):
         """
         end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
         psi, e, tau, h = self._locate(psi)
-        return _velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
+        return _velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol)
 
 
 #: progress=None shows a march's progress bar above this many marched elements (NT x revolutions)

@@ -254,7 +254,7 @@ class PeriodicResult(ReadOnlyArrays):
     def q(self, psi):
         """Displacement at ``psi`` (any real values; periodic), shape (n, ND)."""
         psi, e, tau, h = self._locate(psi)
-        return _interpolate(self.element_nodes, e, tau, self.ns)
+        return _interpolate(self.element_nodes, e, tau)
 
     def qdot(self, psi, end_tol=1e-12):
         """Velocity at ``psi``, shape (n, ND).
@@ -267,7 +267,7 @@ class PeriodicResult(ReadOnlyArrays):
         """
         end_tol = _validate.real(end_tol, "end_tol", minimum=0.0)
         psi, e, tau, h = self._locate(psi)
-        return _velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol, self.ns)
+        return _velocity(self.element_nodes, self.qdot_ends, e, tau, h, psi, end_tol)
 
 
 def _schur_periodicity(solve, em, M, N):
