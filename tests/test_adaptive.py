@@ -193,7 +193,7 @@ def test_margin_candidates():
 
 def test_floquet_bound_arguments():
     system = random_system(7311)
-    with pytest.raises(InputError, match=r"`bound` must be one of \['all', 'max_real'\], got 'max'"):
+    with pytest.raises(InputError, match=r"`bound` must be one of 'all', 'max_real'; got 'max'"):
         rt.floquet(system, tol=1e-6, bound="max")
     with pytest.raises(InputTypeError, match="`bound` must be one of"):
         rt.floquet(system, tol=1e-6, bound=1)

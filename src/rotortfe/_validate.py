@@ -95,7 +95,9 @@ def azimuths(psi, name="psi"):
 
 
 def choice(value, name, allowed):
-    """Check that ``value`` is one of ``allowed`` (a tuple of strings)."""
+    """Check that ``value`` is one of ``allowed`` (a tuple of strings); InputTypeError if it is not a string."""
+    if not isinstance(value, str):
+        raise InputTypeError(f"`{name}` must be one of {', '.join(map(repr, allowed))}; got {type(value).__name__}.")
     if value not in allowed:
         raise InputError(f"`{name}` must be one of {', '.join(map(repr, allowed))}; got {value!r}.")
     return value

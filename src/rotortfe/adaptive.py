@@ -1233,10 +1233,7 @@ def floquet_adaptive(system, tol, *, nq=None, nt_max=4096, nt_multiple=1, bound=
     """
     tol, nt_max, nt_multiple = _check(system, tol, nt_max, nt_multiple)
     nq = _check_nq(nq)
-    if not isinstance(bound, str):
-        raise InputTypeError(f"`bound` must be one of {list(FLOQUET_BOUNDS)}, got {type(bound).__name__}.")
-    if bound not in FLOQUET_BOUNDS:
-        raise _validate.InputError(f"`bound` must be one of {list(FLOQUET_BOUNDS)}, got {bound!r}.")
+    _validate.choice(bound, "bound", FLOQUET_BOUNDS)
     candidates = {}  # id(trial) -> the exponents its estimate bounds
 
     corrections = {}
