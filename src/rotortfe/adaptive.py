@@ -92,7 +92,8 @@ the lower bound of the largest cannot), times MAX_REAL_SAFETY = 2.5 on top of th
 A per-exponent estimate is noisier than their maximum: the dominant exponent's error can fall
 unevenly with NS (random 1-4 DOF system, T = 20, on (2, 15) and (2, 17): estimates 8.7e-9 and
 2.3e-10, true errors 1.9e-8 and 1.1e-9), and with the factor 1 that case returned 1.13e-9 for
-tol = 1e-9.  Measured with the factor 2.5: on the six sets of the table below (1168 cases), 0
+tol = 1e-9.  Measured with the factor 2.5 (``python benchmarks/floquet_max_real.py``, ``--seeds
+300:340`` for the fresh systems): on the six sets of the table below (1168 cases), 0
 above tol (worst 0.75 tol; 1.4 % more unknowns than with 1); on 40 fresh "broad" systems (seeds
 300-339, 320 cases) 2 above tol, both on one element: 1.09e-8 for 1e-8 (a 1-DOF system whose two
 real multipliers, 0.163 and 0.173, nearly coincide: the raw estimate at (1, 20) is 17x low) and
