@@ -7,12 +7,21 @@
    M = I, C = diag(0.1, 300), K = I (exact -300, multiplier below roundoff) against h |Re lambda| / NS.
 3. What the checks cost on a system's first solve (they are kept with the system): the data harmonics
    (periodic) and the eigenvalue bound (floquet, march) of Eq. 49, medians of repeated calls.
+4. With ``--nonlinear``, ``rotortfe.nonlinear.RESOLUTION_WARN``: for 9 NonlinearSystems (the flap-lag
+   blade at six (mu, nu_zeta), trimmed; two Duffing oscillators; a pendulum) and 42 meshes each (NT 1 ...
+   8, NS 2 ... 10), the true error max|q_h - q| / max|q| over 400 azimuths (reference: the same system on
+   (32, 14)) against :func:`rotortfe.nonlinear.resolution_estimate`.  Each solve starts from the
+   reference (the default start does not converge on some of the coarsest meshes), and meshes whose
+   Newton iteration fails are skipped.  Also the estimate's cost against the solve's.
 
-    python benchmarks/mesh_checks.py           # both (about 2 s)
-    python benchmarks/mesh_checks.py --quick   # 2 systems, 6 meshes; the damped table for NS = 8
+    python benchmarks/mesh_checks.py               # 1-3 (about 2 s)
+    python benchmarks/mesh_checks.py --quick       # 2 systems, 6 meshes; the damped table for NS = 8
+    python benchmarks/mesh_checks.py --nonlinear   # 4 only (about 15 s); with --quick 3 systems
 
 Returns 1 when a case contradicts the threshold it backs (an error above 0.2 below the data
-threshold away from resonance; a spurious decaying exponent below DAMPED_RESOLUTION).
+threshold away from resonance; a spurious decaying exponent below DAMPED_RESOLUTION; a nonlinear
+solution more than 10 % off estimated below RESOLUTION_WARN, or one within RESOLUTION_WARN / 3
+estimated above it).
 """
 
 import argparse
@@ -92,12 +101,89 @@ def first_solve_cost():
         print(f"first-solve cost of the {name}, Eq. 49: {t * 1e3:.3f} ms")
 
 
+def nonlinear_systems(quick):
+    from rotortfe.models.trim import trim
+
+    N = rt.NonlinearSystem
+    cases = [(0.3, 1.4)] if quick else [(mu, nu) for mu in (0.1, 0.3, 0.4) for nu in (0.7, 1.4)]
+    out = {f"flap-lag mu {mu:g} nu_zeta {nu:g}": trim(mu, nu_zeta=nu).system for mu, nu in cases}
+    out["Duffing"] = N(np.eye(1), lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(p)[:, None])
+    if not quick:
+        out["stiff Duffing"] = N(np.eye(1), lambda q, v, p: 0.05 * v + 9 * q + 2 * q**3 - np.cos(p)[:, None])
+    out["pendulum"] = N(np.eye(1), lambda q, v, p: 0.2 * v + np.sin(q) - 0.5 * np.cos(p)[:, None])
+    return out
+
+
+def nonlinear_study(quick):
+    from rotortfe.nonlinear import RESOLUTION_WARN, check_resolution, periodic_nonlinear, resolution_estimate
+
+    def warned(s, r):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", rt.errors.AccuracyWarning)
+            check_resolution(s, r)
+        return bool(caught)
+
+    meshes = [(nt, ns) for nt in (1, 2, 3, 4, 6, 8) for ns in (2, 3, 4, 5, 6, 8, 10)]
+    if quick:
+        meshes = meshes[::3]
+    grid = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    cases, solve_time, estimate_time, failed = [], 0.0, 0.0, 0
+    for name, s in nonlinear_systems(quick).items():
+        ref = periodic_nonlinear(s, 32, 14)
+        q_ref = ref.q(grid)
+        for nt, ns in meshes:
+            try:
+                t0 = timeit.default_timer()
+                r = periodic_nonlinear(s, nt, ns, x0=ref)
+                t1 = timeit.default_timer()
+            except rt.errors.NumericalError:
+                failed += 1
+                continue
+            warning = warned(s, r)
+            estimate_time += timeit.default_timer() - t1
+            solve_time += t1 - t0
+            error = float(np.abs(r.q(grid) - q_ref).max() / np.abs(q_ref).max())
+            cases.append((name, nt, ns, error, resolution_estimate(s, r), warning))
+    print(f"nonlinear periodic solutions, error max|q_h - q| / max|q| and check_resolution ({len(cases)} solves, "
+          f"{failed} meshes whose Newton iteration failed skipped), RESOLUTION_WARN = {RESOLUTION_WARN:g}:")
+    for label, lo, hi in (("more than 10 % off", 0.1, np.inf), ("3 ... 10 % off", 0.03, 0.1),
+                          ("1e-2 ... 3e-2 off", 1e-2, 0.03), ("within 1e-2", -1.0, 1e-2)):
+        group = [c for c in cases if lo < c[3] <= hi]
+        print(f"  {label:<20} {len(group):3d} solves, {sum(c[5] for c in group):3d} warned")
+    missed = [c for c in cases if c[3] > 0.1 and not c[5]]
+    false = [c for c in cases if c[3] <= RESOLUTION_WARN / 3 and c[5]]
+    print(f"  more than 10 % off and not warned: {len(missed)}; within {RESOLUTION_WARN / 3:.1e} and warned: "
+          f"{len(false)}")
+    for name, nt, ns, error, estimate, warning in sorted(cases, key=lambda c: -c[3]):
+        if (error > 0.03 and not warning) or (error <= RESOLUTION_WARN / 3 and warning):
+            print(f"    {'warned' if warning else 'not warned'}: {name} on ({nt}, {ns}), error {error:.2e}, "
+                  f"local estimate {estimate:.2e}")
+    ratio = np.array([c[4] / c[3] for c in cases if c[3] > 1e-12])
+    print(f"  local estimate / error: median {np.median(ratio):.2f}, 5-95 % {np.percentile(ratio, 5):.2f} ... "
+          f"{np.percentile(ratio, 95):.2f}")
+    print(f"  cost: the checks took {100 * estimate_time / solve_time:.0f} % of the solves' time (from the "
+          "reference as the start)")
+    systems = nonlinear_systems(True)
+    for name in ("flap-lag mu 0.3 nu_zeta 1.4", "Duffing"):
+        s = systems[name]
+        for nt, ns in ((8, 8), (16, 8), (64, 12)):
+            r = periodic_nonlinear(s, nt, ns)
+            solve = np.median(timeit.repeat(lambda: periodic_nonlinear(s, nt, ns), number=1, repeat=5))
+            check = np.median(timeit.repeat(lambda: warned(s, r), number=1, repeat=5))
+            print(f"  cost of the check, {name} on ({nt}, {ns}) from the default start: {1e3 * check:.1f} ms, "
+                  f"{100 * check / solve:.0f} % of the solve's {1e3 * solve:.1f} ms")
+    return bool(missed or false)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="2 systems, 6 meshes; the damped table for NS = 8")
+    ap.add_argument("--nonlinear", action="store_true", help="the nonlinear resolution check only (item 4)")
     args = ap.parse_args(argv)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", rt.errors.AccuracyWarning)  # (the coarse meshes are the point)
+        if args.nonlinear:
+            return 1 if nonlinear_study(args.quick) else 0
         bad = data_study(args.quick) | damped_study(args.quick)
     first_solve_cost()
     return 1 if bad else 0

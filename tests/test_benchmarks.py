@@ -151,6 +151,16 @@ def test_a_quick_run_does_not_replace_the_committed_record(tmp_path):
     assert (record.read_bytes() if record.exists() else None) == before
 
 
+def test_the_nonlinear_resolution_check_is_backed_by_its_measurement():
+    """benchmarks/mesh_checks.py --nonlinear: the table behind rotortfe.nonlinear.RESOLUTION_WARN."""
+    run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mesh_checks.py"), "--nonlinear"],
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    assert "(377 solves, 1 meshes whose Newton iteration failed skipped)" in run.stdout
+    assert "more than 10 % off    70 solves,  70 warned" in run.stdout
+    assert "more than 10 % off and not warned: 0; within 3.3e-03 and warned: 0" in run.stdout
+
+
 def test_the_mesh_check_measurements_back_their_thresholds():
     """benchmarks/mesh_checks.py: the numbers quoted by check_data_resolution and DAMPED_RESOLUTION."""
     run = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mesh_checks.py")], capture_output=True,

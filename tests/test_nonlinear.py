@@ -1,5 +1,7 @@
 """Nonlinear time finite elements: Newton and Levenberg-Marquardt, both modes, linearize."""
 
+import importlib
+
 import numpy as np
 import pytest
 
@@ -552,3 +554,62 @@ def test_newton_halves_a_step_into_singular_element_equations():
             assert off <= 3e-3, (nt, ns, off)  # measured 1.1e-3 on (2, 8) (at its nodes, relative)
         r = rt.periodic(system, tol=1e-6)
     assert np.abs(fine.q(r.psi_nodes) - r.q_nodes).max() <= 1e-6 * np.abs(fine.q_nodes).max()
+
+
+_DUFFING = (lambda q, v, p: 0.1 * v + q + 0.5 * q**3 - 0.4 * np.cos(p)[:, None])
+# lightly damped, near its 1/3 superharmonic resonance: the coarse meshes' errors are amplified
+_NEAR_SUPERHARMONIC = (lambda q, v, p: 0.05 * v + 9 * q + 2 * q**3 - np.cos(p)[:, None])
+
+
+def _accuracy_warnings(f):
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = f()
+    return out, [str(w.message) for w in caught if issubclass(w.category, rt.errors.AccuracyWarning)]
+
+
+def test_a_mesh_that_does_not_resolve_the_nonlinear_solution_is_reported():
+    s = rt.NonlinearSystem(np.eye(1), _DUFFING)
+    ref = rt.periodic(s, 32, 14)
+    grid = np.linspace(0.0, 2 * np.pi, 200)
+    r, caught = _accuracy_warnings(lambda: rt.periodic(s, 1, 5))
+    error = np.abs(r.q(grid) - ref.q(grid)).max() / np.abs(ref.q(grid)).max()
+    assert error > 0.3  # (36 % off)
+    assert len(caught) == 1 and "(NT, NS) = (1, 5) does not resolve the periodic solution" in caught[0]
+    assert f"{rt.nonlinear.resolution_estimate(s, r):.1e}" in caught[0]
+    # a resolved mesh: no word, and an estimate that bounds its error (twice the bubble correction)
+    r, caught = _accuracy_warnings(lambda: rt.periodic(s, 8, 8))
+    assert caught == []
+    error = np.abs(r.q_nodes - ref.q(r.psi_nodes)).max() / np.abs(ref.q_nodes).max()  # 1.6e-8
+    assert 1.0 < rt.nonlinear.resolution_estimate(s, r) / error < 4.0
+    # the bare solver (trim's loop, error control's trials) does not check
+    _, caught = _accuracy_warnings(lambda: rt.nonlinear.periodic_nonlinear(s, 1, 5))
+    assert caught == []
+
+
+def test_a_near_resonant_amplification_the_local_estimate_misses_is_reported():
+    s = rt.NonlinearSystem(np.eye(1), _NEAR_SUPERHARMONIC)
+    ref = rt.periodic(s, 32, 14)
+    r, caught = _accuracy_warnings(lambda: rt.periodic(s, 4, 4, x0=ref))
+    error = np.abs(r.q_nodes - ref.q(r.psi_nodes)).max() / np.abs(ref.q_nodes).max()
+    local = rt.nonlinear.resolution_estimate(s, r)
+    assert error > 0.05 and local < rt.nonlinear.RESOLUTION_WARN  # (5.9e-2 off, local 3.5e-3)
+    # (rcond does not show the resonance on this mesh: the band of the local estimate asks)
+    assert r.rcond > importlib.import_module("rotortfe.periodic").RESONANCE_CHECK
+    assert len(caught) == 1 and "the estimated error of a Floquet multiplier of its perturbations is" in caught[0]
+    _, caught = _accuracy_warnings(lambda: rt.periodic(s, 8, 8, x0=ref))  # 2.8e-8 off
+    assert caught == []
+
+
+def test_a_solution_whose_error_cannot_be_estimated_is_reported(monkeypatch):
+    s = rt.NonlinearSystem(np.eye(1), _DUFFING)
+    r = rt.nonlinear.periodic_nonlinear(s, 4, 6)
+
+    def fails(system, solution):
+        raise rt.errors.OutsideModelDomain("g is not defined at q = 2")
+
+    monkeypatch.setattr(rt.nonlinear, "_local_estimate", fails)
+    _, caught = _accuracy_warnings(lambda: rt.nonlinear.check_resolution(s, r))
+    assert len(caught) == 1 and "cannot be estimated: g is not defined at q = 2" in caught[0]

@@ -245,3 +245,24 @@ def test_harmonics_and_rotor_loads_refuse_what_they_cannot_use():
     assert rotor_loads(tr.system, tr.solution.q, tr.solution.qdot) == loads  # (the system: AttributeError)
     with pytest.raises(InputTypeError, match="`model` must be a FlapLag"):
         rotor_loads(rt.models.flapping(), tr.solution.q, tr.solution.qdot)
+
+
+def test_a_trim_on_a_mesh_that_does_not_resolve_the_blade_says_so():
+    import warnings
+
+    from rotortfe.errors import AccuracyWarning
+
+    for method in ("propulsive", "moment"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            coarse = trim(0.3, method=method, nt=1, ns=3)
+        messages = [str(w.message) for w in caught if issubclass(w.category, AccuracyWarning)]
+        # one warning: the propulsive trim's start, a moment trim on the same mesh, is not reported apart
+        assert len(messages) == 1, messages
+        assert f"the blade's periodic solution of the {method} trim at mu = 0.3" in messages[0]
+        assert "controls, harmonics and rotor loads" in messages[0]
+    assert abs(coarse.theta0 - 0.1916) > 0.005  # (the moment trim: 0.2014 on (1, 3), 0.1916 on (8, 8))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", AccuracyWarning)
+        fine = trim(0.3, method="moment")  # the default (8, 8): no word
+    assert fine.theta0 == pytest.approx(0.19161, abs=1e-4)

@@ -514,7 +514,9 @@ def periodic_estimate(system, result):
 
 
 def _periodic_estimate(system, result, extent):
-    """(estimate, sigma) of :func:`periodic_estimate` and the end velocities' roundoff floor in it (0 for q_h = 0)."""
+    """(estimate, sigma) of :func:`periodic_estimate` and the end velocities' roundoff floor in it (0 for q_h = 0);
+    without the floor for ``extent`` None (it needs the data sampled over the period: a third of the cost
+    of the whole estimate of a nonlinear solution, whose warning threshold the floor never reaches)."""
     qmax = np.max(np.abs(result.q_nodes))
     if qmax == 0.0:
         return 0.0, -np.inf, 0.0
@@ -524,7 +526,7 @@ def _periodic_estimate(system, result, extent):
     est_v = _S_PERIODIC * float(np.max(np.abs(dv))) / vmax
     if est_v > _VELOCITY_GATE * est:  # the end velocities lost their superconvergence (module docstring)
         est = est_v
-    floor = _velocity_roundoff(system, result, vmax, extent)
+    floor = 0.0 if extent is None else _velocity_roundoff(system, result, vmax, extent)
     est = max(est, floor)
     last = float(_coefficients(result.element_nodes)[:, -2:].max()) / qmax
     bubble = float(np.max(np.abs(c))) / qmax

@@ -17,6 +17,7 @@ from zero).
 """
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ from . import _validate
 from ._memo import last_psi
 from .basis import element_basis, nodes as _nodes
 from .element import ElementMatrices, check_counts, check_march_memory, check_memory, element_blocks, element_grid
-from .errors import (ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError,
+from .errors import (AccuracyWarning, ConvergenceError, InputError, InputTypeError, NoUniquePeriodicSolution, NumericalError,
                      OutsideModelDomain, SingularMatrixError)
 from .marching import MarchResult, progress_bar
 from .periodic import PeriodicResult, package, solve_matrices, RCOND_MIN
@@ -37,6 +38,10 @@ __all__ = [
     "march_nonlinear",
     "linearize",
     "nearby_periodic",
+    "resolution_estimate",
+    "check_resolution",
+    "RESOLUTION_WARN",
+    "RESONANCE_BAND",
     "NonlinearPeriodicResult",
     "NonlinearMarchResult",
 ]
@@ -536,6 +541,122 @@ def periodic_nonlinear(
         route = "lm"
     return d.package(x, Phi, rcond, route, cls=NonlinearPeriodicResult,
                      solver=solver, iterations=iterations, residual_history=np.array(history), start=start)
+
+
+#: Estimated relative error (:func:`resolution_estimate`) of a fixed-mesh periodic solution above which
+#: :func:`rotortfe.periodic` and :func:`rotortfe.models.trim.trim` warn (:func:`check_resolution`).
+#: Measured by ``python benchmarks/mesh_checks.py --nonlinear`` (the flap-lag blade at six (mu, nu_zeta),
+#: two Duffing oscillators and a pendulum; NT 1 ... 8, NS 2 ... 10; 377 solves; the true error over 400
+#: azimuths against (32, 14)): :func:`check_resolution` warned for 70 of the 70 solves more than 10 % off,
+#: 44 of 49 at 3 ... 10 %, 20 of 27 at 1 ... 3 %, and for none within 3.3e-3 (9 of 231 within 1e-2).  The
+#: five 3 ... 6 % off without a word are all on NS = 3 (quadratic elements, where the bubble estimate is 5 to
+#: 10x low).  The local estimate over the true error: median 1.02, 5 ... 95 % 0.12 ... 7.8.
+RESOLUTION_WARN = 1e-2
+
+#: A local estimate within this factor below RESOLUTION_WARN is checked for near-resonant
+#: amplification too (:func:`check_resolution`).
+RESONANCE_BAND = 30.0
+
+
+def _local_estimate(system, solution):
+    """(the error system, the local estimate of :func:`resolution_estimate`)."""
+    from .adaptive import _periodic_estimate  # (adaptive_nonlinear imports this module)
+    from .adaptive_nonlinear import error_system
+
+    linear = error_system(system, solution)
+    # without the end velocities' roundoff floor (~1e-14; 1e-6 for a DOF of mass 1e-8 on one element),
+    # which needs C, K, F sampled over the period: a third of the cost, for a term below any warning
+    estimate, _, _ = _periodic_estimate(linear, solution, None)
+    return linear, estimate
+
+
+def resolution_estimate(system, solution):
+    """The local a posteriori estimate of a nonlinear periodic solution's error, relative, on its own mesh.
+
+    The estimate of the trials of ``periodic(system, tol=...)`` (:mod:`rotortfe.adaptive_nonlinear`):
+    hierarchical bubbles (:func:`rotortfe.adaptive.periodic_estimate`) on the error system linearized
+    about the solution (:func:`rotortfe.adaptive_nonlinear.error_system`), of max over the nodes
+    |q_h - q| / max|q| and of the end velocities' relative error, whichever is larger.  Without the
+    search's quadrature check and roundoff floor, and without the near-resonance term, the error of
+    the multipliers amplified by 1 / |1 - Lambda| (:func:`check_resolution` adds it where it can
+    matter).  About one Newton iteration's cost: one evaluation of g and its Jacobian at the NS + 2
+    Gauss points of each element.
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    solution : NonlinearPeriodicResult
+        A discrete periodic solution of ``system``, e.g. of ``rotortfe.periodic(system, nt, ns)``.
+
+    Returns
+    -------
+    float
+        The estimate (dimensionless; 0 for q_h = 0).
+    """
+    return _local_estimate(system, solution)[1]
+
+
+def check_resolution(system, solution, stacklevel=3, what=None, advice=None):
+    """Warn (AccuracyWarning) when a fixed-mesh periodic solution's estimated error is large.
+
+    A coarse mesh gave a converged Newton iteration far from the periodic solution without a word:
+    ``trim(0.3, nt=1, ns=3)`` of the flap-lag rotor returned theta0 = 0.330 for 0.191 (its solution's
+    estimate: 6e1).  The linear checks (:func:`rotortfe.periodic.check_data_resolution`) judge the data
+    C, K, F; a NonlinearSystem has none apart from its solution, so the solution's own a posteriori
+    estimate decides:
+
+    * the local estimate (:func:`resolution_estimate`) above :data:`RESOLUTION_WARN`;
+    * or, where rcond(I - Phi_h) < :data:`rotortfe.periodic.RESONANCE_CHECK` or the local estimate
+      lies within :data:`RESONANCE_BAND` below RESOLUTION_WARN, the multipliers' estimated error
+      amplified by 1 / |1 - Lambda| (:func:`rotortfe.estimate.resonance_amplification` of the error
+      system, all multipliers unless rcond says one is near 1; about the cost of one more solve)
+      above :data:`rotortfe.periodic.RESONANCE_WARN`, as for a LinearSystem.  A lightly damped
+      Duffing oscillator near its 1/3 superharmonic resonance (q'' + 0.05 q' + 9 q + 2 q^3 = cos psi)
+      was 5 to 7 % off on (2, 5), (4, 4) and (8, 3) with local estimates of 1e-3 to 4e-3, and
+      rcond 0.26 to 1.3: the coarse meshes' multipliers are too far off for rcond to show it.
+
+    ``what`` names the result in the message (default 'the periodic solution'), ``advice`` replaces
+    its last sentence; ``stacklevel`` as for ``warnings.warn``.  An estimate that cannot be formed (g
+    fails between the nodes, where Newton never looked) is reported too.
+    """
+    from .estimate import resonance_amplification
+    from .periodic import RESONANCE_CHECK, RESONANCE_WARN
+
+    what = "the periodic solution" if what is None else what
+    mesh = f"(NT, NS) = ({solution.nt}, {solution.ns})"
+    if advice is None:
+        advice = ("Refine (a larger ns or nt), or use periodic(system, tol=...), which chooses the mesh for a "
+                  "given accuracy.")
+    try:
+        linear, estimate = _local_estimate(system, solution)
+    except (OutsideModelDomain, NumericalError) as exc:  # g fails between the nodes
+        warnings.warn(f"the error of {what} on {mesh} cannot be estimated: {exc}  Compare with a finer mesh, or "
+                      "use tol= for error control.", AccuracyWarning, stacklevel=stacklevel)
+        return
+    if not estimate <= RESOLUTION_WARN:
+        warnings.warn(
+            f"the mesh {mesh} does not resolve {what}: its estimated error is {estimate:.1e} of max|q| (above "
+            f"{RESOLUTION_WARN:.0e}; the a posteriori estimate of periodic(system, tol=...), "
+            f"rotortfe.nonlinear.resolution_estimate), so it can be that far off or farther.  {advice}",
+            AccuracyWarning, stacklevel=stacklevel)
+        return
+    rcond = solution.rcond
+    if not (rcond < RESONANCE_CHECK or estimate > RESOLUTION_WARN / RESONANCE_BAND):
+        return
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            amplified, _ = resonance_amplification(linear, solution.nt, solution.ns, solution.nq,
+                                                   near=RESONANCE_CHECK if rcond < RESONANCE_CHECK else None,
+                                                   rcond=rcond)
+    except NumericalError:  # Phi_h overflows: a mode growing by many orders, which says nothing of the mesh
+        return
+    if math.isfinite(amplified) and amplified > RESONANCE_WARN:
+        warnings.warn(
+            f"the mesh {mesh} may not resolve {what}: the estimated error of a Floquet multiplier of its "
+            f"perturbations is {amplified:.1e} times that multiplier's distance from 1 (above {RESONANCE_WARN:g}; "
+            f"rcond(I - Phi_h) = {rcond:.1e}), and the response is that sensitive to it, so it can be off by about "
+            f"that relative amount, though the local estimate is {estimate:.1e}.  {advice}",
+            AccuracyWarning, stacklevel=stacklevel)
 
 
 def nearby_periodic(system, solution, systems, *, rcond_min=RCOND_MIN):

@@ -469,7 +469,12 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     -----
     AccuracyWarning
         When a multiplier lies near 1 and the mesh does not resolve its distance
-        from 1 (module docstring, "Near resonance").
+        from 1 (module docstring, "Near resonance"); when the elements cannot follow
+        the harmonics of C, K or F (:func:`check_data_resolution`); for a NonlinearSystem,
+        when the solution's a posteriori error estimate is above 1e-2
+        (:func:`rotortfe.nonlinear.check_resolution`; it costs 10 to 27 % of a solve,
+        measured on (8, 8) ... (64, 12); loops that judge their meshes themselves can call
+        the bare solver, :func:`rotortfe.nonlinear.periodic_nonlinear`).
     """
     if tol is not None:
         if nt is not None or ns is not None:
@@ -497,7 +502,7 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
     _validate.choice(method, "method", _METHODS)
     rcond_min = _validate.real(rcond_min, "rcond_min", minimum=0.0, maximum=1.0)
     if isinstance(system, NonlinearSystem):
-        from .nonlinear import periodic_nonlinear
+        from .nonlinear import check_resolution, periodic_nonlinear
 
         unknown = sorted(set(kwargs) - _NONLINEAR_OPTIONS)
         if unknown:
@@ -509,7 +514,9 @@ def periodic(system, nt=None, ns=None, *, nq=None, method="auto", rcond_min=RCON
             kwargs["tol"] = _validate.real(kwargs.pop("newton_tol"), "newton_tol", minimum=0.0, strict_min=True,
                                            maximum=1.0)
         # method and rcond_min serve the linear solve of every Newton step
-        return periodic_nonlinear(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
+        result = periodic_nonlinear(system, nt, ns, nq=nq, method=method, rcond_min=rcond_min, **kwargs)
+        check_resolution(system, result)  # (a NonlinearSystem has no data for the linear checks below)
+        return result
     if kwargs:
         from .adaptive import SEARCH_OPTIONS
 

@@ -45,6 +45,7 @@ h = 0.2 R, c.g. on the shaft (x_cg = y_cg = 0).
 Here mu is the advance ratio in the hub plane, mu = V cos(alpha) / (Omega R).
 """
 
+import contextvars
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -377,10 +378,12 @@ class _Periodic:
         from .. import reference_nonlinear as rn
 
         if self.backend == "tfe":
-            from .. import periodic
+            from ..nonlinear import periodic_nonlinear
 
             guess = self.last if self.last is None or controls is None else self._predicted(system, controls)
-            sol = periodic(system, self.nt, self.ns, x0=guess)
+            # (not rotortfe.periodic, whose mesh check costs about a Newton iteration: trim() checks its
+            # final solution once)
+            sol = periodic_nonlinear(system, self.nt, self.ns, x0=guess)
             self.last_controls = controls
         elif self.backend == "fourier":
             guess = None if self.last is None else self.last.q_nodes
@@ -406,6 +409,10 @@ def _hint(nu_zeta):
         hint += f"; nu_zeta = {nu_zeta:g} is near the 1/rev lag resonance, where continuation in nu_zeta helps"
     return hint + "."
 
+
+#: Whether :func:`trim` checks its final periodic solution's mesh (:func:`rotortfe.nonlinear.check_resolution`):
+#: off for the moment trim that starts a propulsive one (a context variable: thread- and task-safe).
+_CHECK_MESH = contextvars.ContextVar("rotortfe_trim_check_mesh", default=True)
 
 #: rcond(I - Phi) of the trim's periodic solutions below which a failed trim names a multiplier near 1.
 NEAR_MULTIPLIER_ONE = 0.05
@@ -484,6 +491,13 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
     ConvergenceError
         The trim equations were not solved to ``tol``; ``residual`` holds the norm, the
         message the advance ratio.
+
+    Warns
+    -----
+    AccuracyWarning
+        With the 'tfe' backend, when the final periodic solution's estimated error is large
+        (:func:`rotortfe.nonlinear.check_resolution`): ``nt=1, ns=3`` at mu = 0.3 gave theta0 =
+        0.330 for 0.191.  The defaults (8, 8) resolve the paper's blades to about 1e-8.
     """
     mu = _validate.real(mu, "mu", minimum=0.0)
     _validate.choice(method, "method", ("moment", "propulsive"))
@@ -594,9 +608,13 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
         # close start keeps, e.g., the hover trim axisymmetric to 1e-12.
         start_tol = 1e-4 if backend == "tfe" else 1e-8
         try:
-            start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
-                         backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, start_tol),
-                         max_iter=max_iter, **blade_kw)
+            token = _CHECK_MESH.set(False)  # (this trim's own solution is checked at its end)
+            try:
+                start = trim(mu, method="moment", solidity=solidity, ct_sigma=ct_sigma, f_over_a=f_over_a,
+                             backend=backend, nt=nt, ns=ns, n_fourier=n_fourier, tol=max(tol, start_tol),
+                             max_iter=max_iter, **blade_kw)
+            finally:
+                _CHECK_MESH.reset(token)
         except ConvergenceError as exc:
             # (the message named the moment trim and its loosened tolerance only, as if that had been asked for)
             raise ConvergenceError(
@@ -700,6 +718,13 @@ def trim(mu, nu_zeta=1.4, method="propulsive", *, nu_beta=1.15, gamma=5.0, a=5.7
             residual=norm,
         )
     system, psol, loads, h0, hc, hs = state["last"]
+    if backend == "tfe" and _CHECK_MESH.get():
+        from ..nonlinear import check_resolution
+
+        check_resolution(system, psol, what=f"the blade's periodic solution of the {method} trim at mu = {mu:g}",
+                         advice="The controls, harmonics and rotor loads computed from it can be as far off.  "
+                                "Refine `nt` or `ns` (the default (8, 8) resolves the paper's blades to about 1e-8), "
+                                "or use the 'fourier' backend.")
     if method == "moment":
         theta0, theta1c, theta1s = x
         lam, alpha, phi = lam_m, alpha_m, 0.0
