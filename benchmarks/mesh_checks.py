@@ -12,7 +12,8 @@
    8, NS 2 ... 10), the true error max|q_h - q| / max|q| over 400 azimuths (reference: the same system on
    (32, 14)) against :func:`rotortfe.nonlinear.resolution_estimate`.  Each solve starts from the
    reference (the default start does not converge on some of the coarsest meshes), and meshes whose
-   Newton iteration fails are skipped.  Also the estimate's cost against the solve's.
+   Newton iteration fails are skipped.  Also the estimate's cost against the solve's, and the same
+   check of nonlinear marches (two systems, 1 and 10 revolutions, 7 meshes, against solve_ivp).
 
     python benchmarks/mesh_checks.py               # 1-3 (about 2 s)
     python benchmarks/mesh_checks.py --quick       # 2 systems, 6 meshes; the damped table for NS = 8
@@ -163,6 +164,7 @@ def nonlinear_study(quick):
           f"{np.percentile(ratio, 95):.2f}")
     print(f"  cost: the checks took {100 * estimate_time / solve_time:.0f} % of the solves' time (from the "
           "reference as the start)")
+    bad = bool(missed or false) | march_study(warned)
     systems = nonlinear_systems(True)
     for name in ("flap-lag mu 0.3 nu_zeta 1.4", "Duffing"):
         s = systems[name]
@@ -172,6 +174,39 @@ def nonlinear_study(quick):
             check = np.median(timeit.repeat(lambda: warned(s, r), number=1, repeat=5))
             print(f"  cost of the check, {name} on ({nt}, {ns}) from the default start: {1e3 * check:.1f} ms, "
                   f"{100 * check / solve:.0f} % of the solve's {1e3 * solve:.1f} ms")
+    return bad
+
+
+def march_study(warned):
+    """The march's check: a Duffing oscillator and a pendulum marched 1 and 10 revolutions from a start off
+    their periodic orbit, against solve_ivp (DOP853, rtol 1e-12)."""
+    from scipy.integrate import solve_ivp
+
+    from rotortfe.nonlinear import march_nonlinear, resolution_estimate
+
+    cases = {"Duffing": (lambda q, v: 0.1 * v + q + 0.5 * q**3, 0.4, 0.5),
+             "pendulum": (lambda q, v: 0.2 * v + np.sin(q), 0.5, 1.0)}
+    rows = []
+    for name, (restoring, force, q0) in cases.items():
+        s = rt.NonlinearSystem(np.eye(1), lambda q, v, p, f=restoring, a=force: f(q, v) - a * np.cos(p)[:, None])
+        for revolutions in (1, 10):
+            span = 2 * np.pi * revolutions
+            ref = solve_ivp(lambda t, y, f=restoring, a=force: [y[1], a * np.cos(t) - f(y[0], y[1])], (0.0, span),
+                            [q0, 0.0], method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+            psi = np.linspace(0.0, span, 500)
+            q_ref = ref.sol(psi)[0]
+            for nt, ns in ((1, 3), (1, 5), (2, 4), (2, 6), (4, 4), (4, 6), (8, 8)):
+                r = march_nonlinear(s, [q0], [0.0], nt, ns, revolutions=revolutions)
+                error = float(np.abs(r.q_at(psi)[:, 0] - q_ref).max() / np.abs(q_ref).max())
+                rows.append((name, revolutions, nt, ns, error, resolution_estimate(s, r), warned(s, r)))
+    ratio = np.array([row[5] / row[4] for row in rows])
+    within = np.array([row[5] / row[4] for row in rows if row[4] <= 1e-2])
+    missed = [row for row in rows if row[4] > 0.1 and not row[6]]
+    false = [row for row in rows if row[4] <= 1e-2 / 3 and row[6]]
+    print(f"nonlinear marches ({len(rows)}: 2 systems x 1 and 10 revolutions x 7 meshes (1, 3) ... (8, 8)): estimate / "
+          f"error {ratio.min():.3g} ... {ratio.max():.3g}, {within.min():.2f} ... {within.max():.2f} on the "
+          f"{within.size} within 1e-2; {sum(row[4] > 0.1 for row in rows)} more than 10 % off, {len(missed)} of them "
+          f"not warned; within 3.3e-03 and warned: {len(false)}")
     return bool(missed or false)
 
 

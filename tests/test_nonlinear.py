@@ -613,3 +613,24 @@ def test_a_solution_whose_error_cannot_be_estimated_is_reported(monkeypatch):
     monkeypatch.setattr(rt.nonlinear, "_local_estimate", fails)
     _, caught = _accuracy_warnings(lambda: rt.nonlinear.check_resolution(s, r))
     assert len(caught) == 1 and "cannot be estimated: g is not defined at q = 2" in caught[0]
+
+
+def test_a_march_on_a_mesh_that_does_not_resolve_it_is_reported():
+    from scipy.integrate import solve_ivp
+
+    s = rt.NonlinearSystem(np.eye(1), _DUFFING)
+    span = 20 * np.pi
+    ref = solve_ivp(lambda t, y: [y[1], 0.4 * np.cos(t) - 0.1 * y[1] - y[0] - 0.5 * y[0] ** 3], (0.0, span),
+                    [0.5, 0.0], method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    psi = np.linspace(0.0, span, 400)
+    for mesh, off in (((1, 3), 100.0), ((2, 4), 0.05)):  # 122 and 0.074 times max|q| off after 10 revolutions
+        r, caught = _accuracy_warnings(lambda: rt.march(s, [0.5], [0.0], *mesh, revolutions=10))
+        error = np.abs(r.q_at(psi)[:, 0] - ref.sol(psi)[0]).max() / np.abs(ref.sol(psi)[0]).max()
+        assert error > off
+        assert len(caught) == 1 and f"(NT, NS) = {mesh} does not resolve the marched solution" in caught[0]
+        assert "errors add up along a march" in caught[0]
+    r, caught = _accuracy_warnings(lambda: rt.march(s, [0.5], [0.0], 8, 8, revolutions=10))
+    error = np.abs(r.q_at(psi)[:, 0] - ref.sol(psi)[0]).max() / np.abs(ref.sol(psi)[0]).max()  # 7.7e-8
+    assert caught == [] and 0.5 < rt.nonlinear.resolution_estimate(s, r) / error < 2.0
+    _, caught = _accuracy_warnings(lambda: rt.nonlinear.march_nonlinear(s, [0.5], [0.0], 1, 3, revolutions=10))
+    assert caught == []  # (the bare march: the settling march of periodic()'s second start calls it)

@@ -923,9 +923,15 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         When the element maps grow (a multiplier of their product over one period outside the
         unit circle) on a mesh that does not resolve a strongly damped mode or the fastest
         oscillation (:func:`rotortfe.floquet.check_stiff_modes`): the growth may be spurious.
+    AccuracyWarning
+        For a NonlinearSystem, when the error its elements add, estimated along the march
+        (:func:`rotortfe.nonlinear.check_resolution`), is above 1e-2 of max|q|: marched 10
+        revolutions on (1, 3), a damped Duffing oscillator was 122 times its size off.  The check
+        costs about 1 % of the march; :func:`rotortfe.nonlinear.march_nonlinear` is the march
+        without it.
     """
     if isinstance(system, NonlinearSystem):
-        from .nonlinear import march_nonlinear
+        from .nonlinear import check_resolution, march_nonlinear
 
         if until_periodic is not False or max_revolutions != 500:
             raise _validate.InputTypeError(
@@ -937,7 +943,10 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
             raise _validate.InputTypeError(
                 f"unexpected keyword argument(s) {unknown} for marching a NonlinearSystem; allowed: "
                 "['max_iterations', 'solver', 'tol'] (the start is q0, qdot0).")
-        return march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, progress=progress, **kwargs)
+        result = march_nonlinear(system, q0, qdot0, nt, ns, nq=nq, revolutions=revolutions, progress=progress,
+                                 **kwargs)
+        check_resolution(system, result)  # (a NonlinearSystem has no data for the linear checks)
+        return result
     if kwargs:
         raise _validate.InputTypeError(f"unexpected keyword argument(s) {sorted(kwargs)} for a LinearSystem.")
     if not isinstance(system, LinearSystem):

@@ -19,6 +19,7 @@ from zero).
 import math
 import warnings
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -558,20 +559,41 @@ RESOLUTION_WARN = 1e-2
 RESONANCE_BAND = 30.0
 
 
+class _MarchedStates:
+    """A march's q(psi) and q'(psi) (:meth:`MarchResult.q_at`, ``qdot_at``) under the names _Perturbation calls."""
+
+    def __init__(self, march):
+        self.march = march
+
+    def q(self, psi):
+        return self.march.q_at(psi)
+
+    def qdot(self, psi):
+        return self.march.qdot_at(psi)
+
+
 def _local_estimate(system, solution):
     """(the error system, the local estimate of :func:`resolution_estimate`)."""
     from .adaptive import _periodic_estimate  # (adaptive_nonlinear imports this module)
     from .adaptive_nonlinear import error_system
 
-    linear = error_system(system, solution)
+    if isinstance(solution, MarchResult):
+        # the error equation along the march, over all its R T: its elements are the march's (h = T / NT),
+        # and the bubble problems are local, so that the system is not periodic over that span does not matter
+        e = _Perturbation(system, _MarchedStates(solution), residual=True)
+        linear = LinearSystem(system.M, e.damping, e.stiffness, e.forcing, float(solution.psi_ends[-1]))
+        view = SimpleNamespace(q_nodes=solution.q, element_nodes=solution.element_nodes,
+                               qdot_ends=solution.qdot_ends)
+    else:
+        linear, view = error_system(system, solution), solution
     # without the end velocities' roundoff floor (~1e-14; 1e-6 for a DOF of mass 1e-8 on one element),
     # which needs C, K, F sampled over the period: a third of the cost, for a term below any warning
-    estimate, _, _ = _periodic_estimate(linear, solution, None)
+    estimate, _, _ = _periodic_estimate(linear, view, None)
     return linear, estimate
 
 
 def resolution_estimate(system, solution):
-    """The local a posteriori estimate of a nonlinear periodic solution's error, relative, on its own mesh.
+    """The local a posteriori estimate of a nonlinear periodic solution's (or march's) error, relative, on its own mesh.
 
     The estimate of the trials of ``periodic(system, tol=...)`` (:mod:`rotortfe.adaptive_nonlinear`):
     hierarchical bubbles (:func:`rotortfe.adaptive.periodic_estimate`) on the error system linearized
@@ -579,14 +601,23 @@ def resolution_estimate(system, solution):
     |q_h - q| / max|q| and of the end velocities' relative error, whichever is larger.  Without the
     search's quadrature check and roundoff floor, and without the near-resonance term, the error of
     the multipliers amplified by 1 / |1 - Lambda| (:func:`check_resolution` adds it where it can
-    matter).  About one Newton iteration's cost: one evaluation of g and its Jacobian at the NS + 2
+    matter).  About one Newton iteration's cost: one evaluation of g and its Jacobian at the NS + 3
     Gauss points of each element.
+
+    For a march (a :class:`NonlinearMarchResult`) the same bubble problems along the marched solution,
+    element by element: the error each element adds.  Errors accumulate along a march (and grow with
+    an unstable solution), so the march's error can be larger: a damped Duffing oscillator and a
+    pendulum marched 1 and 10 revolutions on 7 meshes (1, 3) ... (8, 8) (``benchmarks/mesh_checks.py
+    --nonlinear``) had estimates 0.005 to 2.5 times the true error (0.005: the Duffing oscillator 122
+    times its size off after 10 revolutions on (1, 3), estimated at 0.59), and 0.85 to 1.45 times on the
+    15 marches within 1e-2.
 
     Parameters
     ----------
     system : NonlinearSystem
-    solution : NonlinearPeriodicResult
-        A discrete periodic solution of ``system``, e.g. of ``rotortfe.periodic(system, nt, ns)``.
+    solution : NonlinearPeriodicResult or NonlinearMarchResult
+        A discrete periodic solution of ``system``, e.g. of ``rotortfe.periodic(system, nt, ns)``, or a
+        march, of ``rotortfe.march(system, q0, qdot0, nt, ns)``.
 
     Returns
     -------
@@ -597,7 +628,7 @@ def resolution_estimate(system, solution):
 
 
 def check_resolution(system, solution, stacklevel=3, what=None, advice=None):
-    """Warn (AccuracyWarning) when a fixed-mesh periodic solution's estimated error is large.
+    """Warn (AccuracyWarning) when a fixed-mesh periodic solution's (or march's) estimated error is large.
 
     A coarse mesh gave a converged Newton iteration far from the periodic solution without a word:
     ``trim(0.3, nt=1, ns=3)`` of the flap-lag rotor returned theta0 = 0.330 for 0.191 (its solution's
@@ -615,18 +646,25 @@ def check_resolution(system, solution, stacklevel=3, what=None, advice=None):
       was 5 to 7 % off on (2, 5), (4, 4) and (8, 3) with local estimates of 1e-3 to 4e-3, and
       rcond 0.26 to 1.3: the coarse meshes' multipliers are too far off for rcond to show it.
 
-    ``what`` names the result in the message (default 'the periodic solution'), ``advice`` replaces
-    its last sentence; ``stacklevel`` as for ``warnings.warn``.  An estimate that cannot be formed (g
-    fails between the nodes, where Newton never looked) is reported too.
+    A march (a :class:`NonlinearMarchResult`, from :func:`rotortfe.march`) is judged by its local
+    estimate alone: marched 10 revolutions on (1, 3), a damped Duffing oscillator came out 122 times
+    its size off, without a word.
+
+    ``what`` names the result in the message (default 'the periodic solution' or 'the marched
+    solution'), ``advice`` replaces its last sentence; ``stacklevel`` as for ``warnings.warn``.  An
+    estimate that cannot be formed (g fails between the nodes, where Newton never looked) is reported too.
     """
     from .estimate import resonance_amplification
     from .periodic import RESONANCE_CHECK, RESONANCE_WARN
 
-    what = "the periodic solution" if what is None else what
+    march = isinstance(solution, MarchResult)
+    if what is None:
+        what = "the marched solution" if march else "the periodic solution"
     mesh = f"(NT, NS) = ({solution.nt}, {solution.ns})"
     if advice is None:
-        advice = ("Refine (a larger ns or nt), or use periodic(system, tol=...), which chooses the mesh for a "
-                  "given accuracy.")
+        advice = ("Refine (a larger ns or nt)." if march
+                  else "Refine (a larger ns or nt), or use periodic(system, tol=...), which chooses the mesh for a "
+                       "given accuracy.")
     try:
         linear, estimate = _local_estimate(system, solution)
     except (OutsideModelDomain, NumericalError) as exc:  # g fails between the nodes
@@ -634,11 +672,17 @@ def check_resolution(system, solution, stacklevel=3, what=None, advice=None):
                       "use tol= for error control.", AccuracyWarning, stacklevel=stacklevel)
         return
     if not estimate <= RESOLUTION_WARN:
-        warnings.warn(
-            f"the mesh {mesh} does not resolve {what}: its estimated error is {estimate:.1e} of max|q| (above "
-            f"{RESOLUTION_WARN:.0e}; the a posteriori estimate of periodic(system, tol=...), "
-            f"rotortfe.nonlinear.resolution_estimate), so it can be that far off or farther.  {advice}",
-            AccuracyWarning, stacklevel=stacklevel)
+        if march:
+            detail = (f"the error its elements add is estimated at {estimate:.1e} of max|q| (above "
+                      f"{RESOLUTION_WARN:.0e}; rotortfe.nonlinear.resolution_estimate), and errors add up along a "
+                      "march")
+        else:
+            detail = (f"its estimated error is {estimate:.1e} of max|q| (above {RESOLUTION_WARN:.0e}; the a posteriori "
+                      "estimate of periodic(system, tol=...), rotortfe.nonlinear.resolution_estimate)")
+        warnings.warn(f"the mesh {mesh} does not resolve {what}: {detail}, so it can be that far off or farther.  "
+                      f"{advice}", AccuracyWarning, stacklevel=stacklevel)
+        return
+    if march:  # (no periodicity condition, no multipliers to be near 1)
         return
     rcond = solution.rcond
     if not (rcond < RESONANCE_CHECK or estimate > RESOLUTION_WARN / RESONANCE_BAND):
