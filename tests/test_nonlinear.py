@@ -634,3 +634,15 @@ def test_a_march_on_a_mesh_that_does_not_resolve_it_is_reported():
     assert caught == [] and 0.5 < rt.nonlinear.resolution_estimate(s, r) / error < 2.0
     _, caught = _accuracy_warnings(lambda: rt.nonlinear.march_nonlinear(s, [0.5], [0.0], 1, 3, revolutions=10))
     assert caught == []  # (the bare march: the settling march of periodic()'s second start calls it)
+
+
+def test_the_resolution_estimate_checks_what_it_is_given():
+    s = rt.NonlinearSystem(np.eye(1), _DUFFING)
+    r = rt.nonlinear.periodic_nonlinear(s, 4, 6)
+    with pytest.raises(InputTypeError, match="`system` must be a rotortfe.NonlinearSystem"):
+        rt.nonlinear.resolution_estimate(rt.models.flapping(), r)
+    with pytest.raises(InputTypeError, match="`solution` must be a NonlinearPeriodicResult"):
+        rt.nonlinear.check_resolution(s, r.q_nodes)
+    two = rt.NonlinearSystem(np.eye(2), lambda q, v, p: 0.1 * v + q + 0.5 * q**3)
+    with pytest.raises(InputError, match="`solution` has 1 DOFs, `system` 2"):
+        rt.nonlinear.resolution_estimate(two, r)

@@ -572,11 +572,23 @@ class _MarchedStates:
         return self.march.qdot_at(psi)
 
 
+def _check_estimated(system, solution):
+    """InputTypeError / InputError unless ``solution`` is a periodic solution or march of ``system``'s size."""
+    if not isinstance(system, NonlinearSystem):
+        raise InputTypeError(f"`system` must be a rotortfe.NonlinearSystem, got {type(system).__name__}.")
+    if not isinstance(solution, (NonlinearPeriodicResult, MarchResult)):
+        raise InputTypeError("`solution` must be a NonlinearPeriodicResult (rotortfe.periodic) or a march "
+                             f"(rotortfe.march), got {type(solution).__name__}.")
+    if solution.element_nodes.shape[-1] != system.nd:
+        raise InputError(f"`solution` has {solution.element_nodes.shape[-1]} DOFs, `system` {system.nd}.")
+
+
 def _local_estimate(system, solution):
     """(the error system, the local estimate of :func:`resolution_estimate`)."""
     from .adaptive import _periodic_estimate  # (adaptive_nonlinear imports this module)
     from .adaptive_nonlinear import error_system
 
+    _check_estimated(system, solution)
     if isinstance(solution, MarchResult):
         # the error equation along the march, over all its R T: its elements are the march's (h = T / NT),
         # and the bubble problems are local, so that the system is not periodic over that span does not matter
@@ -657,6 +669,7 @@ def check_resolution(system, solution, stacklevel=3, what=None, advice=None):
     from .estimate import resonance_amplification
     from .periodic import RESONANCE_CHECK, RESONANCE_WARN
 
+    _check_estimated(system, solution)
     march = isinstance(solution, MarchResult)
     if what is None:
         what = "the marched solution" if march else "the periodic solution"
