@@ -13,7 +13,10 @@
    (32, 14)) against :func:`rotortfe.nonlinear.resolution_estimate`.  Each solve starts from the
    reference (the default start does not converge on some of the coarsest meshes), and meshes whose
    Newton iteration fails are skipped.  Also the estimate's cost against the solve's, and the same
-   check of nonlinear marches (two systems, 1 and 10 revolutions, 7 meshes, against solve_ivp).
+   check of nonlinear marches (two systems, 1 and 10 revolutions, 7 meshes, against solve_ivp), and of
+   six held-out systems made after the thresholds were chosen (failing only for a solution more than
+   10 % off without a warning: the near-resonance part warns, as for a LinearSystem, where the
+   response is that sensitive, which a quadratic damping's is while its error is still small).
 
     python benchmarks/mesh_checks.py               # 1-3 (about 2 s)
     python benchmarks/mesh_checks.py --quick       # 2 systems, 6 meshes; the damped table for NS = 8
@@ -115,6 +118,57 @@ def nonlinear_systems(quick):
     return out
 
 
+def held_out_systems():
+    """Six NonlinearSystems made after RESOLUTION_WARN and RESONANCE_BAND were chosen (other periods, a
+    self-excited oscillator, 2 DOFs, parametric excitation, a nearly non-smooth damping)."""
+    N = rt.NonlinearSystem
+
+    def two_dof(q, v, p):
+        out = np.empty_like(q)
+        out[:, 0] = 0.1 * v[:, 0] + 2 * q[:, 0] - 0.5 * q[:, 1] + 0.3 * q[:, 0] ** 3 - np.cos(p)
+        out[:, 1] = 0.05 * v[:, 1] + 5 * q[:, 1] - 0.5 * q[:, 0] + 0.2 * np.sin(2 * p)
+        return out
+
+    return {
+        "forced van der Pol": N(np.eye(1), lambda q, v, p: -0.5 * (1 - q**2) * v + q - 2.0 * np.cos(1.3 * p)[:, None],
+                                period=2 * np.pi / 1.3),
+        "softening Duffing": N(np.eye(1), lambda q, v, p: 0.15 * v + q - 0.1 * q**3 - 0.3 * np.cos(0.8 * p)[:, None],
+                               period=2 * np.pi / 0.8),
+        "2-DOF coupled": N(np.eye(2), two_dof),
+        "parametric pendulum": N(np.eye(1), lambda q, v, p: 0.1 * v + (1 + 0.3 * np.cos(2 * p))[:, None] * np.sin(q)
+                                 - 0.4 * np.sin(p)[:, None]),
+        "quadratic damping": N(np.eye(1), lambda q, v, p: 0.05 * v * np.sqrt(v**2 + 1e-4) + 4 * q - np.cos(p)[:, None]),
+        "T = 1 Duffing": N(np.eye(1), lambda q, v, p: 2 * v + 40 * q + 20 * q**3 - 30 * np.cos(2 * np.pi * p)[:, None],
+                           period=1.0),
+    }
+
+
+def held_out_study(warned):
+    """The check on held_out_systems: NT 1 ... 12, NS 3 ... 10, against (48, 14), from the reference."""
+    from rotortfe.nonlinear import periodic_nonlinear
+
+    rows = []
+    for name, s in held_out_systems().items():
+        ref = periodic_nonlinear(s, 48, 14)
+        grid = np.linspace(0.0, s.period, 400, endpoint=False)
+        q_ref = ref.q(grid)
+        for nt in (1, 2, 3, 4, 6, 8, 12):
+            for ns in (3, 4, 5, 6, 8, 10):
+                try:
+                    r = periodic_nonlinear(s, nt, ns, x0=ref)
+                except rt.errors.NumericalError:
+                    continue
+                rows.append((name, nt, ns, float(np.abs(r.q(grid) - q_ref).max() / np.abs(q_ref).max()), warned(s, r)))
+    groups = [(label, [r for r in rows if lo < r[3] <= hi]) for label, lo, hi in
+              (("more than 10 % off", 0.1, np.inf), ("3 ... 10 % off", 0.03, 0.1), ("within 3.3e-3", -1.0, 1e-2 / 3))]
+    print(f"held-out nonlinear systems ({len(rows)} solves of 6 systems made after the thresholds): "
+          + "; ".join(f"{label} {len(g)}, {sum(r[4] for r in g)} warned" for label, g in groups))
+    for name, nt, ns, error, warning in rows:
+        if (error > 0.03 and not warning) or (error <= 1e-2 / 3 and warning):
+            print(f"    {'warned' if warning else 'not warned'}: {name} on ({nt}, {ns}), error {error:.2e}")
+    return any(r[3] > 0.1 and not r[4] for r in rows)
+
+
 def nonlinear_study(quick):
     from rotortfe.nonlinear import RESOLUTION_WARN, check_resolution, periodic_nonlinear, resolution_estimate
 
@@ -165,6 +219,8 @@ def nonlinear_study(quick):
     print(f"  cost: the checks took {100 * estimate_time / solve_time:.0f} % of the solves' time (from the "
           "reference as the start)")
     bad = bool(missed or false) | march_study(warned)
+    if not quick:
+        bad |= held_out_study(warned)
     systems = nonlinear_systems(True)
     for name in ("flap-lag mu 0.3 nu_zeta 1.4", "Duffing"):
         s = systems[name]

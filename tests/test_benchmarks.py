@@ -161,6 +161,8 @@ def test_the_nonlinear_resolution_check_is_backed_by_its_measurement():
     assert "more than 10 % off and not warned: 0; within 3.3e-03 and warned: 0" in run.stdout
     assert ("0.85 ... 1.45 on the 15 within 1e-2; 8 more than 10 % off, 0 of them not warned; within 3.3e-03 and "
             "warned: 0") in run.stdout
+    assert ("(249 solves of 6 systems made after the thresholds): more than 10 % off 30, 30 warned; 3 ... 10 % off 23, "
+            "20 warned; within 3.3e-3 155, 4 warned") in run.stdout
 
 
 def test_the_mesh_check_measurements_back_their_thresholds():

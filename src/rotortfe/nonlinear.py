@@ -551,7 +551,11 @@ def periodic_nonlinear(
 #: azimuths against (32, 14)): :func:`check_resolution` warned for 70 of the 70 solves more than 10 % off,
 #: 44 of 49 at 3 ... 10 %, 20 of 27 at 1 ... 3 %, and for none within 3.3e-3 (9 of 231 within 1e-2).  The
 #: five 3 ... 6 % off without a word are all on NS = 3 (quadratic elements, where the bubble estimate is 5 to
-#: 10x low).  The local estimate over the true error: median 1.02, 5 ... 95 % 0.12 ... 7.8.
+#: 10x low).  The local estimate over the true error: median 1.02, 5 ... 95 % 0.12 ... 7.8.  On six systems made
+#: afterwards (249 solves: a forced van der Pol oscillator, a softening Duffing, 2 DOFs, a parametric
+#: pendulum, a smoothed quadratic damping, T = 1): 30 of 30 more than 10 % off warned, 20 of 23 at 3 ... 10 %
+#: (the three without a word NS = 3 again), and 4 of 155 within 3.3e-3, all of the quadratic damping, whose
+#: rcond 0.06 brings in the near-resonance part (amplification 0.16 ... 0.25 for errors 2e-4 ... 2.5e-3).
 RESOLUTION_WARN = 1e-2
 
 #: A local estimate within this factor below RESOLUTION_WARN is checked for near-resonant
