@@ -362,11 +362,10 @@ document.getElementById("page").onload = function () {
 #: not listed: none).  26 of the 72 scrolled; the long ones of the chapters' markdown now break
 #: over lines (before -> now: basis_functions 1 -> 0, bilinear_formulation 5 -> 1,
 #: flap_lag_derivation 8 -> 4, flap_lag_stability 1 -> 0, flapping_equation 3 -> 1,
-#: imposed_periodicity 1 -> 0).  Those left are the API page's docstring equations (7 -> 7) and
-#: sympy outputs of code cells: the stiffness-like matrix of bilinear_formulation, x1^T, 2T/I and
+#: imposed_periodicity 1 -> 0), and so do the API page's docstring equations (7 -> 0).  Those left
+#: are sympy outputs of code cells: the stiffness-like matrix of bilinear_formulation, x1^T, 2T/I and
 #: the flap and lag equations of flap_lag_derivation, F(psi) of flapping_equation.
 SCROLLING_DISPLAYS = {
-    "book/api.html": 7,
     "book/bilinear_formulation.html": 1,
     "book/flap_lag_derivation.html": 4,
     "book/flapping_equation.html": 1,
@@ -379,7 +378,7 @@ def test_display_equations_on_a_phone(page, server, tmp_path):
     # equation number beside the cut read as part of the equation: Eq. (49) showed
     # "... + [1 + γ/8 ( (49)".  The number now goes under the equation, the display math is set
     # smaller (26 still scrolled), a scrolling box shows a shadow at its hidden edge, and the long
-    # equations break over lines (13 still scroll: SCROLLING_DISPLAYS).
+    # equations break over lines (6 still scroll: SCROLLING_DISPLAYS).
     lines = _probe(server, tmp_path, "math", PHONE_WIDTH, page, "math")
     assert len(lines) == 1, f"{page} at {PHONE_WIDTH} px ({lines[0]}: displays, wider than their box): {lines[1:]}"
     displays, wide = map(int, lines[0].split()[1:3])

@@ -16,9 +16,11 @@ part that does not load the section), exactly
 
 .. math::
 
-    U_T &= r(\cos\beta + \zeta') + \mu(\sin\psi\cos\zeta + \cos\psi\cos\beta\sin\zeta)
-           - \lambda\sin\beta\sin\zeta, \\
-    U_P &= \lambda\cos\beta + \mu\sin\beta\cos\psi + r(\beta'\cos\zeta + \sin\beta\sin\zeta),
+    U_T &= r(\cos\beta + \zeta') \\
+        &\quad {} + \mu(\sin\psi\cos\zeta + \cos\psi\cos\beta\sin\zeta) \\
+        &\quad {} - \lambda\sin\beta\sin\zeta, \\
+    U_P &= \lambda\cos\beta + \mu\sin\beta\cos\psi \\
+        &\quad {} + r(\beta'\cos\zeta + \sin\beta\sin\zeta),
 
 :math:`V = \sqrt{U_T^2 + U_P^2}`, :math:`\phi = \arctan(U_P/U_T)` (principal value),
 :math:`\alpha = \theta - \phi`, :math:`C_L = c_0 + c_1\alpha`,
@@ -28,7 +30,8 @@ F_n z1 + F_z y1 with
 
 .. math::
 
-    F_n = V(C_L U_T - C_D U_P), \qquad F_z = -V(C_L U_P + C_D U_T).
+    F_n &= V(C_L U_T - C_D U_P), \\
+    F_z &= -V(C_L U_P + C_D U_T).
 
 Reverse flow
 ------------
@@ -48,10 +51,10 @@ r_i = s + (1 - s) t_i, W_i = (1 - s) w_i on [s, 1]:
 
 .. math::
 
-    \frac{dI_h}{dx} = \sum_i W_i \frac{\partial f}{\partial x}(r_i)
-      + \frac{ds}{dx}\sum_i \Big(\frac{dW_i}{ds} f(r_i)
-      + W_i \frac{dr_i}{ds}\frac{\partial f}{\partial r}(r_i)\Big),
-    \qquad \frac{ds}{dx} = -\frac{1}{A}\frac{\partial U_T}{\partial x}\Big|_{r=s},
+    \frac{dI_h}{dx} &= \sum_i W_i \frac{\partial f}{\partial x}(r_i) \\
+      &\quad {} + \frac{ds}{dx}\sum_i \Big(\frac{dW_i}{ds} f(r_i)
+      + W_i \frac{dr_i}{ds}\frac{\partial f}{\partial r}(r_i)\Big), \\
+    \frac{ds}{dx} &= -\frac{1}{A}\frac{\partial U_T}{\partial x}\Big|_{r=s},
 
 ds/dx = 0 where r* is outside (0, 1).  The second sum is the Gauss rule of
 d/dt[t f(s t)] on [0, 1] minus that of d/dt[(1 - t) f(s + (1 - s) t)], i.e. to

@@ -5,10 +5,10 @@ nu_beta^2 = 1 + omega_beta^2, omega_zeta = nu_zeta):
 
 .. math::
 
-    \beta'' + 2\zeta'\beta + 2\zeta_\beta\nu_\beta\beta' + \nu_\beta^2\beta &= M_\beta
-      = \frac{\gamma\cos\zeta}{2a}\int_0^1 r V (C_L U_T - C_D U_P)\,dr, \\
-    \zeta'' - 2\beta'\beta + 2\zeta_\zeta\nu_\zeta\zeta' + \nu_\zeta^2\zeta &= M_\zeta
-      = -\frac{\gamma}{2a}\int_0^1 r V (C_L U_P + C_D U_T)\,dr .
+    &\beta'' + 2\zeta'\beta + 2\zeta_\beta\nu_\beta\beta' + \nu_\beta^2\beta = M_\beta, \\
+    &\quad M_\beta = \frac{\gamma\cos\zeta}{2a}\int_0^1 r V (C_L U_T - C_D U_P)\,dr, \\
+    &\zeta'' - 2\beta'\beta + 2\zeta_\zeta\nu_\zeta\zeta' + \nu_\zeta^2\zeta = M_\zeta, \\
+    &\quad M_\zeta = -\frac{\gamma}{2a}\int_0^1 r V (C_L U_P + C_D U_T)\,dr .
 
 Erratum: the paper prints ``- C_D V U_T`` in M_zeta; with zeta positive for lead the
 drag must lag the blade back, so the sign is ``+`` (virtual work of the section
@@ -22,10 +22,12 @@ blade (kinetic energy 2T/I = 1 - sin^2 beta cos^2 zeta + cos^2 zeta beta'^2 + ze
 
 .. math::
 
-    \cos^2\zeta\,\beta'' - 2\sin\zeta\cos\zeta\,\beta'\zeta' + 2\cos^2\zeta\sin\beta\,\zeta'
-      + \sin\beta\cos\beta\cos^2\zeta + (\nu_\beta^2 - 1)\beta + 2\zeta_\beta\nu_\beta\beta' &= M_\beta, \\
-    \zeta'' - \sin\beta\,\beta' - \sin^2\beta\sin\zeta\cos\zeta + \sin\zeta\cos\zeta\,\beta'^2
-      - \cos 2\zeta\sin\beta\,\beta' + \nu_\zeta^2\zeta + 2\zeta_\zeta\nu_\zeta\zeta' &= M_\zeta ;
+    &\cos^2\zeta\,\beta'' - 2\sin\zeta\cos\zeta\,\beta'\zeta' \\
+    &\quad {} + 2\cos^2\zeta\sin\beta\,\zeta' + \sin\beta\cos\beta\cos^2\zeta \\
+    &\quad {} + (\nu_\beta^2 - 1)\beta + 2\zeta_\beta\nu_\beta\beta' = M_\beta, \\
+    &\zeta'' - \sin\beta\,\beta' - \sin^2\beta\sin\zeta\cos\zeta \\
+    &\quad {} + \sin\zeta\cos\zeta\,\beta'^2 - \cos 2\zeta\sin\beta\,\beta' \\
+    &\quad {} + \nu_\zeta^2\zeta + 2\zeta_\zeta\nu_\zeta\zeta' = M_\zeta ;
 
 the flap equation is divided by cos^2 zeta so that the inertia matrix stays the
 identity (M q'' + g = 0 with constant M).

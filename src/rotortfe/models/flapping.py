@@ -51,12 +51,13 @@ def flapping(gamma=5.0, mu=0.2, theta=0.2, lambda_i=0.04, lambda_in=-0.03, nu_be
 
     .. math::
 
-        \beta'' + \frac{\gamma}{8}\Big(1 + \frac{4}{3}\mu\sin\psi\Big)\beta'
-        + \Big[1 + \frac{\gamma}{8}\Big(\frac{4}{3}\mu\cos\psi + \mu^2\sin 2\psi\Big)\Big]\beta = F(\psi),
+        &\beta'' + \frac{\gamma}{8}\Big(1 + \frac{4}{3}\mu\sin\psi\Big)\beta' \\
+        &\quad {} + \Big[1 + \frac{\gamma}{8}\Big(\frac{4}{3}\mu\cos\psi + \mu^2\sin 2\psi\Big)\Big]\beta \\
+        &\quad = F(\psi),
 
-        F(\psi) = \frac{\gamma}{8}\Big[\theta\Big(1 + \frac{8}{3}\mu\sin\psi + 2\mu^2\sin^2\psi\Big)
-        + \frac{4}{3}\lambda_{in} - 1.46\sqrt{\nu_\beta}\,\lambda_i\cos\psi
-        + 2\mu\lambda_{in}\sin\psi\Big].
+        F(\psi) = \frac{\gamma}{8}\Big[&\theta\Big(1 + \frac{8}{3}\mu\sin\psi + 2\mu^2\sin^2\psi\Big) \\
+        &{} + \frac{4}{3}\lambda_{in} - 1.46\sqrt{\nu_\beta}\,\lambda_i\cos\psi \\
+        &{} + 2\mu\lambda_{in}\sin\psi\Big].
 
     Every forcing term sits inside the bracket multiplied by gamma/8; this is
     the reading of the OCR-damaged print that reproduces the paper's Table 2.

@@ -14,16 +14,18 @@ flap-lag equations (:func:`rotortfe.models.flap_lag`):
     Unknowns theta0, theta1c, theta1s, lambda, alpha (shaft tilt, forward positive),
     phi_s (shaft roll toward the advancing side, positive) and beta0, beta1c, beta1s.
     Equations, forces per rho pi R^2 (Omega R)^2, moments per rho pi R^3 (Omega R)^2,
-    in hub (shaft) axes, D = (1/2)(f/A) mu^2 / cos^2(alpha) the fuselage drag:
+    in hub (shaft) axes, D = (1/2)(f/A) mu^2 / cos^2(alpha) the fuselage drag -- the vertical,
+    longitudinal and lateral forces, the pitch and roll moments about the c.g. and the momentum
+    inflow:
 
     .. math::
 
-        C_T - D\sin\alpha - C_W\cos\alpha\cos\phi_s &= 0 \quad\text{(vertical)}\\
-        C_H + D\cos\alpha - C_W\sin\alpha\cos\phi_s &= 0 \quad\text{(longitudinal)}\\
-        C_Y + C_W\sin\phi_s &= 0 \quad\text{(lateral)}\\
-        h\,C_H + x_{cg} C_T + C_{My} &= 0 \quad\text{(pitch about the c.g.)}\\
-        -y_{cg} C_T - h\,C_Y + C_{Mx} &= 0 \quad\text{(roll about the c.g.)}\\
-        \lambda - \mu\tan\alpha - C_T/(2\sqrt{\mu^2+\lambda^2}) &= 0 \quad\text{(momentum inflow)}
+        C_T - D\sin\alpha - C_W\cos\alpha\cos\phi_s &= 0, \\
+        C_H + D\cos\alpha - C_W\sin\alpha\cos\phi_s &= 0, \\
+        C_Y + C_W\sin\phi_s &= 0, \\
+        h\,C_H + x_{cg} C_T + C_{My} &= 0, \\
+        -y_{cg} C_T - h\,C_Y + C_{Mx} &= 0, \\
+        \lambda - \mu\tan\alpha - C_T/(2\sqrt{\mu^2+\lambda^2}) &= 0
 
     and the three flapping equations: (beta0, beta1c, beta1s) are the harmonics of
     the periodic solution of Eq. (8) at these controls -- the periodic solver
