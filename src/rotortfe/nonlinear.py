@@ -588,11 +588,10 @@ def _check_estimated(system, solution):
 
 
 def _local_estimate(system, solution):
-    """(the error system, the local estimate of :func:`resolution_estimate`)."""
+    """(the error system, the local estimate of :func:`resolution_estimate`), of a checked ``solution``."""
     from .adaptive import _periodic_estimate  # (adaptive_nonlinear imports this module)
     from .adaptive_nonlinear import error_system
 
-    _check_estimated(system, solution)
     if isinstance(solution, MarchResult):
         # the error equation along the march, over all its R T: its elements are the march's (h = T / NT),
         # and the bubble problems are local, so that the system is not periodic over that span does not matter
@@ -640,6 +639,7 @@ def resolution_estimate(system, solution):
     float
         The estimate (dimensionless; 0 for q_h = 0).
     """
+    _check_estimated(system, solution)
     return _local_estimate(system, solution)[1]
 
 
