@@ -589,13 +589,14 @@ def test_a_mesh_that_does_not_resolve_the_nonlinear_solution_is_reported():
     assert caught == []
 
 
-def test_a_near_resonant_amplification_the_local_estimate_misses_is_reported():
+@pytest.mark.parametrize("mesh", [(2, 5), (4, 4), (8, 3)])  # 5.2, 5.9, 5.0 % off; local 1.7e-3, 3.5e-3, 1.0e-3
+def test_a_near_resonant_amplification_the_local_estimate_misses_is_reported(mesh):
     s = rt.NonlinearSystem(np.eye(1), _NEAR_SUPERHARMONIC)
     ref = rt.periodic(s, 32, 14)
-    r, caught = _accuracy_warnings(lambda: rt.periodic(s, 4, 4, x0=ref))
+    r, caught = _accuracy_warnings(lambda: rt.periodic(s, *mesh, x0=ref))
     error = np.abs(r.q_nodes - ref.q(r.psi_nodes)).max() / np.abs(ref.q_nodes).max()
     local = rt.nonlinear.resolution_estimate(s, r)
-    assert error > 0.05 and local < rt.nonlinear.RESOLUTION_WARN  # (5.9e-2 off, local 3.5e-3)
+    assert error > 0.05 and local < rt.nonlinear.RESOLUTION_WARN
     # (rcond does not show the resonance on this mesh: the band of the local estimate asks)
     assert r.rcond > importlib.import_module("rotortfe.periodic").RESONANCE_CHECK
     assert len(caught) == 1 and "the estimated error of a Floquet multiplier of its perturbations is" in caught[0]

@@ -251,18 +251,26 @@ def test_a_trim_on_a_mesh_that_does_not_resolve_the_blade_says_so():
     import warnings
 
     from rotortfe.errors import AccuracyWarning
+    from rotortfe.nonlinear import resolution_estimate
 
+    coarse = {}
     for method in ("propulsive", "moment"):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            coarse = trim(0.3, method=method, nt=1, ns=3)
+            coarse[method] = trim(0.3, method=method, nt=1, ns=3)
         messages = [str(w.message) for w in caught if issubclass(w.category, AccuracyWarning)]
         # one warning: the propulsive trim's start, a moment trim on the same mesh, is not reported apart
         assert len(messages) == 1, messages
         assert f"the blade's periodic solution of the {method} trim at mu = 0.3" in messages[0]
         assert "controls, harmonics and rotor loads" in messages[0]
-    assert abs(coarse.theta0 - 0.1916) > 0.005  # (the moment trim: 0.2014 on (1, 3), 0.1916 on (8, 8))
+    assert abs(coarse["moment"].theta0 - 0.1916) > 0.005  # (the moment trim: 0.2014 on (1, 3), 0.1916 on (8, 8))
+    # the docstrings' case: theta0 = 0.330 for 0.191, the solution's estimate 6e1
+    assert coarse["propulsive"].theta0 == pytest.approx(0.330, abs=1e-3)
+    assert resolution_estimate(coarse["propulsive"].system, coarse["propulsive"].solution) > 10
     with warnings.catch_warnings():
         warnings.simplefilter("error", AccuracyWarning)
         fine = trim(0.3, method="moment")  # the default (8, 8): no word
-    assert fine.theta0 == pytest.approx(0.19161, abs=1e-4)
+        propulsive = trim(0.3)
+    assert fine.theta0 == pytest.approx(0.19161, abs=1e-4) and propulsive.theta0 == pytest.approx(0.191, abs=1e-3)
+    # "the defaults (8, 8) resolve the paper's blades to about 1e-8" (1.4e-8 here)
+    assert resolution_estimate(fine.system, fine.solution) < 1e-7

@@ -659,8 +659,9 @@ def check_resolution(system, solution, stacklevel=3, what=None, advice=None):
       system, all multipliers unless rcond says one is near 1; about the cost of one more solve)
       above :data:`rotortfe.periodic.RESONANCE_WARN`, as for a LinearSystem.  A lightly damped
       Duffing oscillator near its 1/3 superharmonic resonance (q'' + 0.05 q' + 9 q + 2 q^3 = cos psi)
-      was 5 to 7 % off on (2, 5), (4, 4) and (8, 3) with local estimates of 1e-3 to 4e-3, and
-      rcond 0.26 to 1.3: the coarse meshes' multipliers are too far off for rcond to show it.
+      was 5.0 to 5.9 % off at the nodes on (2, 5), (4, 4) and (8, 3) with local estimates of 1.0e-3
+      to 3.5e-3, and rcond 0.26 to 1.3: the coarse meshes' multipliers are too far off for rcond to
+      show it (tests/test_nonlinear.py).
 
     A march (a :class:`NonlinearMarchResult`, from :func:`rotortfe.march`) is judged by its local
     estimate alone: marched 10 revolutions on (1, 3), a damped Duffing oscillator came out 122 times
