@@ -143,48 +143,16 @@ def held_out_systems():
     }
 
 
-def held_out_study(warned):
-    """The check on held_out_systems: NT 1 ... 12, NS 3 ... 10, against (48, 14), from the reference."""
-    from rotortfe.nonlinear import periodic_nonlinear
+def _periodic_cases(systems, meshes, ref_mesh, warned):
+    """Every system on every mesh, from the reference (``ref_mesh``) as the start: rows (name, NT, NS, true
+    error over 400 azimuths, local estimate, warned), the meshes whose Newton iteration failed, and the
+    seconds of the solves and of their checks."""
+    from rotortfe.nonlinear import periodic_nonlinear, resolution_estimate
 
-    rows = []
-    for name, s in held_out_systems().items():
-        ref = periodic_nonlinear(s, 48, 14)
+    rows, failed, solve_time, check_time = [], 0, 0.0, 0.0
+    for name, s in systems.items():
+        ref = periodic_nonlinear(s, *ref_mesh)
         grid = np.linspace(0.0, s.period, 400, endpoint=False)
-        q_ref = ref.q(grid)
-        for nt in (1, 2, 3, 4, 6, 8, 12):
-            for ns in (3, 4, 5, 6, 8, 10):
-                try:
-                    r = periodic_nonlinear(s, nt, ns, x0=ref)
-                except rt.errors.NumericalError:
-                    continue
-                rows.append((name, nt, ns, float(np.abs(r.q(grid) - q_ref).max() / np.abs(q_ref).max()), warned(s, r)))
-    groups = [(label, [r for r in rows if lo < r[3] <= hi]) for label, lo, hi in
-              (("more than 10 % off", 0.1, np.inf), ("3 ... 10 % off", 0.03, 0.1), ("within 3.3e-3", -1.0, 1e-2 / 3))]
-    print(f"held-out nonlinear systems ({len(rows)} solves of 6 systems made after the thresholds): "
-          + "; ".join(f"{label} {len(g)}, {sum(r[4] for r in g)} warned" for label, g in groups))
-    for name, nt, ns, error, warning in rows:
-        if (error > 0.03 and not warning) or (error <= 1e-2 / 3 and warning):
-            print(f"    {'warned' if warning else 'not warned'}: {name} on ({nt}, {ns}), error {error:.2e}")
-    return any(r[3] > 0.1 and not r[4] for r in rows)
-
-
-def nonlinear_study(quick):
-    from rotortfe.nonlinear import RESOLUTION_WARN, check_resolution, periodic_nonlinear, resolution_estimate
-
-    def warned(s, r):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", rt.errors.AccuracyWarning)
-            check_resolution(s, r)
-        return bool(caught)
-
-    meshes = [(nt, ns) for nt in (1, 2, 3, 4, 6, 8) for ns in (2, 3, 4, 5, 6, 8, 10)]
-    if quick:
-        meshes = meshes[::3]
-    grid = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
-    cases, solve_time, estimate_time, failed = [], 0.0, 0.0, 0
-    for name, s in nonlinear_systems(quick).items():
-        ref = periodic_nonlinear(s, 32, 14)
         q_ref = ref.q(grid)
         for nt, ns in meshes:
             try:
@@ -195,10 +163,41 @@ def nonlinear_study(quick):
                 failed += 1
                 continue
             warning = warned(s, r)
-            estimate_time += timeit.default_timer() - t1
+            check_time += timeit.default_timer() - t1
             solve_time += t1 - t0
             error = float(np.abs(r.q(grid) - q_ref).max() / np.abs(q_ref).max())
-            cases.append((name, nt, ns, error, resolution_estimate(s, r), warning))
+            rows.append((name, nt, ns, error, resolution_estimate(s, r), warning))
+    return rows, failed, solve_time, check_time
+
+
+def held_out_study(warned):
+    """The check on held_out_systems: NT 1 ... 12, NS 3 ... 10, against (48, 14), from the reference."""
+    meshes = [(nt, ns) for nt in (1, 2, 3, 4, 6, 8, 12) for ns in (3, 4, 5, 6, 8, 10)]
+    rows, _, _, _ = _periodic_cases(held_out_systems(), meshes, (48, 14), warned)
+    groups = [(label, [r for r in rows if lo < r[3] <= hi]) for label, lo, hi in
+              (("more than 10 % off", 0.1, np.inf), ("3 ... 10 % off", 0.03, 0.1), ("within 3.3e-3", -1.0, 1e-2 / 3))]
+    print(f"held-out nonlinear systems ({len(rows)} solves of 6 systems made after the thresholds): "
+          + "; ".join(f"{label} {len(g)}, {sum(r[5] for r in g)} warned" for label, g in groups))
+    for name, nt, ns, error, _, warning in rows:
+        if (error > 0.03 and not warning) or (error <= 1e-2 / 3 and warning):
+            print(f"    {'warned' if warning else 'not warned'}: {name} on ({nt}, {ns}), error {error:.2e}")
+    return any(r[3] > 0.1 and not r[5] for r in rows)
+
+
+def nonlinear_study(quick):
+    from rotortfe.nonlinear import RESOLUTION_WARN, check_resolution, periodic_nonlinear
+
+    def warned(s, r):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", rt.errors.AccuracyWarning)
+            check_resolution(s, r)
+        return bool(caught)
+
+    meshes = [(nt, ns) for nt in (1, 2, 3, 4, 6, 8) for ns in (2, 3, 4, 5, 6, 8, 10)]
+    if quick:
+        meshes = meshes[::3]
+    systems = nonlinear_systems(quick)
+    cases, failed, solve_time, estimate_time = _periodic_cases(systems, meshes, (32, 14), warned)
     print(f"nonlinear periodic solutions, error max|q_h - q| / max|q| and check_resolution ({len(cases)} solves, "
           f"{failed} meshes whose Newton iteration failed skipped), RESOLUTION_WARN = {RESOLUTION_WARN:g}:")
     for label, lo, hi in (("more than 10 % off", 0.1, np.inf), ("3 ... 10 % off", 0.03, 0.1),
@@ -221,8 +220,7 @@ def nonlinear_study(quick):
     bad = bool(missed or false) | march_study(warned)
     if not quick:
         bad |= held_out_study(warned)
-    systems = nonlinear_systems(True)
-    for name in ("flap-lag mu 0.3 nu_zeta 1.4", "Duffing"):
+    for name in ("flap-lag mu 0.3 nu_zeta 1.4", "Duffing"):  # (in the quick set too)
         s = systems[name]
         for nt, ns in ((8, 8), (16, 8), (64, 12)):
             r = periodic_nonlinear(s, nt, ns)
@@ -259,6 +257,12 @@ def march_study(warned):
     within = np.array([row[5] / row[4] for row in rows if row[4] <= 1e-2])
     missed = [row for row in rows if row[4] > 0.1 and not row[6]]
     false = [row for row in rows if row[4] <= 1e-2 / 3 and row[6]]
+    s = rt.NonlinearSystem(np.eye(1), lambda q, v, p: cases["Duffing"][0](q, v) - 0.4 * np.cos(p)[:, None])
+    r = march_nonlinear(s, [0.5], [0.0], 8, 8, revolutions=10)
+    march = np.median(timeit.repeat(lambda: march_nonlinear(s, [0.5], [0.0], 8, 8, revolutions=10), number=1, repeat=3))
+    check = np.median(timeit.repeat(lambda: warned(s, r), number=1, repeat=5))
+    print(f"  cost of the march's check, Duffing on (8, 8), 10 revolutions: {1e3 * check:.1f} ms, "
+          f"{100 * check / march:.1f} % of the march's {1e3 * march:.0f} ms")
     print(f"nonlinear marches ({len(rows)}: 2 systems x 1 and 10 revolutions x 7 meshes (1, 3) ... (8, 8)): estimate / "
           f"error {ratio.min():.3g} ... {ratio.max():.3g}, {within.min():.2f} ... {within.max():.2f} on the "
           f"{within.size} within 1e-2; {sum(row[4] > 0.1 for row in rows)} more than 10 % off, {len(missed)} of them "

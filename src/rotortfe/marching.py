@@ -927,7 +927,8 @@ def march(system, q0, qdot0, nt, ns, *, nq=None, revolutions=1, until_periodic=F
         For a NonlinearSystem, when the error its elements add, estimated along the march
         (:func:`rotortfe.nonlinear.check_resolution`), is above 1e-2 of max|q|: marched 10
         revolutions on (1, 3), a damped Duffing oscillator was 122 times its size off.  The check
-        costs about 1 % of the march; :func:`rotortfe.nonlinear.march_nonlinear` is the march
+        costs about 2 % of the march (``benchmarks/mesh_checks.py --nonlinear``: 2.0 ms of 117 ms
+        on (8, 8), 10 revolutions); :func:`rotortfe.nonlinear.march_nonlinear` is the march
         without it.
     """
     if isinstance(system, NonlinearSystem):
