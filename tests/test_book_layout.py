@@ -46,3 +46,16 @@ def test_the_exemption_is_for_formulas_only():
         if "wide-output" in cell.metadata.get("tags", []) and "sp." not in cell.source and "sympy" not in cell.source
     ]
     assert not tagged, f"cells tagged wide-output that print no sympy expression: {tagged}"
+
+
+@pytest.mark.parametrize("path", EXECUTED, ids=[p.stem for p in EXECUTED])
+def test_the_parameter_check_cell_is_collapsed(path):
+    # the intro says that every chapter's parameter-check cell (the one after the papermill
+    # `parameters` cell) is collapsed in the book, and its results-file cell too
+    cells = nbformat.read(path, as_version=4).cells
+    tags = [c.metadata.get("tags", []) for c in cells]
+    first = next(i for i, t in enumerate(tags) if "parameters" in t)
+    check = next(i for i in range(first + 1, len(cells)) if cells[i].cell_type == "code")
+    assert "hide-input" in tags[check], f"{path.name}: cell {check} after the parameters cell is not collapsed"
+    writers = [i for i, c in enumerate(cells) if c.cell_type == "code" and "write_text(json.dumps" in c.source]
+    assert writers and any("hide-input" in tags[i] for i in writers), f"{path.name}: its results-file cell shows"
